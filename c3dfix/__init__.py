@@ -1,0 +1,18 @@
+"""c3dfix: read, repair and rewrite C3D motion-capture files without losing a byte.
+
+    >>> import c3dfix
+    >>> f = c3dfix.read("walk.c3d")
+    >>> f["POINT:RATE"].float_value(), f.points.shape, f.analog.shape
+    >>> f.to_bytes() == open("walk.c3d", "rb").read()
+    True
+"""
+
+from .codecs import Processor
+from .errors import C3DError, ParameterTypeError
+from .findings import Finding, Severity
+from .model import C3DFile
+from .reader import read
+from .writer import write
+
+__all__ = ["read", "write", "C3DFile", "C3DError", "ParameterTypeError", "Finding", "Severity", "Processor"]
+__version__ = "0.1.0"

@@ -1,0 +1,206 @@
+"""Number formats of the three C3D processor types, vectorized over whole arrays.
+
+The processor byte of the parameter section governs every 16-bit and 32-bit value in the
+file, so every other module asks a :class:`Codec` to turn raw bytes into numbers (and back)
+instead of calling ``struct`` itself.  Decoders accept any buffer (bytes, memoryview, a
+numpy uint8 array or a memory map) and never copy more than the result they return.
+
+DEC reals are VAX F_floating: two little-endian 16-bit words, sign/exponent word first,
+exponent excess-128 with the hidden bit at 0.5.  The same bit pattern, with its words
+swapped and read as IEEE binary32, is exactly four times the VAX value, which is what
+makes an exact, branch-free numpy conversion possible (spec §2.1).
+"""
+
+from __future__ import annotations
+
+import enum
+from typing import Union
+
+import numpy as np
+
+Buffer = Union[bytes, bytearray, memoryview, np.ndarray]
+
+
+class Processor(enum.IntEnum):
+    """Processor type byte values (byte 3 of the parameter section)."""
+
+    INTEL = 84
+    DEC = 85
+    MIPS = 86
+
+    @property
+    def label(self) -> str:
+        return self.name.lower()
+
+    @classmethod
+    def from_name(cls, name: str) -> "Processor":
+        try:
+            return cls[name.upper()]
+        except KeyError:
+            raise ValueError(f"unknown processor {name!r} (intel, dec or mips)") from None
+
+
+class NotRepresentable(ValueError):
+    """A value that the target number format cannot hold (e.g. 1e39 or Inf as a VAX float)."""
+
+
+_VAX_EXPONENT_SHIFT = np.uint32(2 << 23)  # IEEE exponent = VAX exponent - 2
+
+
+def _as_u8(raw: Buffer) -> np.ndarray:
+    if isinstance(raw, np.ndarray):
+        return raw.view(np.uint8).reshape(-1)
+    return np.frombuffer(raw, dtype=np.uint8)
+
+
+def _vax_words(raw: Buffer) -> np.ndarray:
+    return _as_u8(raw).view("<u2").reshape(-1, 2)
+
+
+def vax_to_float64(raw: Buffer) -> np.ndarray:
+    """Exact VAX F_floating decode; reserved operands (sign set, exponent 0) become NaN."""
+    return _vax_words_to_float64(_vax_words(raw))
+
+
+def vax_to_float32(raw: Buffer) -> np.ndarray:
+    """VAX F_floating as float32: exact except for exponents 1 and 2, which IEEE can only
+    hold as subnormals (those round; they never occur in real files, spec §2.1)."""
+    return _vax_words_to_float32(_vax_words(raw))
+
+
+def _vax_words_to_float64(words: np.ndarray) -> np.ndarray:
+    """``words[..., 0]`` is the sign/exponent word, ``words[..., 1]`` the low fraction word."""
+    hi, lo = words[..., 0].astype(np.uint32), words[..., 1].astype(np.uint32)
+    exponent = (hi >> 7) & 0xFF
+    negative = (hi & 0x8000) != 0
+    fraction = ((hi & 0x7F) << 16) | lo
+    mantissa = (fraction | 0x800000).astype(np.float64)
+    with np.errstate(over="ignore"):
+        out = np.ldexp(mantissa, exponent.astype(np.int32) - 152)
+    out[negative] *= -1.0
+    out[exponent == 0] = 0.0
+    out[(exponent == 0) & negative] = np.nan
+    return out
+
+
+def _vax_words_to_float32(words: np.ndarray) -> np.ndarray:
+    bits = (words[..., 0].astype(np.uint32) << 16) | words[..., 1]
+    exponent = (bits >> 23) & 0xFF
+    normal = exponent >= 3
+    out = np.where(normal, bits - _VAX_EXPONENT_SHIFT, 0).astype(np.uint32).view(np.float32)
+    if not normal.all():
+        special = ~normal
+        out[special] = _vax_words_to_float64(words[special]).astype(np.float32)
+    return out
+
+
+def float_to_vax(values: np.ndarray | float) -> bytes:
+    """Exact encode of IEEE values as VAX F_floating bytes.
+
+    Raises :class:`NotRepresentable` for Inf, NaN and magnitudes >= 2**127; magnitudes
+    below 2**-128 underflow to 0.0 (DEC has no subnormals)."""
+    x = np.atleast_1d(np.asarray(values, dtype=np.float64)).reshape(-1)
+    if not np.isfinite(x).all():
+        raise NotRepresentable("Inf or NaN cannot be stored as a VAX F_floating value")
+    mantissa, exp2 = np.frexp(np.abs(x))  # |x| = m * 2**k, 0.5 <= m < 1
+    exponent = exp2.astype(np.int64) + 128
+    if (exponent[x != 0] > 255).any():
+        raise NotRepresentable("magnitude >= 2**127 cannot be stored as a VAX F_floating value")
+    fraction = np.rint((mantissa - 0.5) * (1 << 24)).astype(np.int64)
+    carry = fraction >= (1 << 23)  # rounding of a float64 input may carry into the exponent
+    fraction[carry] = 0
+    exponent[carry] += 1
+    zero = (x == 0) | (exponent < 1)
+    hi = (np.signbit(x).astype(np.int64) << 15) | (exponent << 7) | (fraction >> 16)
+    lo = fraction & 0xFFFF
+    hi[zero] = 0
+    lo[zero] = 0
+    return np.stack([hi, lo], axis=1).astype("<u2").tobytes()
+
+
+class Codec:
+    """Reads and writes the 16-bit and 32-bit numbers of one processor type."""
+
+    def __init__(self, processor: Processor):
+        self.processor = Processor(processor)
+        big = self.processor is Processor.MIPS
+        self._i16 = np.dtype(">i2" if big else "<i2")
+        self._u16 = np.dtype(">u2" if big else "<u2")
+        self._f32 = None if self.processor is Processor.DEC else np.dtype(">f4" if big else "<f4")
+
+    def __repr__(self) -> str:
+        return f"Codec({self.processor.label})"
+
+    @property
+    def int16_dtype(self) -> np.dtype:
+        return self._i16
+
+    @property
+    def uint16_dtype(self) -> np.dtype:
+        return self._u16
+
+    @property
+    def ieee_float_dtype(self) -> np.dtype | None:
+        """The numpy dtype of reals, or None for DEC (which needs :func:`vax_to_float32`)."""
+        return self._f32
+
+    # decoding -----------------------------------------------------------------
+    def int16(self, raw: Buffer) -> np.ndarray:
+        return _as_u8(raw).view(self._i16).astype(np.int16)
+
+    def uint16(self, raw: Buffer) -> np.ndarray:
+        return _as_u8(raw).view(self._u16).astype(np.uint16)
+
+    def float32(self, raw: Buffer) -> np.ndarray:
+        if self._f32 is None:
+            return vax_to_float32(raw)
+        return _as_u8(raw).view(self._f32).astype(np.float32)
+
+    def float64(self, raw: Buffer) -> np.ndarray:
+        """Reals widened without loss (exact for every VAX value, subnormal range included)."""
+        if self._f32 is None:
+            return vax_to_float64(raw)
+        return _as_u8(raw).view(self._f32).astype(np.float64)
+
+    def strided(self, buffer: Buffer, offset: int, rows: int, row_stride: int, columns: int,
+                kind: str) -> np.ndarray:
+        """Decode ``rows`` x ``columns`` values of ``kind`` (int16, uint16 or float32) laid out
+        as rows of ``row_stride`` bytes from ``offset``: one view over the buffer, one
+        conversion, no per-row Python (the data-section fast path)."""
+        if kind == "float32" and self._f32 is None:
+            words = np.ndarray((rows, columns, 2), dtype="<u2", buffer=buffer, offset=offset,
+                               strides=(row_stride, 4, 2))
+            return _vax_words_to_float32(words)
+        dtype = {"int16": self._i16, "uint16": self._u16, "float32": self._f32}[kind]
+        view = np.ndarray((rows, columns), dtype=dtype, buffer=buffer, offset=offset,
+                          strides=(row_stride, dtype.itemsize))
+        return view.astype(dtype.newbyteorder("="))
+
+    def uint16_at(self, raw: Buffer, offset: int) -> int:
+        return int(self.uint16(_as_u8(raw)[offset:offset + 2])[0])
+
+    def int16_at(self, raw: Buffer, offset: int) -> int:
+        return int(self.int16(_as_u8(raw)[offset:offset + 2])[0])
+
+    def float_at(self, raw: Buffer, offset: int) -> float:
+        return float(self.float64(_as_u8(raw)[offset:offset + 4])[0])
+
+    # encoding -----------------------------------------------------------------
+    def encode_int16(self, values) -> bytes:
+        """Encode integers in -32768..65535 (the unsigned reading keeps its bits)."""
+        v = np.atleast_1d(np.asarray(values, dtype=np.int64)).reshape(-1)
+        if ((v < -32768) | (v > 65535)).any():
+            raise NotRepresentable("16-bit integer out of range -32768..65535")
+        return (v & 0xFFFF).astype(self._u16).tobytes()
+
+    def encode_float32(self, values) -> bytes:
+        if self._f32 is None:
+            return float_to_vax(values)
+        return np.atleast_1d(np.asarray(values, dtype=np.float32)).reshape(-1).astype(self._f32).tobytes()
+
+
+CODECS = {p: Codec(p) for p in Processor}
+
+
+def codec(processor: Processor | int) -> Codec:
+    return CODECS[Processor(processor)]

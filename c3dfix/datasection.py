@@ -1,0 +1,170 @@
+"""The data section: frame geometry and vectorized decoding of points and analog samples.
+
+Frames are ``P`` point records of four words followed by ``S`` analog samples of ``A``
+channels each, all in one word size (int16 when the scale is positive, real32 when it is
+negative).  Decoding builds one strided view over the whole section for the points and one
+for the analog block and converts each in a single numpy operation (spec §5.1); nothing is
+decoded until a caller asks for it, and nothing is allocated for frames the file does not
+hold (a hostile frame count costs nothing).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from .codecs import Buffer, Codec
+
+BLOCK = 512
+
+
+def block_offset(block: int) -> int:
+    """Byte offset of 1-based block number ``block``."""
+    return (block - 1) * BLOCK
+
+
+def round_up_to_block(offset: int) -> int:
+    return -(-offset // BLOCK) * BLOCK
+
+
+@dataclass(frozen=True)
+class DataGeometry:
+    """Where the frames are and what each holds."""
+
+    start: int                 # byte offset of frame 0
+    point_count: int           # P
+    analog_channels: int       # A
+    samples_per_frame: int     # S
+    float_storage: bool        # real32 words (scale < 0) or int16 words
+    scale: float               # POINT:SCALE as stored (sign included)
+    declared_frames: int       # N from the parameters / header
+    file_size: int
+
+    @property
+    def word_size(self) -> int:
+        return 4 if self.float_storage else 2
+
+    @property
+    def point_words(self) -> int:
+        return 4 * self.point_count
+
+    @property
+    def analog_words(self) -> int:
+        return self.analog_channels * self.samples_per_frame
+
+    @property
+    def frame_size(self) -> int:
+        return (self.point_words + self.analog_words) * self.word_size
+
+    @property
+    def available_frames(self) -> int:
+        """Whole frames the file holds after ``start`` (unbounded by the declared count)."""
+        if self.frame_size == 0:
+            return 0
+        return max(0, self.file_size - self.start) // self.frame_size
+
+    @property
+    def frames(self) -> int:
+        """Frames that are both declared and present: the ones that get decoded."""
+        if self.frame_size == 0:
+            return self.declared_frames
+        return min(self.declared_frames, self.available_frames)
+
+    @property
+    def end(self) -> int:
+        """First byte after the last decoded frame."""
+        return self.start + self.frames * self.frame_size
+
+    @property
+    def expected_end(self) -> int:
+        return self.start + self.declared_frames * self.frame_size
+
+    @property
+    def truncated(self) -> bool:
+        return self.frame_size > 0 and self.declared_frames > self.available_frames
+
+
+@dataclass(frozen=True)
+class PointData:
+    """Decoded point records.
+
+    ``points`` is float32 ``(frames, points, 4)``: x, y, z in file units (integer storage
+    multiplied by the scale) and the residual (low byte of word 4 times ``|scale|``), with
+    -1.0 as residual for points that are not valid (word 4 negative, not a 16-bit value, or
+    NaN coordinates).  ``camera_masks`` is uint8 ``(frames, points)``, bit 0 = camera 1,
+    0 for invalid points.  ``word4`` keeps the integer word 4 (-32768..32767, or a value
+    outside that range when a float word 4 was not a 16-bit integer)."""
+
+    points: np.ndarray
+    camera_masks: np.ndarray
+    word4: np.ndarray
+
+
+def _word4_from_float(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Float word 4 -> (int16 word, is-a-word mask): round toward zero; 32768..65535 is the
+    unsigned reading of the same bits (the 65535.0 invalid marker, spec §5.2)."""
+    with np.errstate(invalid="ignore"):
+        is_word = np.isfinite(values) & (values >= -32768) & (values <= 65535) & (values == np.trunc(values))
+        whole = np.where(is_word, values, 0).astype(np.int32)
+    whole = np.where(whole >= 32768, whole - 65536, whole)
+    return whole.astype(np.int16), is_word
+
+
+def decode_points(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> PointData:
+    frames, count = geometry.frames, geometry.point_count
+    kind = "float32" if geometry.float_storage else "int16"
+    words = codec.strided(buffer, geometry.start, frames, geometry.frame_size, geometry.point_words, kind)
+    words = words.reshape(frames, count, 4)
+    magnitude = np.float32(abs(geometry.scale))
+    if geometry.float_storage:
+        xyz = words[..., :3]
+        word4, is_word = _word4_from_float(words[..., 3])
+    else:
+        xyz = words[..., :3].astype(np.float32) * np.float32(geometry.scale)
+        word4 = words[..., 3]
+        is_word = np.ones(word4.shape, dtype=bool)
+    valid = is_word & (word4 >= 0) & ~np.isnan(xyz).any(axis=-1)
+    points = np.empty((frames, count, 4), dtype=np.float32)
+    points[..., :3] = xyz
+    points[..., 3] = np.where(valid, (word4.astype(np.int32) & 0xFF) * magnitude, np.float32(-1.0))
+    masks = np.where(valid, (word4.astype(np.int32) >> 8) & 0x7F, 0).astype(np.uint8)
+    return PointData(points, masks, word4)
+
+
+@dataclass(frozen=True)
+class AnalogCalibration:
+    """Per-channel OFFSET and SCALE (padded to the channel count) and GEN_SCALE."""
+
+    offsets: np.ndarray
+    scales: np.ndarray
+    gen_scale: float
+    unsigned: bool             # samples are uint16 (ANALOG:FORMAT = UNSIGNED, integer storage)
+
+
+def decode_analog_raw(buffer: Buffer, geometry: DataGeometry, codec: Codec, unsigned: bool) -> np.ndarray:
+    """``(frames * samples_per_frame, channels)`` as stored: int16/uint16 or float32."""
+    frames, channels = geometry.frames, geometry.analog_channels
+    if geometry.float_storage:
+        kind = "float32"
+    else:
+        kind = "uint16" if unsigned else "int16"
+    offset = geometry.start + geometry.point_words * geometry.word_size
+    values = codec.strided(buffer, offset, frames, geometry.frame_size, geometry.analog_words, kind)
+    return values.reshape(frames * geometry.samples_per_frame, channels)
+
+
+def scale_analog(raw: np.ndarray, calibration: AnalogCalibration) -> np.ndarray:
+    """(raw - OFFSET) x SCALE x GEN_SCALE per channel, in float64 (spec §5.3)."""
+    factor = calibration.scales * calibration.gen_scale
+    return (raw.astype(np.float64) - calibration.offsets) * factor
+
+
+def pad(values: Optional[np.ndarray], count: int, fill: float) -> np.ndarray:
+    """``values`` cut or padded with ``fill`` to ``count`` entries (spec V-08)."""
+    out = np.full(count, fill, dtype=np.float64)
+    if values is not None:
+        used = min(count, values.size)
+        out[:used] = values.reshape(-1)[:used]
+    return out

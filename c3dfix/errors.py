@@ -1,0 +1,23 @@
+"""The one exception type for input that cannot be a C3D file at all.
+
+Everything short of that is a quirk and becomes data (a finding), not an exception, so the
+CLI can catch exactly this type, print one line and exit 2.
+"""
+
+from __future__ import annotations
+
+
+class C3DError(Exception):
+    """The input cannot be read as a C3D file; ``offset`` is where the reader gave up."""
+
+    def __init__(self, message: str, offset: int = 0):
+        super().__init__(message)
+        self.message = message
+        self.offset = offset
+
+    def __str__(self) -> str:
+        return f"{self.message} (at byte {self.offset}, 0x{self.offset:x})"
+
+
+class ParameterTypeError(TypeError):
+    """A typed getter was asked for a kind of value the parameter does not store (seed note 14)."""

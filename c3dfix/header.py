@@ -1,0 +1,126 @@
+"""The 512-byte header block: a word map that tiles the block, decompiled and compiled.
+
+Every byte of the header belongs to exactly one named field (reserved words included), so
+`inspect` can show where each value came from and the canonical writer can copy reserved
+words verbatim while rewriting the structural ones (spec §3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .codecs import Codec
+
+HEADER_SIZE = 512
+DATA_FORMAT_KEY = 0x50
+EVENT_LABEL_KEY = 12345
+MAX_EVENTS = 18
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    name: str
+    offset: int
+    size: int
+    kind: str  # u8, u16, i16, f32, f32[18], u8[18], char[18][4], raw
+
+
+FIELDS: tuple[FieldSpec, ...] = (
+    FieldSpec("parameter_block", 0, 1, "u8"),
+    FieldSpec("key", 1, 1, "u8"),
+    FieldSpec("point_count", 2, 2, "u16"),
+    FieldSpec("analog_per_frame", 4, 2, "u16"),
+    FieldSpec("first_frame", 6, 2, "u16"),
+    FieldSpec("last_frame", 8, 2, "u16"),
+    FieldSpec("max_gap", 10, 2, "u16"),
+    FieldSpec("scale", 12, 4, "f32"),
+    FieldSpec("data_start", 16, 2, "u16"),
+    FieldSpec("analog_samples_per_frame", 18, 2, "u16"),
+    FieldSpec("frame_rate", 20, 4, "f32"),
+    FieldSpec("reserved_words_13_147", 24, 270, "raw"),
+    FieldSpec("label_range_key", 294, 2, "u16"),
+    FieldSpec("label_range_block", 296, 2, "u16"),
+    FieldSpec("event_label_key", 298, 2, "u16"),
+    FieldSpec("event_count", 300, 2, "i16"),
+    FieldSpec("reserved_word_152", 302, 2, "raw"),
+    FieldSpec("event_times", 304, 72, "f32[18]"),
+    FieldSpec("event_status", 376, 18, "u8[18]"),
+    FieldSpec("reserved_word_198", 394, 2, "raw"),
+    FieldSpec("event_labels", 396, 72, "char[18][4]"),
+    FieldSpec("reserved_words_235_256", 468, 44, "raw"),
+)
+FIELD_BY_NAME = {spec.name: spec for spec in FIELDS}
+
+
+def _decode(spec: FieldSpec, raw: memoryview, codec: Codec) -> Any:
+    chunk = raw[spec.offset:spec.offset + spec.size]
+    if spec.kind == "u8":
+        return chunk[0]
+    if spec.kind == "u16":
+        return int(codec.uint16(chunk)[0])
+    if spec.kind == "i16":
+        return int(codec.int16(chunk)[0])
+    if spec.kind == "f32":
+        return float(codec.float64(chunk)[0])
+    if spec.kind == "f32[18]":
+        return codec.float64(chunk)
+    if spec.kind == "u8[18]":
+        return np.frombuffer(chunk, dtype=np.uint8).copy()
+    if spec.kind == "char[18][4]":
+        return [bytes(chunk[i:i + 4]) for i in range(0, 72, 4)]
+    return bytes(chunk)
+
+
+def _encode(spec: FieldSpec, value: Any, codec: Codec) -> bytes:
+    if spec.kind == "u8":
+        return bytes([value])
+    if spec.kind in ("u16", "i16"):
+        return codec.encode_int16(value)
+    if spec.kind in ("f32", "f32[18]"):
+        return codec.encode_float32(value)
+    if spec.kind == "u8[18]":
+        return np.asarray(value, dtype=np.uint8).tobytes()
+    if spec.kind == "char[18][4]":
+        return b"".join(value)
+    return bytes(value)
+
+
+@dataclass(eq=False)
+class Header:
+    """Decoded header words; ``raw`` is the block as stored, ``values`` the decoded fields."""
+
+    raw: memoryview
+    values: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def decompile(cls, raw: memoryview, codec: Codec) -> "Header":
+        return cls(raw, {spec.name: _decode(spec, raw, codec) for spec in FIELDS})
+
+    def compile(self, codec: Codec, **changes: Any) -> bytes:
+        """The block rebuilt from the decoded values, with ``changes`` applied."""
+        values = {**self.values, **changes}
+        return b"".join(_encode(spec, values[spec.name], codec) for spec in FIELDS)
+
+    def __getattr__(self, name: str) -> Any:
+        try:
+            return self.__dict__["values"][name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    @property
+    def float_storage(self) -> bool:
+        """Negative scale selects real32 storage of points and analog (spec §5.1)."""
+        return self.values["scale"] < 0
+
+    @property
+    def events(self) -> list[tuple[bytes, float, int]]:
+        """(label bytes, time in seconds, status byte) of the used event slots."""
+        count = max(0, min(self.values["event_count"], MAX_EVENTS))
+        return [(self.values["event_labels"][i], float(self.values["event_times"][i]),
+                 int(self.values["event_status"][i])) for i in range(count)]
+
+    def field_offsets(self) -> list[tuple[str, int, int]]:
+        return [(spec.name, spec.offset, spec.size) for spec in FIELDS]

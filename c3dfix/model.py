@@ -1,0 +1,149 @@
+"""C3DFile: what the reader knows about one file, and where each piece came from.
+
+The object holds the input buffer, the spans that tile it, the header, the groups and
+parameters, the data geometry and the findings.  Point and analog arrays are decoded on
+first access and cached; decoding never changes the spans, so ``to_bytes()`` of a file
+that was only read reproduces the input exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Optional
+
+import numpy as np
+
+from .chain import ChainResult
+from .codecs import Codec, Processor
+from .datasection import (AnalogCalibration, DataGeometry, PointData, decode_analog_raw, decode_points,
+                          scale_analog)
+from .findings import Finding
+from .geometry import overflow_family
+from .header import Header
+from .layout import SpanLike, join
+from .parameters import Group, GroupTable, Parameter
+
+
+@dataclass(eq=False)
+class C3DFile:
+    buffer: memoryview
+    processor: Processor
+    codec: Codec
+    header: Header
+    parameter_offset: int
+    chain: ChainResult
+    groups: GroupTable
+    parameters: list[Parameter]
+    geometry: Optional[DataGeometry]
+    calibration: AnalogCalibration
+    spans: list[SpanLike]
+    findings: list[Finding] = field(default_factory=list)
+    source: Optional[str] = None
+
+    def __repr__(self) -> str:
+        name = self.source or f"<{self.size} bytes>"
+        return (f"<C3DFile {name} {self.processor.label} {self.frame_count} frames, "
+                f"{self.point_count} points, {self.analog_channels} analog channels>")
+
+    @property
+    def size(self) -> int:
+        return len(self.buffer)
+
+    # parameters ---------------------------------------------------------------
+    def __getitem__(self, key: str) -> Parameter:
+        """``f["POINT:RATE"]``: the parameter by group and name (see :mod:`c3dfix.parameters`)."""
+        group, _, name = key.partition(":")
+        if not name:
+            raise KeyError(f"{key!r}: use GROUP:PARAMETER")
+        return self.groups[group][name]
+
+    def get(self, key: str) -> Optional[Parameter]:
+        try:
+            return self[key]
+        except KeyError:
+            return None
+
+    def group(self, name: str) -> Group:
+        return self.groups[name]
+
+    # data section -------------------------------------------------------------
+    @property
+    def frame_count(self) -> int:
+        """Frames decoded: declared and present in the file."""
+        return self.geometry.frames if self.geometry else 0
+
+    @property
+    def point_count(self) -> int:
+        return self.geometry.point_count if self.geometry else 0
+
+    @property
+    def analog_channels(self) -> int:
+        return self.geometry.analog_channels if self.geometry else 0
+
+    @property
+    def samples_per_frame(self) -> int:
+        return self.geometry.samples_per_frame if self.geometry else 0
+
+    @property
+    def point_rate(self) -> float:
+        rate = self.get("POINT:RATE")
+        return rate.float_value() if rate is not None and not rate.is_char else self.header.frame_rate
+
+    @property
+    def analog_rate(self) -> float:
+        rate = self.get("ANALOG:RATE")
+        if rate is not None and not rate.is_char:
+            return rate.float_value()
+        return self.point_rate * self.samples_per_frame
+
+    @cached_property
+    def _point_data(self) -> PointData:
+        geometry = self._geometry_or_empty()
+        return decode_points(self.buffer, geometry, self.codec)
+
+    def _geometry_or_empty(self) -> DataGeometry:
+        if self.geometry is not None:
+            return self.geometry
+        return DataGeometry(start=0, point_count=0, analog_channels=0, samples_per_frame=0, float_storage=False,
+                            scale=1.0, declared_frames=0, file_size=self.size)
+
+    @property
+    def points(self) -> np.ndarray:
+        """float32 ``(frames, points, 4)``: x, y, z, residual (-1 = invalid); see PointData."""
+        return self._point_data.points
+
+    @property
+    def camera_masks(self) -> np.ndarray:
+        """uint8 ``(frames, points)``: bit 0 = camera 1 (0 for invalid points)."""
+        return self._point_data.camera_masks
+
+    @cached_property
+    def analog_raw(self) -> np.ndarray:
+        """``(frames * samples_per_frame, channels)`` as stored: int16, uint16 or float32."""
+        return decode_analog_raw(self.buffer, self._geometry_or_empty(), self.codec, self.calibration.unsigned)
+
+    @cached_property
+    def analog(self) -> np.ndarray:
+        """float64 ``(frames * samples_per_frame, channels)``: (raw - OFFSET) x SCALE x GEN_SCALE."""
+        return scale_analog(self.analog_raw, self.calibration)
+
+    # labels -------------------------------------------------------------------
+    def _labels(self, group: str, count: int) -> list[str]:
+        labels = [s for parameter in overflow_family(self.groups, group, "LABELS") if parameter.is_char
+                  for s in parameter.strings()]
+        return labels[:count] + [f"{group[0]}{i + 1:03d}" for i in range(len(labels), count)]
+
+    @property
+    def point_labels(self) -> list[str]:
+        """POINT:LABELS (+ LABELS2 ...) for the points in the frames; missing ones named P001 ..."""
+        return self._labels("POINT", self.point_count)
+
+    @property
+    def analog_labels(self) -> list[str]:
+        return self._labels("ANALOG", self.analog_channels)
+
+    # writing ------------------------------------------------------------------
+    def to_bytes(self) -> bytes:
+        """The file as spans re-emitted in order: byte-identical to the input when unmodified."""
+        return join(self.spans)

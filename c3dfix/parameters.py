@@ -1,0 +1,279 @@
+"""Groups and parameters: the semantic view over records, decoded lazily.
+
+Values are decoded from the record's raw bytes only when asked for, in one place, and the
+raw bytes are never replaced (pydicom's rule).  Lookups are by name, never by ID, because
+IDs may change between saves (seed note 11).  Where a file repeats a name, every record is
+kept and the lookup rule is explicit:
+
+* a name is matched exactly first, then by its *key* (ASCII upper-cased, trailing spaces
+  and NULs removed); the key is for lookup only and is never written back;
+* a repeated parameter name in one group resolves to the **last** record (as ezc3d and
+  C3D.jl do); :meth:`ParameterTable.all` returns every one in file order;
+* a repeated group name (Vicon's two PROCESSING groups) resolves to a merged view of all
+  groups of that name, their parameters in file order, so the last-wins rule still holds.
+"""
+
+from __future__ import annotations
+
+from typing import Generic, Iterator, Optional, TypeVar, Union
+
+import numpy as np
+
+from .codecs import Codec
+from .errors import ParameterTypeError
+from .records import (TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, TYPE_NAMES, GroupRecord,
+                      ParameterRecord)
+
+
+def name_key(name: Union[str, bytes]) -> str:
+    """The lookup key of a name: ASCII upper-case, trailing blanks and NULs dropped."""
+    if isinstance(name, bytes):
+        name = name.decode("latin-1")
+    return name.rstrip(" \0").upper()
+
+
+def decode_text(raw: bytes) -> str:
+    """Text for display: UTF-8 where valid, else Latin-1 (spec V-07); the bytes stay as stored."""
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return raw.decode("latin-1")
+
+
+class Parameter:
+    """One parameter record seen as a value with a type, dimensions and a description."""
+
+    def __init__(self, record: ParameterRecord, codec: Codec):
+        self.record = record
+        self.codec = codec
+        self.group: Optional[Group] = None
+
+    def __repr__(self) -> str:
+        group = self.group.name if self.group else "?"
+        return f"<Parameter {group}:{self.name} {self.type_name}{list(self.dimensions)} @{self.record.offset}>"
+
+    # structure ----------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return self.record.name.decode("latin-1")
+
+    @property
+    def type_code(self) -> int:
+        return self.record.type_code
+
+    @property
+    def type_name(self) -> str:
+        return TYPE_NAMES[self.record.type_code]
+
+    @property
+    def dimensions(self) -> tuple[int, ...]:
+        return self.record.dimensions
+
+    @property
+    def locked(self) -> bool:
+        return self.record.locked
+
+    @property
+    def description(self) -> str:
+        return decode_text(self.record.description)
+
+    @property
+    def is_char(self) -> bool:
+        return self.type_code == TYPE_CHAR
+
+    # values -------------------------------------------------------------------
+    def _numeric(self, unsigned: bool = False, exact: bool = False) -> np.ndarray:
+        data = self.record.data
+        if self.type_code == TYPE_BYTE:
+            flat = np.frombuffer(data, dtype=np.uint8 if unsigned else np.int8)
+        elif self.type_code == TYPE_INT16:
+            flat = self.codec.uint16(data) if unsigned else self.codec.int16(data)
+        elif self.type_code == TYPE_FLOAT:
+            flat = self.codec.float64(data) if exact else self.codec.float32(data)
+        else:
+            raise ParameterTypeError(f"{self} stores characters, not numbers")
+        return flat
+
+    def _shaped(self, flat: np.ndarray) -> np.ndarray:
+        return flat.reshape(self.dimensions, order="F") if self.dimensions else flat.reshape(())
+
+    @property
+    def value(self) -> Union[np.ndarray, str, list[str]]:
+        """Numbers as an array shaped by the stored dimensions (FORTRAN order, seed note 4);
+        characters as one string (0 or 1 dimension) or a flat list of strings (the first
+        dimension is the string length)."""
+        if self.is_char:
+            strings = self.strings()
+            return strings[0] if len(self.dimensions) <= 1 else strings
+        return self._shaped(self._numeric())
+
+    def raw_strings(self) -> list[bytes]:
+        """The fixed-width strings of a char parameter, padding included."""
+        if not self.is_char:
+            raise ParameterTypeError(f"{self} is {self.type_name}, not char")
+        data = bytes(self.record.data)
+        if len(self.dimensions) <= 1:
+            return [data]
+        width = self.dimensions[0]
+        count = int(np.prod(self.dimensions[1:]))
+        return [data[i * width:(i + 1) * width] for i in range(count)]
+
+    def strings(self) -> list[str]:
+        """Strings decoded for display, trailing spaces and NULs removed."""
+        return [decode_text(raw).rstrip(" \0") for raw in self.raw_strings()]
+
+    def string(self) -> str:
+        strings = self.strings()
+        if len(strings) != 1:
+            raise ParameterTypeError(f"{self} holds {len(strings)} strings, not one")
+        return strings[0]
+
+    def floats(self) -> np.ndarray:
+        """Every element as float64, from any numeric type (reals decoded exactly)."""
+        return self._numeric(exact=True).astype(np.float64)
+
+    def float_value(self) -> float:
+        return float(self._single(self.floats()))
+
+    def ints(self, unsigned: bool = False) -> np.ndarray:
+        """Every element as int64; reals only when they are integral (spec V-05)."""
+        if self.type_code == TYPE_FLOAT:
+            values = self.floats()
+            if not np.all(np.isfinite(values) & (values == np.round(values))):
+                raise ParameterTypeError(f"{self} stores non-integral reals")
+            return values.astype(np.int64)
+        return self._numeric(unsigned=unsigned).astype(np.int64)
+
+    def int_value(self, unsigned: bool = False) -> int:
+        return int(self._single(self.ints(unsigned)))
+
+    def _single(self, values: np.ndarray):
+        if values.size < 1:
+            raise ParameterTypeError(f"{self} is empty")
+        return values.reshape(-1)[0]
+
+
+class Group:
+    """A group record (or, for parameters whose group record is missing, a synthetic one)."""
+
+    def __init__(self, record: Optional[GroupRecord], group_id: int, codec: Codec):
+        self.record = record
+        self.id = group_id
+        self.codec = codec
+        self.params: ParameterTable = ParameterTable()
+
+    def __repr__(self) -> str:
+        where = f"@{self.record.offset}" if self.record else "synthetic"
+        return f"<Group {self.name} id={self.id} {len(self.params)} params {where}>"
+
+    @property
+    def synthetic(self) -> bool:
+        return self.record is None
+
+    @property
+    def name(self) -> str:
+        if self.record is None:
+            return f"<orphans of group id {self.id}>"
+        return self.record.name.decode("latin-1")
+
+    @property
+    def locked(self) -> bool:
+        return bool(self.record and self.record.locked)
+
+    @property
+    def description(self) -> str:
+        return decode_text(self.record.description) if self.record else ""
+
+    def __getitem__(self, name: str) -> Parameter:
+        return self.params[name]
+
+    def get(self, name: str) -> Optional[Parameter]:
+        return self.params.get(name)
+
+
+T = TypeVar("T", Parameter, Group)
+
+
+class _NamedTable(Generic[T]):
+    """Items in file order, looked up by exact name, then by :func:`name_key`."""
+
+    def __init__(self) -> None:
+        self._items: list[T] = []
+
+    def append(self, item: T) -> None:
+        self._items.append(item)
+
+    def __iter__(self) -> Iterator[T]:
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __contains__(self, name: str) -> bool:
+        return bool(self.all(name))
+
+    def all(self, name: str) -> list[T]:
+        """Every item of that name, in file order: exact matches, else key matches."""
+        exact = [item for item in self._items if item.name == name]
+        return exact or [item for item in self._items if name_key(item.name) == name_key(name)]
+
+    def names(self) -> list[str]:
+        return [item.name for item in self._items]
+
+
+class ParameterTable(_NamedTable[Parameter]):
+    def __getitem__(self, name: str) -> Parameter:
+        found = self.all(name)
+        if not found:
+            raise KeyError(name)
+        return found[-1]
+
+    def get(self, name: str) -> Optional[Parameter]:
+        found = self.all(name)
+        return found[-1] if found else None
+
+
+class GroupTable(_NamedTable[Group]):
+    def __getitem__(self, name: str) -> Group:
+        found = self.all(name)
+        if not found:
+            raise KeyError(name)
+        if len(found) == 1:
+            return found[0]
+        merged = Group(found[0].record, found[0].id, found[0].codec)
+        for group in found:
+            for parameter in group.params:
+                merged.params.append(parameter)
+        return merged
+
+    def get(self, name: str) -> Optional[Group]:
+        return self[name] if name in self else None
+
+
+def build_groups(records: list, codec: Codec) -> tuple[GroupTable, list[Parameter]]:
+    """Attach parameters to groups by ID, in two passes because parameters may come first
+    (seed note 7).  With duplicate group IDs a parameter joins the nearest preceding group
+    record of its ID (spec N-06); a parameter with no group record joins a synthetic group."""
+    groups = GroupTable()
+    by_id: dict[int, list[Group]] = {}
+    for record in records:
+        if isinstance(record, GroupRecord):
+            group = Group(record, record.id, codec)
+            groups.append(group)
+            by_id.setdefault(record.id, []).append(group)
+    parameters = []
+    for record in records:
+        if not isinstance(record, ParameterRecord):
+            continue
+        parameter = Parameter(record, codec)
+        candidates = by_id.get(record.group_id)
+        if not candidates:
+            synthetic = Group(None, record.group_id, codec)
+            groups.append(synthetic)
+            candidates = by_id[record.group_id] = [synthetic]
+        preceding = [g for g in candidates if g.record is None or g.record.offset < record.offset]
+        group = preceding[-1] if preceding else candidates[0]
+        parameter.group = group
+        group.params.append(parameter)
+        parameters.append(parameter)
+    return groups, parameters

@@ -1,0 +1,226 @@
+"""Group and parameter records of the parameter section: decompile and compile, side by side.
+
+A record keeps every field as it was stored (signed name-length byte, signed id byte, raw
+name, raw next-offset, type, dimensions, raw data, description length and raw description)
+together with the absolute offset of the record, so that lossless output re-emits ``raw``
+and the canonical writer re-compiles from the fields.  Nothing here decodes values or text:
+that happens lazily, on request, in :mod:`c3dfix.parameters`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import prod
+from typing import ClassVar, Optional
+
+from .codecs import Codec
+from .layout import SpanKind, SpanLike
+
+TYPE_CHAR, TYPE_BYTE, TYPE_INT16, TYPE_FLOAT = -1, 1, 2, 4
+VALID_TYPES = (TYPE_CHAR, TYPE_BYTE, TYPE_INT16, TYPE_FLOAT)
+TYPE_NAMES = {TYPE_CHAR: "char", TYPE_BYTE: "byte", TYPE_INT16: "int16", TYPE_FLOAT: "float"}
+MAX_DIMENSIONS = 7
+
+
+class RecordError(Exception):
+    """A record cannot be decompiled at this position; used by the chain walker, never public."""
+
+    def __init__(self, message: str, offset: int):
+        super().__init__(message)
+        self.offset = offset
+
+
+def _int8(byte: int) -> int:
+    return byte - 256 if byte > 127 else byte
+
+
+def _uint8(value: int) -> int:
+    return value & 0xFF
+
+
+@dataclass(frozen=True, eq=False)
+class _Prefix:
+    name_length: int       # signed: negative means locked
+    group_id: int          # signed: negative for groups, positive for parameters
+    name: bytes
+    next_field_offset: int  # absolute offset of the 16-bit next-offset field
+    next_offset: int       # unsigned distance from the field itself to the next record; 0 = last
+
+
+def _decompile_prefix(buf: memoryview, pos: int, bound: int, codec: Codec) -> _Prefix:
+    if pos + 2 > bound:
+        raise RecordError("record header runs past the end of the section", pos)
+    name_length, group_id = _int8(buf[pos]), _int8(buf[pos + 1])
+    if name_length == 0 or group_id == 0:
+        raise RecordError("zero name length or zero id", pos)
+    field = pos + 2 + abs(name_length)
+    if field + 2 > bound:
+        raise RecordError("name runs past the end of the section", pos)
+    return _Prefix(name_length, group_id, bytes(buf[pos + 2:field]), field, codec.uint16_at(buf, field))
+
+
+def _finish_record(cls, buf: memoryview, pos: int, bound: int, prefix: _Prefix, body: int,
+                   description_end: Optional[int], **fields):
+    """Read the description that ends every record and build the record of type ``cls``."""
+    if description_end is None:
+        if body + 1 > bound:
+            raise RecordError("description length byte past the end of the section", body)
+        length = buf[body]
+        end = body + 1 + length
+        if end > bound:
+            raise RecordError("description runs past the end of the section", body)
+        description, description_length = bytes(buf[body + 1:end]), length
+    else:
+        if not body <= description_end <= bound:
+            raise RecordError("description end outside the record", body)
+        end = description_end
+        description, description_length = bytes(buf[body:end]), None
+    return cls(offset=pos, raw=buf[pos:end], name_length=prefix.name_length, group_id=prefix.group_id,
+               name=prefix.name, next_field_offset=prefix.next_field_offset, next_offset=prefix.next_offset,
+               description_length=description_length, description=description, **fields)
+
+
+class Record(SpanLike):
+    """Fields shared by group and parameter records."""
+
+    name_length: int
+    group_id: int
+    name: bytes
+    next_field_offset: int
+    next_offset: int
+    description: bytes
+    description_length: Optional[int]
+
+    @property
+    def locked(self) -> bool:
+        return self.name_length < 0
+
+    @property
+    def next_target(self) -> Optional[int]:
+        """Absolute offset the next-offset points to, None for the last record (next = 0)."""
+        return None if self.next_offset == 0 else self.next_field_offset + self.next_offset
+
+    @property
+    def has_description_length(self) -> bool:
+        return self.description_length is not None
+
+    def _compile_prefix(self, codec: Codec, next_offset: int) -> bytes:
+        return bytes([_uint8(self.name_length), _uint8(self.group_id)]) + self.name + codec.encode_int16(next_offset)
+
+    def _compile_description(self) -> bytes:
+        return bytes([len(self.description)]) + self.description
+
+    def compile(self, codec: Codec, next_offset: Optional[int] = None) -> bytes:
+        """The record's bytes rebuilt from its fields in ``codec``'s format.
+
+        ``next_offset`` defaults to the record's natural length after its name, so that
+        records compiled one after the other chain contiguously; a missing description
+        length byte is written, because a compiled record is a well-formed one."""
+        raise NotImplementedError
+
+    def compiled_length(self) -> int:
+        raise NotImplementedError
+
+
+@dataclass(frozen=True, eq=False)
+class GroupRecord(Record):
+    kind: ClassVar[str] = SpanKind.GROUP
+    offset: int
+    raw: memoryview
+    name_length: int
+    group_id: int
+    name: bytes
+    next_field_offset: int
+    next_offset: int
+    description_length: Optional[int]
+    description: bytes
+
+    @property
+    def id(self) -> int:
+        """The group's positive ID (the record stores it negated)."""
+        return -self.group_id
+
+    @classmethod
+    def decompile(cls, buf: memoryview, pos: int, bound: int, codec: Codec,
+                  description_end: Optional[int] = None) -> "GroupRecord":
+        """Decompile a group record at ``pos``; with ``description_end`` the description is
+        taken as the bytes up to that offset, without a length byte (quirk P-09)."""
+        prefix = _decompile_prefix(buf, pos, bound, codec)
+        if prefix.group_id > 0:
+            raise RecordError("not a group record", pos)
+        body = prefix.next_field_offset + 2
+        return _finish_record(cls, buf, pos, bound, prefix, body, description_end)
+
+    def compiled_length(self) -> int:
+        return 2 + len(self.name) + 2 + 1 + len(self.description)
+
+    def compile(self, codec: Codec, next_offset: Optional[int] = None) -> bytes:
+        if next_offset is None:
+            next_offset = self.compiled_length() - 2 - len(self.name)
+        return self._compile_prefix(codec, next_offset) + self._compile_description()
+
+
+@dataclass(frozen=True, eq=False)
+class ParameterRecord(Record):
+    kind: ClassVar[str] = SpanKind.PARAMETER
+    offset: int
+    raw: memoryview
+    name_length: int
+    group_id: int
+    name: bytes
+    next_field_offset: int
+    next_offset: int
+    description_length: Optional[int]
+    description: bytes
+    type_code: int
+    dimensions: tuple[int, ...]
+    data_offset: int
+    data: memoryview
+
+    @property
+    def element_size(self) -> int:
+        return abs(self.type_code)
+
+    @property
+    def element_count(self) -> int:
+        return prod(self.dimensions)
+
+    @classmethod
+    def decompile(cls, buf: memoryview, pos: int, bound: int, codec: Codec,
+                  description_end: Optional[int] = None) -> "ParameterRecord":
+        prefix = _decompile_prefix(buf, pos, bound, codec)
+        if prefix.group_id < 0:
+            raise RecordError("not a parameter record", pos)
+        at = prefix.next_field_offset + 2
+        if at + 2 > bound:
+            raise RecordError("type and dimension count past the end of the section", at)
+        type_code, ndim = _int8(buf[at]), buf[at + 1]
+        if type_code not in VALID_TYPES:
+            raise RecordError(f"invalid parameter type {type_code}", at)
+        if ndim > MAX_DIMENSIONS:
+            raise RecordError(f"{ndim} dimensions (at most {MAX_DIMENSIONS})", at + 1)
+        at += 2
+        if at + ndim > bound:
+            raise RecordError("dimensions past the end of the section", at)
+        dimensions = tuple(buf[at:at + ndim])
+        at += ndim
+        data_end = at + abs(type_code) * prod(dimensions)
+        if data_end > bound:
+            raise RecordError("parameter data runs past the end of the section", at)
+        return _finish_record(cls, buf, pos, bound, prefix, data_end, description_end,
+                              type_code=type_code, dimensions=dimensions, data_offset=at,
+                              data=buf[at:data_end])
+
+    def compiled_length(self) -> int:
+        return 2 + len(self.name) + 2 + 2 + len(self.dimensions) + len(self.data) + 1 + len(self.description)
+
+    def compile(self, codec: Codec, next_offset: Optional[int] = None, data: Optional[bytes] = None) -> bytes:
+        """``data`` replaces the stored value bytes (already in ``codec``'s format), e.g. after
+        a processor conversion; by default the raw bytes are copied unchanged."""
+        if next_offset is None:
+            next_offset = self.compiled_length() - 2 - len(self.name)
+        value = bytes(self.data) if data is None else data
+        if len(value) != len(self.data):
+            raise ValueError("replacement data must keep the parameter's size")
+        return (self._compile_prefix(codec, next_offset) + bytes([_uint8(self.type_code), len(self.dimensions)])
+                + bytes(self.dimensions) + value + self._compile_description())
