@@ -2,28 +2,21 @@
 
 The walk follows each record's next-offset, bounded by ``bound`` (the start of the data
 section when it lies beyond the parameter block, else the end of the file).  Where a
-pointer disagrees with the record's natural end the walker applies the bridges that real
-files need (spec §7.2 step 5), each reported as a finding:
-
-* the pointer lands beyond the natural end on a plausible record: the bytes in between are
-  slack (P-10);
-* the pointer lands short, inside the record, on a plausible record: the description was
-  written without its length byte (P-09);
-* the pointer is implausible but its byte-swapped value, or the natural end itself, leads
-  on (P-07).
-
-Anything else ends the walk; the caller keeps the bytes after it as an opaque gap.  The
-position only ever moves forward, so the walk cannot loop.
+pointer does not land on the record's natural end, the walker asks each *bridge* in turn
+(supplied by :mod:`c3dfix.rules.chain`, which knows the quirks real files have) where the
+chain goes on; when no bridge knows, the walk stops and says where and why, and the caller
+keeps the rest as an opaque gap or resynchronises.  The position only ever moves forward,
+so a walk cannot loop.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional, Union
+from typing import Callable, Optional, Sequence, Union
 
 from .codecs import Codec
-from .findings import Finding, Severity
-from .layout import GapReason, Span, gap
+from .findings import Finding
+from .layout import Span
 from .records import GroupRecord, ParameterRecord, RecordError
 
 AnyRecord = Union[GroupRecord, ParameterRecord]
@@ -34,20 +27,52 @@ class ChainEnd:
     TERMINATOR = "zero_name_length"
     ZERO_ID = "zero_id"
     BOUND = "section_bound"
-    BROKEN = "broken"
+    UNPARSEABLE = "unparseable_record"
+    BROKEN = "broken_pointer"
+
+
+@dataclass
+class Walk:
+    """The state a bridge sees: the buffer, the bound, the codec and where to report."""
+
+    buffer: memoryview
+    bound: int
+    codec: Codec
+    findings: list[Finding] = field(default_factory=list)
+    slack: list[Span] = field(default_factory=list)
+
+
+# A bridge gets the walk, a record whose pointer misses its natural end, and the pointer's
+# target; it returns the (possibly re-read) record and where the chain continues, or None.
+Bridge = Callable[[Walk, AnyRecord, int], Optional[tuple[AnyRecord, int]]]
 
 
 @dataclass
 class ChainResult:
     records: list[AnyRecord] = field(default_factory=list)
     slack: list[Span] = field(default_factory=list)
+    start: int = 0
     end: int = 0          # first byte after the last record (or slack) that belongs to the chain
     ended_by: str = ChainEnd.BOUND
+    stop_offset: int = 0  # where the walk stopped
+    stop_detail: str = ""
     findings: list[Finding] = field(default_factory=list)
 
     def spans(self) -> list:
         """Records and slack in file order."""
         return sorted([*self.records, *self.slack], key=lambda span: span.offset)
+
+    @property
+    def broken(self) -> bool:
+        return self.ended_by in (ChainEnd.UNPARSEABLE, ChainEnd.BROKEN)
+
+    def extend(self, other: "ChainResult", skipped: Optional[Span]) -> None:
+        """Append a chain found further on (after resynchronising), with the bytes skipped."""
+        self.records.extend(other.records)
+        self.slack.extend(([skipped] if skipped is not None else []) + other.slack)
+        self.findings.extend(other.findings)
+        self.end, self.ended_by = other.end, other.ended_by
+        self.stop_offset, self.stop_detail = other.stop_offset, other.stop_detail
 
 
 def decompile_record(buf: memoryview, pos: int, bound: int, codec: Codec,
@@ -56,8 +81,8 @@ def decompile_record(buf: memoryview, pos: int, bound: int, codec: Codec,
     return kind.decompile(buf, pos, bound, codec, description_end)
 
 
-def _printable(name: bytes) -> bool:
-    return all(0x20 <= byte < 0x7F or byte >= 0x80 for byte in name)
+def printable(text: bytes) -> bool:
+    return all(0x20 <= byte < 0x7F or byte >= 0x80 for byte in text)
 
 
 def plausible_record_at(buf: memoryview, pos: int, bound: int, codec: Codec) -> bool:
@@ -70,23 +95,18 @@ def plausible_record_at(buf: memoryview, pos: int, bound: int, codec: Codec) -> 
     if buf[pos] == 0:
         return True
     try:
-        return _printable(decompile_record(buf, pos, bound, codec).name)
+        return printable(decompile_record(buf, pos, bound, codec).name)
     except RecordError:
         return False
 
 
-def _body_end(record: AnyRecord) -> int:
-    """Where the description (length byte included) of ``record`` starts."""
-    if isinstance(record, ParameterRecord):
-        return record.data_offset + len(record.data)
-    return record.next_field_offset + 2
-
-
-def walk_chain(buf: memoryview, start: int, bound: int, codec: Codec) -> ChainResult:
+def walk_chain(buf: memoryview, start: int, bound: int, codec: Codec, bridges: Sequence[Bridge] = ()) -> ChainResult:
     """Walk records from ``start`` (the first byte after the 4-byte parameter header)."""
-    result = ChainResult(end=start)
+    walk = Walk(buf, bound, codec)
+    result = ChainResult(start=start, end=start)
     pos = start
     while True:
+        result.stop_offset = pos
         if pos >= bound:
             result.ended_by = ChainEnd.BOUND
             break
@@ -99,59 +119,28 @@ def walk_chain(buf: memoryview, start: int, bound: int, codec: Codec) -> ChainRe
         try:
             record = decompile_record(buf, pos, bound, codec)
         except RecordError as error:
-            result.ended_by = ChainEnd.BROKEN
-            result.findings.append(Finding("CHAIN_UNPARSEABLE_RECORD", Severity.ERROR, error.offset,
-                                           f"record at {pos} cannot be read: {error}",
-                                           "chain ends here; the rest is kept as an opaque gap"))
+            result.ended_by, result.stop_offset, result.stop_detail = ChainEnd.UNPARSEABLE, error.offset, str(error)
             break
+        result.records.append(record)
         target = record.next_target
         if target is None:
-            result.records.append(record)
             pos = record.end
             result.ended_by = ChainEnd.NEXT_ZERO
             break
-        record, pos = _follow(buf, record, target, bound, codec, result)
-        result.records.append(record)
-        if pos is None:
-            result.ended_by = ChainEnd.BROKEN
+        if target == record.end:
+            pos = target
+            continue
+        for bridge in bridges:
+            bridged = bridge(walk, record, target)
+            if bridged is not None:
+                result.records[-1], pos = bridged
+                break
+        else:
             pos = record.end
+            result.ended_by, result.stop_offset = ChainEnd.BROKEN, record.next_field_offset
+            result.stop_detail = (f"{record.name.decode('latin-1')} points to {target}; neither there nor at "
+                                  f"its end ({record.end}) does a record follow")
             break
     result.end = pos
+    result.slack, result.findings = walk.slack, walk.findings
     return result
-
-
-def _follow(buf: memoryview, record: AnyRecord, target: int, bound: int, codec: Codec,
-            result: ChainResult) -> tuple[AnyRecord, Optional[int]]:
-    """Decide where the chain goes after ``record``; returns the (possibly re-read) record
-    and the next position, or None when the chain cannot be followed."""
-    natural = record.end
-    name = record.name.decode("latin-1")
-    if target == natural:
-        return record, target
-    if natural < target <= bound and plausible_record_at(buf, target, bound, codec):
-        result.slack.append(gap(buf, natural, target, GapReason.SLACK))
-        result.findings.append(Finding("RECORD_SLACK", Severity.INFO, natural,
-                                       f"{target - natural} bytes between the end of {name} and its next record",
-                                       "kept as slack"))
-        return record, target
-    if record.offset + 2 < target < natural and _body_end(record) <= target \
-            and _printable(bytes(buf[_body_end(record):target])) \
-            and plausible_record_at(buf, target, bound, codec):
-        reread = type(record).decompile(buf, record.offset, bound, codec, description_end=target)
-        result.findings.append(Finding("DESCRIPTION_LENGTH_MISSING", Severity.WARNING, _body_end(record),
-                                       f"{name} has no description length byte; its pointer ends the record "
-                                       f"{natural - target} bytes early",
-                                       "description taken as the bytes up to the pointer"))
-        return reread, target
-    swapped = ((record.next_offset & 0xFF) << 8) | (record.next_offset >> 8)
-    if record.next_field_offset + swapped == natural or plausible_record_at(buf, natural, bound, codec):
-        how = "byte-swapped" if record.next_field_offset + swapped == natural else "unusable"
-        result.findings.append(Finding("NEXT_OFFSET_BAD", Severity.WARNING, record.next_field_offset,
-                                       f"{name} has a {how} next-offset {record.next_offset} "
-                                       f"(points to {target}, record ends at {natural})",
-                                       "continued at the record's natural end"))
-        return record, natural
-    result.findings.append(Finding("CHAIN_BROKEN", Severity.ERROR, record.next_field_offset,
-                                   f"{name} points to {target}; neither there nor at its end ({natural}) "
-                                   f"does a record follow", "chain ends here; the rest is kept as an opaque gap"))
-    return record, None

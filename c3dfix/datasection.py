@@ -94,12 +94,16 @@ class PointData:
     multiplied by the scale) and the residual (low byte of word 4 times ``|scale|``), with
     -1.0 as residual for points that are not valid (word 4 negative, not a 16-bit value, or
     NaN coordinates).  ``camera_masks`` is uint8 ``(frames, points)``, bit 0 = camera 1,
-    0 for invalid points.  ``word4`` keeps the integer word 4 (-32768..32767, or a value
-    outside that range when a float word 4 was not a 16-bit integer)."""
+    0 for invalid points.  ``word4`` keeps the integer word 4 and ``word4_kind`` how a float
+    word 4 was read."""
 
     points: np.ndarray
     camera_masks: np.ndarray
     word4: np.ndarray
+    word4_kind: np.ndarray  # int8 (frames, points): one of the WORD4_* values below
+
+
+WORD4_PLAIN, WORD4_UNSIGNED, WORD4_HALVES, WORD4_NOT_A_WORD = 0, 1, 2, 3
 
 
 def _word4_from_float(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -112,6 +116,13 @@ def _word4_from_float(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return whole.astype(np.int16), is_word
 
 
+def _word4_halves(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> np.ndarray:
+    """Each point's word-4 float read as its two 16-bit halves, ``(frames, points, 2)``."""
+    words = codec.strided(buffer, geometry.start, geometry.frames, geometry.frame_size, 8 * geometry.point_count,
+                          "int16")
+    return words.reshape(geometry.frames, geometry.point_count, 8)[..., 6:8]
+
+
 def decode_points(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> PointData:
     frames, count = geometry.frames, geometry.point_count
     kind = "float32" if geometry.float_storage else "int16"
@@ -121,16 +132,27 @@ def decode_points(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> Point
     if geometry.float_storage:
         xyz = words[..., :3]
         word4, is_word = _word4_from_float(words[..., 3])
+        kind = np.where(is_word & (words[..., 3] >= 32768), WORD4_UNSIGNED, WORD4_PLAIN).astype(np.int8)
+        if not is_word.all():
+            # a value that is no 16-bit integer but whose two halves are equal was written as
+            # two int16 words instead of a float (D-06): the half is the word
+            halves = _word4_halves(buffer, geometry, codec)
+            as_halves = ~is_word & (halves[..., 0] == halves[..., 1])
+            word4 = np.where(as_halves, halves[..., 0], word4)
+            kind[as_halves] = WORD4_HALVES
+            is_word = is_word | as_halves
+            kind[~is_word] = WORD4_NOT_A_WORD
     else:
         xyz = words[..., :3].astype(np.float32) * np.float32(geometry.scale)
         word4 = words[..., 3]
         is_word = np.ones(word4.shape, dtype=bool)
+        kind = np.zeros(word4.shape, dtype=np.int8)
     valid = is_word & (word4 >= 0) & ~np.isnan(xyz).any(axis=-1)
     points = np.empty((frames, count, 4), dtype=np.float32)
     points[..., :3] = xyz
     points[..., 3] = np.where(valid, (word4.astype(np.int32) & 0xFF) * magnitude, np.float32(-1.0))
     masks = np.where(valid, (word4.astype(np.int32) >> 8) & 0x7F, 0).astype(np.uint8)
-    return PointData(points, masks, word4)
+    return PointData(points, masks, word4, kind)
 
 
 @dataclass(frozen=True)

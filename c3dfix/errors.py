@@ -21,3 +21,11 @@ class C3DError(Exception):
 
 class ParameterTypeError(TypeError):
     """A typed getter was asked for a kind of value the parameter does not store (seed note 14)."""
+
+
+class StrictModeError(C3DError):
+    """Raised by ``read(..., strict=True)`` for the first warning-or-worse finding."""
+
+    def __init__(self, finding):
+        super().__init__(f"strict mode: {finding.code}: {finding.message}", finding.offset)
+        self.finding = finding

@@ -8,6 +8,7 @@ that was only read reproduces the input exactly.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Optional
@@ -18,11 +19,22 @@ from .chain import ChainResult
 from .codecs import Codec, Processor
 from .datasection import (AnalogCalibration, DataGeometry, PointData, decode_analog_raw, decode_points,
                           scale_analog)
-from .findings import Finding
-from .geometry import overflow_family
+from .errors import StrictModeError
+from .findings import Finding, Severity
+from .calibration import overflow_family
 from .header import Header
 from .layout import SpanLike, join
 from .parameters import Group, GroupTable, Parameter
+from .rules.data import check_frames
+
+
+def digest_arrays(*arrays: np.ndarray) -> str:
+    """sha256 over the dtype, shape and bytes of each array, in order."""
+    digest = hashlib.sha256()
+    for array in arrays:
+        digest.update(repr((array.dtype.str, array.shape)).encode())
+        digest.update(np.ascontiguousarray(array).tobytes())
+    return digest.hexdigest()
 
 
 @dataclass(eq=False)
@@ -38,7 +50,7 @@ class C3DFile:
     geometry: Optional[DataGeometry]
     calibration: AnalogCalibration
     spans: list[SpanLike]
-    findings: list[Finding] = field(default_factory=list)
+    structural_findings: list[Finding] = field(default_factory=list)
     source: Optional[str] = None
 
     def __repr__(self) -> str:
@@ -97,10 +109,22 @@ class C3DFile:
             return rate.float_value()
         return self.point_rate * self.samples_per_frame
 
+    # findings -----------------------------------------------------------------
     @cached_property
-    def _point_data(self) -> PointData:
-        geometry = self._geometry_or_empty()
-        return decode_points(self.buffer, geometry, self.codec)
+    def findings(self) -> list[Finding]:
+        """Every finding in file order: those of the structure (found while reading) and those
+        of the frame contents (found on first access, which decodes the points)."""
+        return sorted([*self.structural_findings, *check_frames(self)], key=lambda finding: finding.offset)
+
+    def raise_for_findings(self) -> None:
+        """Raise StrictModeError for the first finding of severity warning or worse."""
+        for finding in self.findings:
+            if Severity.ORDER[finding.severity] >= Severity.ORDER[Severity.WARNING]:
+                raise StrictModeError(finding)
+
+    @cached_property
+    def decoded_points(self) -> PointData:
+        return decode_points(self.buffer, self._geometry_or_empty(), self.codec)
 
     def _geometry_or_empty(self) -> DataGeometry:
         if self.geometry is not None:
@@ -111,12 +135,12 @@ class C3DFile:
     @property
     def points(self) -> np.ndarray:
         """float32 ``(frames, points, 4)``: x, y, z, residual (-1 = invalid); see PointData."""
-        return self._point_data.points
+        return self.decoded_points.points
 
     @property
     def camera_masks(self) -> np.ndarray:
         """uint8 ``(frames, points)``: bit 0 = camera 1 (0 for invalid points)."""
-        return self._point_data.camera_masks
+        return self.decoded_points.camera_masks
 
     @cached_property
     def analog_raw(self) -> np.ndarray:
@@ -142,6 +166,11 @@ class C3DFile:
     @property
     def analog_labels(self) -> list[str]:
         return self._labels("ANALOG", self.analog_channels)
+
+    def data_digest(self) -> str:
+        """sha256 of the decoded frames (shapes, points, camera masks, raw and scaled analog):
+        equal digests mean equal data, whatever the processor or layout of the file."""
+        return digest_arrays(self.points, self.camera_masks, self.analog_raw, self.analog)
 
     # writing ------------------------------------------------------------------
     def to_bytes(self) -> bytes:

@@ -13,21 +13,29 @@ import io
 import os
 from typing import BinaryIO, Optional, Union
 
-from .chain import ChainEnd, walk_chain
-from .codecs import Codec, Processor, codec
+from .calibration import calibration
+from .chain import ChainEnd
+from .codecs import codec
 from .datasection import BLOCK, DataGeometry, block_offset, round_up_to_block
 from .errors import C3DError
-from .findings import Finding, Severity
-from .geometry import data_start_block, resolve_calibration, resolve_geometry
 from .header import DATA_FORMAT_KEY, HEADER_SIZE, Header
 from .layout import GapReason, Span, SpanKind, SpanLike, gap
 from .model import C3DFile
 from .parameters import build_groups
+from .rules import ReadContext
+from .rules.analog import resolve_calibration
+from .rules.chain import read_chain
+from .rules.data import check_no_data, check_size
+from .rules.groups import check_groups
+from .rules.header import check_header
+from .rules.names import check_names
+from .rules.processor import detect_processor
+from .rules.structure import resolve_structure
+from .rules.values import check_values
 
 Source = Union[str, os.PathLike, bytes, bytearray, memoryview, BinaryIO]
 
 PARAMETER_HEADER_SIZE = 4
-LEGACY_PROCESSOR_CODES = {1: Processor.INTEL, 2: Processor.DEC, 3: Processor.MIPS}
 
 
 def _load(source: Source) -> tuple[memoryview, Optional[str]]:
@@ -42,42 +50,11 @@ def _load(source: Source) -> tuple[memoryview, Optional[str]]:
     raise TypeError(f"cannot read a C3D file from {type(source).__name__}")
 
 
-def _plausibility(buf: memoryview, processor: Processor, parameter_offset: int, size: int) -> int:
-    """How plausible the header and first record look when decoded as ``processor``."""
-    candidate = codec(processor)
-    header = Header.decompile(buf[:HEADER_SIZE], candidate)
-    score = 0
-    if 0 < header.frame_rate < 1e6:
-        score += 2
-    if header.scale != 0 and 1e-9 < abs(header.scale) < 1e6:
-        score += 2
-    if 0 < block_offset(header.data_start) <= size:
-        score += 1
-    first = walk_chain(buf, parameter_offset + PARAMETER_HEADER_SIZE, size, candidate)
-    score += min(len(first.records), 10)
-    return score
+def read(source: Source, strict: bool = False) -> C3DFile:
+    """Read a C3D file from a path, bytes, a memoryview or a binary file object.
 
-
-def _processor(buf: memoryview, parameter_offset: int, size: int, findings: list[Finding]) -> Processor:
-    at = parameter_offset + 3
-    byte = buf[at]
-    if byte in Processor._value2member_map_:
-        return Processor(byte)
-    if byte in LEGACY_PROCESSOR_CODES:
-        processor = LEGACY_PROCESSOR_CODES[byte]
-        findings.append(Finding("PROCESSOR_LEGACY_CODE", Severity.WARNING, at,
-                                f"processor byte {byte} instead of {processor.value}",
-                                f"read as {processor.label}"))
-        return processor
-    processor = max(Processor, key=lambda p: _plausibility(buf, p, parameter_offset, size))
-    findings.append(Finding("PROCESSOR_UNKNOWN", Severity.WARNING, at,
-                            f"processor byte {byte} is not 84, 85 or 86",
-                            f"inferred {processor.label} from the most plausible header and records"))
-    return processor
-
-
-def read(source: Source) -> C3DFile:
-    """Read a C3D file from a path, bytes, a memoryview or a binary file object."""
+    Quirks become findings (``C3DFile.findings``); with ``strict=True`` the first finding of
+    severity warning or error raises :class:`~c3dfix.errors.StrictModeError` instead."""
     buf, name = _load(source)
     size = len(buf)
     if size < HEADER_SIZE:
@@ -89,31 +66,44 @@ def read(source: Source) -> C3DFile:
     if parameter_block < 2 or parameter_offset + PARAMETER_HEADER_SIZE > size:
         raise C3DError(f"parameter section pointer {parameter_block} lies outside the file", 0)
 
-    findings: list[Finding] = []
-    processor = _processor(buf, parameter_offset, size, findings)
-    number_codec = codec(processor)
-    header = Header.decompile(buf[:HEADER_SIZE], number_codec)
+    ctx = ReadContext(buf, parameter_offset)
+    ctx.processor = detect_processor(ctx)
+    ctx.codec = codec(ctx.processor)
+    ctx.header = Header.decompile(buf[:HEADER_SIZE], ctx.codec)
+    check_header(ctx)
 
-    header_data = block_offset(header.data_start)
+    header_data = block_offset(ctx.header.data_start)
     chain_start = parameter_offset + PARAMETER_HEADER_SIZE
-    bound = header_data if chain_start < header_data <= size else size
-    chain = walk_chain(buf, chain_start, bound, number_codec)
-    findings.extend(chain.findings)
-    groups, parameters = build_groups(chain.records, number_codec)
+    ctx.bound = header_data if chain_start < header_data <= size else size
+    chain = read_chain(ctx)
+    groups, parameters = build_groups(chain.records, ctx.codec)
+    check_groups(ctx, groups, parameters)
+    check_names(ctx, groups)
 
-    data_block = data_start_block(groups, header, chain.end, size)
-    geometry = resolve_geometry(groups, header, data_block, size) if data_block else None
-    calibration = resolve_calibration(groups, geometry.analog_channels if geometry else 0,
-                                      geometry.float_storage if geometry else False)
-    spans = _tile(buf, parameter_offset, chain, geometry, number_codec)
-    return C3DFile(buffer=buf, processor=processor, codec=number_codec, header=header,
-                   parameter_offset=parameter_offset, chain=chain, groups=groups, parameters=parameters,
-                   geometry=geometry, calibration=calibration, spans=spans,
-                   findings=sorted(findings, key=lambda f: f.offset), source=name)
+    geometry = resolve_structure(ctx, groups, chain.end)
+    if geometry is not None:
+        analog = resolve_calibration(ctx, groups, geometry)
+        check_size(ctx, geometry, _parameters_end(buf, parameter_offset, chain))
+    else:
+        analog = calibration(groups, 0, False, offsets_unsigned=False, samples_unsigned=False)
+        check_no_data(ctx, chain.end)
+    check_values(ctx, groups, geometry.analog_channels if geometry else 0)
+
+    spans = _tile(buf, parameter_offset, chain, geometry)
+    c3d = C3DFile(buffer=buf, processor=ctx.processor, codec=ctx.codec, header=ctx.header,
+                  parameter_offset=parameter_offset, chain=chain, groups=groups, parameters=parameters,
+                  geometry=geometry, calibration=analog, spans=spans, structural_findings=ctx.findings, source=name)
+    if strict:
+        c3d.raise_for_findings()
+    return c3d
 
 
-def _tile(buf: memoryview, parameter_offset: int, chain, geometry: Optional[DataGeometry],
-          number_codec: Codec) -> list[SpanLike]:
+def _parameters_end(buf: memoryview, parameter_offset: int, chain) -> int:
+    """End of the declared parameter blocks, or of the records if they run longer."""
+    return max(chain.end, parameter_offset + buf[parameter_offset + 2] * BLOCK)
+
+
+def _tile(buf: memoryview, parameter_offset: int, chain, geometry: Optional[DataGeometry]) -> list[SpanLike]:
     """Cut the whole buffer into spans, in file order, leaving no byte out."""
     size = len(buf)
     spans: list[SpanLike] = [Span(SpanKind.HEADER, 0, buf[:HEADER_SIZE])]

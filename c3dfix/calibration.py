@@ -1,0 +1,81 @@
+"""Analog calibration and the parameter families it reads (spec §5.3, §6.3).
+
+OFFSET, SCALE, LABELS and their numbered overflow siblings (OFFSET2, SCALE2, ...) form one
+logical array each.  Whether OFFSET is read unsigned is decided by the caller from the
+evidence (ANALOG:FORMAT, or the values themselves, see :mod:`c3dfix.rules.analog`).
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+from .datasection import AnalogCalibration, pad
+from .errors import ParameterTypeError
+from .parameters import GroupTable, Parameter
+
+
+def overflow_family(groups: GroupTable, group: str, base: str) -> list[Parameter]:
+    """``base``, ``base2``, ``base3`` ... in suffix order: one logical array."""
+    found = groups.get(group)
+    if found is None:
+        return []
+    family = []
+    first = found.get(base)
+    if first is not None:
+        family.append(first)
+    for suffix in range(2, 100):
+        parameter = found.get(f"{base}{suffix}")
+        if parameter is None:
+            break
+        family.append(parameter)
+    return family
+
+
+def trial_frame(parameter: Optional[Parameter]) -> Optional[int]:
+    """TRIAL:ACTUAL_START/END_FIELD: two unsigned 16-bit words, low word first, high x 65536."""
+    if parameter is None or parameter.is_char:
+        return None
+    try:
+        words = parameter.ints(unsigned=True).reshape(-1)
+    except ParameterTypeError:
+        return None
+    if words.size < 2:
+        return None
+    return int(words[0]) + int(words[1]) * 65536
+
+
+def family_values(family: list[Parameter], unsigned: bool) -> Optional[np.ndarray]:
+    """The numeric members of a family concatenated as float64 (FORTRAN order)."""
+    parts = []
+    for parameter in family:
+        if parameter.is_char:
+            continue
+        if parameter.type_name == "float":
+            parts.append(parameter.floats().reshape(-1, order="F"))
+        else:
+            parts.append(parameter.ints(unsigned=unsigned).astype(np.float64).reshape(-1, order="F"))
+    return np.concatenate(parts) if parts else None
+
+
+def analog_format(groups: GroupTable) -> Optional[str]:
+    """ANALOG:FORMAT upper-cased and stripped, or None when absent or not text."""
+    group = groups.get("ANALOG")
+    parameter = group.get("FORMAT") if group is not None else None
+    if parameter is None or not parameter.is_char:
+        return None
+    strings = parameter.strings()
+    return strings[0].strip().upper() if strings else ""
+
+
+def calibration(groups: GroupTable, channels: int, float_storage: bool, offsets_unsigned: bool,
+                samples_unsigned: bool) -> AnalogCalibration:
+    group = groups.get("ANALOG")
+    gen_scale = group.get("GEN_SCALE") if group is not None else None
+    gen = gen_scale.floats() if gen_scale is not None and not gen_scale.is_char else np.array([])
+    offsets = family_values(overflow_family(groups, "ANALOG", "OFFSET"), offsets_unsigned)
+    scales = family_values(overflow_family(groups, "ANALOG", "SCALE"), unsigned=False)
+    return AnalogCalibration(offsets=pad(offsets, channels, 0.0), scales=pad(scales, channels, 1.0),
+                             gen_scale=float(gen.reshape(-1)[0]) if gen.size else 1.0,
+                             unsigned=samples_unsigned and not float_storage)

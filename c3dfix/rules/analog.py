@@ -1,0 +1,89 @@
+"""Analog calibration quirks: signedness of offsets and samples, short or odd scales (§5.3).
+
+No flag says that 16-bit analog offsets are unsigned unless ANALOG:FORMAT says UNSIGNED, and
+some files (16-bit offset-binary ADCs) need the unsigned reading without it (D-11).  The
+evidence used here is the data itself: an offset that reads negative as int16 is read
+unsigned when the channel's samples sit near the unsigned value and far from the signed one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..calibration import analog_format, calibration, family_values, overflow_family
+from ..datasection import AnalogCalibration, DataGeometry, decode_analog_raw
+from ..findings import Severity
+from ..parameters import GroupTable
+from .base import ReadContext, Rule
+
+ANALOG_FORMAT_UNSIGNED = Rule(
+    "ANALOG_FORMAT_UNSIGNED", Severity.INFO, "ANALOG:FORMAT says the analog values are unsigned",
+    "ANALOG:FORMAT = UNSIGNED", "offsets read as uint16; integer samples read as uint16")
+ANALOG_FORMAT_EMPTY = Rule(
+    "ANALOG_FORMAT_EMPTY", Severity.INFO, "ANALOG:FORMAT is present but empty or unknown (V-10)",
+    "ANALOG:FORMAT is neither SIGNED nor UNSIGNED", "treated as absent (signed unless the data say otherwise)")
+ANALOG_OFFSET_UNSIGNED = Rule(
+    "ANALOG_OFFSET_UNSIGNED", Severity.WARNING, "analog offsets are unsigned although ANALOG:FORMAT does not say so "
+    "(D-11)", "an OFFSET is negative as int16 and the channel's samples lie near its unsigned reading",
+    "offsets (and integer samples) read unsigned")
+ANALOG_CALIBRATION_SHORT = Rule(
+    "ANALOG_CALIBRATION_SHORT", Severity.WARNING, "ANALOG:SCALE or ANALOG:OFFSET has fewer entries than channels, or "
+    "is missing (V-08)", "entries (all overflow parts counted) < ANALOG:USED",
+    "missing scales taken as 1.0 and missing offsets as 0")
+ANALOG_GEN_SCALE_UNUSUAL = Rule(
+    "ANALOG_GEN_SCALE_UNUSUAL", Severity.WARNING, "ANALOG:GEN_SCALE is 0 or negative (V-09)",
+    "GEN_SCALE <= 0", "applied as stored")
+
+RULES = (ANALOG_FORMAT_UNSIGNED, ANALOG_FORMAT_EMPTY, ANALOG_OFFSET_UNSIGNED, ANALOG_CALIBRATION_SHORT,
+         ANALOG_GEN_SCALE_UNUSUAL)
+
+
+def _offset_evidence(ctx: ReadContext, groups: GroupTable, geometry: DataGeometry) -> str:
+    """Why the offsets must be read unsigned, or "" when they need not be."""
+    family = overflow_family(groups, "ANALOG", "OFFSET")
+    signed = family_values([p for p in family if p.type_name != "float"], unsigned=False)
+    if signed is None or not (signed < 0).any() or geometry.frames == 0:
+        return ""
+    unsigned = family_values([p for p in family if p.type_name != "float"], unsigned=True)
+    channels = min(geometry.analog_channels, signed.size)
+    raw = decode_analog_raw(ctx.buffer, geometry, ctx.codec, unsigned=not geometry.float_storage)
+    negative = [c for c in range(channels) if signed[c] < 0]
+    if not negative:
+        return ""
+    means = raw[:, negative].astype(np.float64).mean(axis=0)
+    nearer = np.abs(means - unsigned[negative]) < np.abs(means - signed[negative])
+    if not nearer.all():
+        return ""
+    first = negative[0]
+    return (f"OFFSET[{first + 1}] reads {int(signed[first])} signed; the samples of that channel average "
+            f"{means[0]:.0f}, near its unsigned value {int(unsigned[first])}")
+
+
+def resolve_calibration(ctx: ReadContext, groups: GroupTable, geometry: DataGeometry) -> AnalogCalibration:
+    channels = geometry.analog_channels
+    fmt = analog_format(groups)
+    group = groups.get("ANALOG")
+    unsigned = fmt == "UNSIGNED"
+    if unsigned:
+        ctx.report(ANALOG_FORMAT_UNSIGNED, group["FORMAT"].record.data_offset, "ANALOG:FORMAT = UNSIGNED")
+    elif fmt is not None and fmt != "SIGNED":
+        ctx.report(ANALOG_FORMAT_EMPTY, group["FORMAT"].record.data_offset, f"ANALOG:FORMAT = {fmt!r}")
+    if channels and fmt != "SIGNED" and not unsigned:
+        evidence = _offset_evidence(ctx, groups, geometry)
+        if evidence:
+            ctx.report(ANALOG_OFFSET_UNSIGNED, group["OFFSET"].record.data_offset, evidence)
+            unsigned = True
+    result = calibration(groups, channels, geometry.float_storage, offsets_unsigned=unsigned,
+                         samples_unsigned=unsigned)
+    if channels:
+        for base in ("SCALE", "OFFSET"):
+            values = family_values(overflow_family(groups, "ANALOG", base), unsigned=False)
+            present = 0 if values is None else values.size
+            if present < channels:
+                where = group[base].record.data_offset if group is not None and base in group.params else 0
+                ctx.report(ANALOG_CALIBRATION_SHORT, where,
+                           f"ANALOG:{base} has {present} entries for {channels} channels")
+        if result.gen_scale <= 0:
+            where = group["GEN_SCALE"].record.data_offset if group is not None and "GEN_SCALE" in group.params else 0
+            ctx.report(ANALOG_GEN_SCALE_UNUSUAL, where, f"ANALOG:GEN_SCALE = {result.gen_scale:g}")
+    return result

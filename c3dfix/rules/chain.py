@@ -1,0 +1,241 @@
+"""Quirks of the parameter-section framing: pointers, terminators, block counts (spec §9.2).
+
+Bridges let the walker continue past a pointer that misses its record's natural end; the
+resynchronisation scan picks the chain up again after a record that cannot be read, and
+the hidden-record scan looks past an early end of the chain.  Every byte no record claims
+stays a gap span.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+from ..chain import (AnyRecord, ChainEnd, ChainResult, Walk, decompile_record, plausible_record_at, printable,
+                     walk_chain)
+from ..datasection import BLOCK
+from ..findings import Severity
+from ..layout import GapReason, gap
+from ..parameters import name_key
+from ..records import ParameterRecord, RecordError
+from .base import ReadContext, Rule
+
+RECORD_SLACK = Rule(
+    "RECORD_SLACK", Severity.INFO, "bytes between a record's natural end and the record its pointer names (P-10)",
+    "the next-offset lands beyond the end of the record, on a plausible record", "bytes kept as a slack span")
+DESCRIPTION_LENGTH_MISSING = Rule(
+    "DESCRIPTION_LENGTH_MISSING", Severity.WARNING, "a record was written without its description length byte (P-09)",
+    "the next-offset lands inside the record, after its data, on a plausible record, with printable text before it",
+    "description taken as the bytes up to the pointer")
+NEXT_OFFSET_BAD = Rule(
+    "NEXT_OFFSET_BAD", Severity.WARNING, "a next-offset points nowhere useful: byte-swapped, backwards, past the "
+    "section or into the data (P-07, P-11, P-12)",
+    "its target does not hold a plausible record but the record's natural end does (or the swapped value equals "
+    "the natural length)", "continued at the record's natural end")
+CHAIN_BROKEN = Rule(
+    "CHAIN_BROKEN", Severity.ERROR, "the record chain cannot be followed (P-05, P-11)",
+    "a record cannot be decompiled, or neither its pointer nor its natural end leads to a record",
+    "scanned forward for the next plausible chain; unclaimed bytes kept as an unparsed gap")
+RECORD_CROSSES_DATA = Rule(
+    "RECORD_CROSSES_DATA", Severity.ERROR, "a parameter record runs into the data section and was overwritten by "
+    "frames (P-05)", "the last record cannot be decompiled within the data start bound",
+    "the record's bytes kept as an unparsed gap; the data section is read from its start")
+HIDDEN_RECORDS = Rule(
+    "HIDDEN_RECORDS", Severity.WARNING, "valid records follow an early end of the chain (N-10)",
+    "after next-offset 0 or a zero name length, the rest of the section holds a chain of plausible records whose "
+    "names are not already in the file", "the hidden records are read as part of the section")
+STALE_RECORDS = Rule(
+    "STALE_RECORDS", Severity.INFO, "remnants of older records after the end of the chain (P-14)",
+    "after the terminator, the section holds plausible records that repeat names already read",
+    "kept verbatim as a gap; not read as parameters")
+JUNK_AFTER_TERMINATOR = Rule(
+    "JUNK_AFTER_TERMINATOR", Severity.INFO, "non-zero bytes after the end of the chain inside the parameter "
+    "section (P-14)", "non-zero bytes between the terminator and the end of the section",
+    "kept verbatim as a gap")
+TERMINATOR_NONZERO_ID = Rule(
+    "TERMINATOR_NONZERO_ID", Severity.INFO, "the zero name length that ends the chain is followed by a non-zero "
+    "id byte (P-06)", "name length 0 with id != 0", "treated as the end of the chain")
+BLOCK_COUNT_TOO_SMALL = Rule(
+    "BLOCK_COUNT_TOO_SMALL", Severity.WARNING, "the chain continues past the declared number of parameter blocks "
+    "(P-03)", "records end after parameter block + byte 2 of the parameter header",
+    "kept walking while records validate and stay before the data")
+BLOCK_COUNT_OVERLAPS_DATA = Rule(
+    "BLOCK_COUNT_OVERLAPS_DATA", Severity.WARNING, "the declared parameter blocks reach into the data section "
+    "(P-02, X-03)", "parameter block + declared count > data start block", "the chain and the data start decide")
+BLOCK_COUNT_TOO_LARGE = Rule(
+    "BLOCK_COUNT_TOO_LARGE", Severity.INFO, "more parameter blocks are declared than the chain uses (P-02)",
+    "the chain ends more than one block before the declared end", "kept as padding")
+SPARE_BLOCKS = Rule(
+    "SPARE_BLOCKS", Severity.INFO, "whole blocks between the header and the parameters, or between the parameters "
+    "and the data (H-03)", "parameter block > 2, or data start > end of the declared parameter blocks",
+    "kept verbatim as gap spans")
+PARAMETER_HEADER_LEGACY = Rule(
+    "PARAMETER_HEADER_LEGACY", Severity.INFO, "bytes 0-1 of the parameter section are not 01 50 (P-01)",
+    "the two legacy bytes differ from the stand-alone-file convention", "ignored and preserved")
+
+RULES = (RECORD_SLACK, DESCRIPTION_LENGTH_MISSING, NEXT_OFFSET_BAD, CHAIN_BROKEN, RECORD_CROSSES_DATA,
+         HIDDEN_RECORDS, STALE_RECORDS, JUNK_AFTER_TERMINATOR, TERMINATOR_NONZERO_ID, BLOCK_COUNT_TOO_SMALL,
+         BLOCK_COUNT_OVERLAPS_DATA, BLOCK_COUNT_TOO_LARGE, SPARE_BLOCKS, PARAMETER_HEADER_LEGACY)
+
+
+def _name(record: AnyRecord) -> str:
+    return record.name.decode("latin-1")
+
+
+def _body_end(record: AnyRecord) -> int:
+    """Where the description (length byte included) of ``record`` starts."""
+    if isinstance(record, ParameterRecord):
+        return record.data_offset + len(record.data)
+    return record.next_field_offset + 2
+
+
+def bridge_slack(walk: Walk, record: AnyRecord, target: int) -> Optional[tuple[AnyRecord, int]]:
+    if record.end < target <= walk.bound and plausible_record_at(walk.buffer, target, walk.bound, walk.codec):
+        walk.slack.append(gap(walk.buffer, record.end, target, GapReason.SLACK))
+        walk.findings.append(RECORD_SLACK.finding(
+            record.end, f"{target - record.end} bytes between the end of {_name(record)} and its next record"))
+        return record, target
+    return None
+
+
+def bridge_missing_description_length(walk: Walk, record: AnyRecord, target: int) -> Optional[tuple[AnyRecord, int]]:
+    body = _body_end(record)
+    if body <= target < record.end and printable(bytes(walk.buffer[body:target])) \
+            and plausible_record_at(walk.buffer, target, walk.bound, walk.codec):
+        reread = type(record).decompile(walk.buffer, record.offset, walk.bound, walk.codec, description_end=target)
+        walk.findings.append(DESCRIPTION_LENGTH_MISSING.finding(
+            body, f"{_name(record)} has no description length byte; its pointer ends the record "
+                  f"{record.end - target} bytes early"))
+        return reread, target
+    return None
+
+
+def bridge_natural_end(walk: Walk, record: AnyRecord, target: int) -> Optional[tuple[AnyRecord, int]]:
+    swapped = ((record.next_offset & 0xFF) << 8) | (record.next_offset >> 8)
+    is_swapped = record.next_field_offset + swapped == record.end
+    if is_swapped or plausible_record_at(walk.buffer, record.end, walk.bound, walk.codec):
+        how = "byte-swapped" if is_swapped else "unusable"
+        walk.findings.append(NEXT_OFFSET_BAD.finding(
+            record.next_field_offset, f"{_name(record)} has a {how} next-offset {record.next_offset} "
+                                      f"(points to {target}, the record ends at {record.end})"))
+        return record, record.end
+    return None
+
+
+BRIDGES = (bridge_slack, bridge_missing_description_length, bridge_natural_end)
+
+
+def _strong_record_at(ctx: ReadContext, pos: int, bound: int) -> bool:
+    """A record that decompiles with a printable name and whose successor is plausible too:
+    strong enough evidence to resynchronise on."""
+    buf = ctx.buffer
+    if pos + 1 >= bound or buf[pos] == 0 or buf[pos + 1] == 0:
+        return False
+    try:
+        record = decompile_record(buf, pos, bound, ctx.codec)
+    except RecordError:
+        return False
+    if not printable(record.name) or not record.name.strip():
+        return False
+    following = record.next_target or record.end
+    return following > pos and plausible_record_at(buf, following, bound, ctx.codec) \
+        and (following >= bound or buf[following] == 0 or _decodes(ctx, following, bound))
+
+
+def _decodes(ctx: ReadContext, pos: int, bound: int) -> bool:
+    try:
+        decompile_record(ctx.buffer, pos, bound, ctx.codec)
+        return True
+    except RecordError:
+        return False
+
+
+def _scan(ctx: ReadContext, start: int, bound: int) -> Optional[int]:
+    for pos in range(start, bound - 4):
+        if _strong_record_at(ctx, pos, bound):
+            return pos
+    return None
+
+
+def read_chain(ctx: ReadContext) -> ChainResult:
+    """Walk the chain with the bridges, resynchronise after breaks, look past an early end."""
+    start = ctx.parameter_offset + 4
+    chain = walk_chain(ctx.buffer, start, ctx.bound, ctx.codec, BRIDGES)
+    while chain.broken:
+        _report_break(ctx, chain)
+        resume = _scan(ctx, chain.end + 1, ctx.bound)
+        if resume is None:
+            break
+        chain.extend(walk_chain(ctx.buffer, resume, ctx.bound, ctx.codec, BRIDGES),
+                     gap(ctx.buffer, chain.end, resume, GapReason.UNPARSED))
+    if not chain.broken:
+        _look_past_end(ctx, chain)
+    ctx.findings.extend(chain.findings)
+    _report_framing(ctx, chain)
+    return chain
+
+
+def _report_break(ctx: ReadContext, chain: ChainResult) -> None:
+    if chain.ended_by == ChainEnd.UNPARSEABLE and ctx.bound < ctx.size and \
+            _decodes_beyond(ctx, chain.end):
+        ctx.report(RECORD_CROSSES_DATA, chain.end,
+                   f"the record at {chain.end} runs past the data start at byte {ctx.bound}")
+        return
+    detail = chain.stop_detail or f"record at {chain.end} cannot be read"
+    ctx.report(CHAIN_BROKEN, chain.stop_offset, detail)
+
+
+def _decodes_beyond(ctx: ReadContext, pos: int) -> bool:
+    """Would the record at ``pos`` decompile if the section were not cut at the data start?"""
+    try:
+        record = decompile_record(ctx.buffer, pos, ctx.size, ctx.codec)
+    except RecordError:
+        return False
+    return record.end > ctx.bound and printable(record.name)
+
+
+def _look_past_end(ctx: ReadContext, chain: ChainResult) -> None:
+    buf = ctx.buffer
+    end = chain.end
+    if chain.ended_by in (ChainEnd.TERMINATOR, ChainEnd.ZERO_ID) and end + 1 < ctx.bound and buf[end] == 0 \
+            and buf[end + 1] != 0:
+        chain.findings.append(TERMINATOR_NONZERO_ID.finding(end, f"terminator at {end} has id byte {buf[end + 1]}"))
+    section_end = min(ctx.bound, max(ctx.parameter_offset + ctx.declared_blocks * BLOCK, end))
+    if end >= section_end or not any(buf[end:section_end]):
+        return
+    resume = _scan(ctx, end + 1, section_end)
+    if resume is None:
+        chain.findings.append(JUNK_AFTER_TERMINATOR.finding(
+            end, f"{sum(1 for b in buf[end:section_end] if b)} non-zero bytes between the end of the chain and "
+                 f"byte {section_end}"))
+        return
+    hidden = walk_chain(buf, resume, section_end, ctx.codec, BRIDGES)
+    known = {(r.group_id, name_key(r.name)) for r in chain.records}
+    repeats = [r for r in hidden.records if (r.group_id, name_key(r.name)) in known]
+    if repeats or hidden.broken or not hidden.records:
+        chain.findings.append(STALE_RECORDS.finding(
+            resume, f"{len(hidden.records)} old records after the end of the chain (e.g. {_name(hidden.records[0])})"
+            if hidden.records else f"record remnants at {resume}"))
+        return
+    chain.findings.append(HIDDEN_RECORDS.finding(
+        resume, f"{len(hidden.records)} records after the end of the chain at {end}, starting with "
+                f"{_name(hidden.records[0])}"))
+    chain.extend(hidden, gap(buf, end, resume, GapReason.TERMINATOR))
+
+
+def _report_framing(ctx: ReadContext, chain: ChainResult) -> None:
+    buf, start = ctx.buffer, ctx.parameter_offset
+    if bytes(buf[start:start + 2]) != b"\x01\x50":
+        ctx.report(PARAMETER_HEADER_LEGACY, start, f"parameter header starts {bytes(buf[start:start + 2]).hex(' ')}")
+    declared_end = start + ctx.declared_blocks * BLOCK
+    records_end = max((r.end for r in chain.records), default=start + 4)
+    if records_end > declared_end:
+        ctx.report(BLOCK_COUNT_TOO_SMALL, start + 2, f"{ctx.declared_blocks} blocks declared, records run to "
+                                                     f"block {-(-records_end // BLOCK) - start // BLOCK}")
+    elif declared_end - records_end > BLOCK and declared_end <= ctx.bound:
+        ctx.report(BLOCK_COUNT_TOO_LARGE, start + 2, f"{ctx.declared_blocks} blocks declared, records end at "
+                                                     f"byte {records_end}")
+    if ctx.bound < ctx.size and declared_end > ctx.bound:
+        ctx.report(BLOCK_COUNT_OVERLAPS_DATA, start + 2, f"{ctx.declared_blocks} declared blocks end at byte "
+                                                         f"{declared_end}, the data starts at byte {ctx.bound}")
+    if start > BLOCK:
+        ctx.report(SPARE_BLOCKS, BLOCK, f"{(start - BLOCK) // BLOCK} blocks between the header and the parameters")

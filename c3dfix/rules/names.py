@@ -1,0 +1,83 @@
+"""Names of groups and parameters (spec §4.4, N-01, N-02, seed note 2).
+
+Names are kept byte for byte; these rules say where a name will trip a strict reader.
+"""
+
+from __future__ import annotations
+
+from ..findings import Severity
+from ..parameters import GroupTable
+from ..records import Record
+from .base import ReadContext, Rule
+
+NAME_LOWERCASE = Rule(
+    "NAME_LOWERCASE", Severity.INFO, "a name contains lower-case letters (N-01)", "a-z in the name bytes",
+    "kept verbatim; lookup also matches the upper-cased key")
+NAME_TRAILING_BLANKS = Rule(
+    "NAME_TRAILING_BLANKS", Severity.WARNING, "a name ends in spaces or NULs (N-02)", "trailing 0x20 or 0x00",
+    "kept verbatim; lookup ignores the blanks")
+NAME_NON_ASCII = Rule(
+    "NAME_NON_ASCII", Severity.WARNING, "a name contains bytes outside printable ASCII (V-07)",
+    "bytes < 0x20 or >= 0x7F in the name", "kept verbatim; shown as Latin-1")
+NAME_UNUSUAL_CHARACTERS = Rule(
+    "NAME_UNUSUAL_CHARACTERS", Severity.INFO, "a name has characters other than A-Z, 0-9 and _ (N-01)",
+    "spaces or punctuation inside the name, or a leading digit", "kept verbatim")
+NAME_SIX_CHARACTER_COLLISION = Rule(
+    "NAME_SIX_CHARACTER_COLLISION", Severity.INFO, "two names in one group share their first six characters, "
+    "which old software treats as the same name (seed note 2)", "equal first six characters, different names",
+    "kept as different names")
+
+RULES = (NAME_LOWERCASE, NAME_TRAILING_BLANKS, NAME_NON_ASCII, NAME_UNUSUAL_CHARACTERS, NAME_SIX_CHARACTER_COLLISION)
+
+_PLAIN = set(b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_")
+
+
+def _name_quirks(name: bytes) -> list[Rule]:
+    stripped = name.rstrip(b" \0")
+    quirks = []
+    if any(byte < 0x20 or byte >= 0x7F for byte in stripped):
+        quirks.append(NAME_NON_ASCII)
+    if name != stripped:
+        quirks.append(NAME_TRAILING_BLANKS)
+    if any(0x61 <= byte <= 0x7A for byte in name):
+        quirks.append(NAME_LOWERCASE)
+    if any(byte not in _PLAIN for byte in stripped if 0x20 <= byte < 0x7F) or stripped[:1].isdigit():
+        quirks.append(NAME_UNUSUAL_CHARACTERS)
+    return quirks
+
+
+def check_names(ctx: ReadContext, groups: GroupTable) -> None:
+    """One finding per group and quirk, at the first name that shows it, naming up to five."""
+    for group in groups:
+        records: list[Record] = ([group.record] if group.record is not None else []) + \
+            [p.record for p in group.params]
+        by_rule: dict[str, list[Record]] = {}
+        for record in records:
+            for rule in _name_quirks(record.name):
+                by_rule.setdefault(rule.code, []).append(record)
+        for rule in RULES:
+            found = by_rule.get(rule.code)
+            if found:
+                names = ", ".join(repr(r.name.decode("latin-1")) for r in found[:5])
+                more = f" and {len(found) - 5} more" if len(found) > 5 else ""
+                ctx.report(rule, found[0].offset + 2, f"group {group.name}: {names}{more}")
+        _check_six_characters(ctx, group)
+
+
+def _is_overflow_sibling(a: str, b: str) -> bool:
+    """LABELS and LABELS2 are one logical array, not a collision."""
+    short, long = sorted((a.upper(), b.upper()), key=len)
+    return long.startswith(short) and long[len(short):].isdigit()
+
+
+def _check_six_characters(ctx: ReadContext, group) -> None:
+    prefixes: dict[bytes, str] = {}
+    pairs = []
+    for parameter in group.params:
+        stem, name = parameter.record.name[:6].upper(), parameter.name
+        other = prefixes.setdefault(stem, name)
+        if len(stem) == 6 and other.upper() != name.upper() and not _is_overflow_sibling(name, other):
+            pairs.append((parameter, other))
+    if pairs:
+        shown = ", ".join(f"{p.name}/{other}" for p, other in pairs[:5])
+        ctx.report(NAME_SIX_CHARACTER_COLLISION, pairs[0][0].record.offset + 2, f"group {group.name}: {shown}")

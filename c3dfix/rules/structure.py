@@ -1,0 +1,347 @@
+"""Header versus parameters: choosing the data geometry from the evidence (spec §9.6, §5.5).
+
+Each structural field (data start, point count, storage and scale, analog layout, frame
+count) gets a short list of candidates, parameters first.  Every combination is scored by
+how well it explains the size of the file (exact, padded to a block, one extra zero block,
+trailing bytes, truncated) and ties go to the parameters, the documented master copy.  Every
+field where the candidates disagree becomes a finding that names both values and the winner.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Any, Optional
+
+import numpy as np
+
+from ..datasection import BLOCK, DataGeometry, block_offset, round_up_to_block
+from ..errors import ParameterTypeError
+from ..findings import Severity
+from ..calibration import trial_frame
+from ..parameters import GroupTable, Parameter
+from .base import ReadContext, Rule
+
+DATA_START_MISMATCH = Rule(
+    "DATA_START_MISMATCH", Severity.WARNING, "header word 9 and POINT:DATA_START disagree, or one is 0, 1 or "
+    "missing (X-01, X-02)", "the two block numbers differ", "the one whose data fits the file size is used")
+POINT_COUNT_MISMATCH = Rule(
+    "POINT_COUNT_MISMATCH", Severity.WARNING, "header word 2 and POINT:USED disagree (X-04)",
+    "the two point counts differ", "the count whose frames fit the file size is used")
+ANALOG_COUNT_MISMATCH = Rule(
+    "ANALOG_COUNT_MISMATCH", Severity.WARNING, "header word 3 is not ANALOG:USED x samples per frame (D-07, K2)",
+    "word 3 differs from ANALOG:USED x word 10", "the layout whose frames fit the file size is used")
+SAMPLES_PER_FRAME_MISMATCH = Rule(
+    "SAMPLES_PER_FRAME_MISMATCH", Severity.WARNING, "header word 10 is not ANALOG:RATE / POINT:RATE (D-08, K3)",
+    "the rate ratio is not integral or differs from word 10", "the samples per frame that fit the file size are used")
+SCALE_MISMATCH = Rule(
+    "SCALE_MISMATCH", Severity.WARNING, "header scale and POINT:SCALE differ (X-05)",
+    "the two scale values differ (a different sign means different storage)",
+    "the storage that fits the file size is used; magnitude from the parameter")
+SCALE_ZERO = Rule(
+    "SCALE_ZERO", Severity.WARNING, "the point scale is 0 (H-08)", "POINT:SCALE and header scale are 0",
+    "integer storage assumed; coordinates are 0 until a scale is set")
+RATE_MISMATCH = Rule(
+    "RATE_MISMATCH", Severity.WARNING, "header frame rate and POINT:RATE differ, or a rate is 0 (X-06, H-08)",
+    "the two rates differ", "POINT:RATE used unless it is 0 or not finite")
+FRAME_COUNT_MISMATCH = Rule(
+    "FRAME_COUNT_MISMATCH", Severity.WARNING, "the frame count sources disagree (D-10, X-08)",
+    "POINT:FRAMES, the TRIAL fields, POINT:LONG_FRAMES and the header range give different counts",
+    "the count whose frames fit the file size is used")
+FRAMES_ZERO_WITH_DATA = Rule(
+    "FRAMES_ZERO_WITH_DATA", Severity.WARNING, "the file declares no frames but holds data (D-09)",
+    "every frame count source is 0 while bytes follow the data start",
+    "the number of whole frames the data holds is used")
+LONG_FRAME_COUNT = Rule(
+    "LONG_FRAME_COUNT", Severity.INFO, "the frame count is stored beyond 16 bits (spec §5.5)",
+    "POINT:FRAMES is 65535 (or real) and POINT:LONG_FRAMES or TRIAL:ACTUAL_*_FIELD hold the count",
+    "the long count is used")
+TRIAL_HIGH_WORD = Rule(
+    "TRIAL_HIGH_WORD", Severity.INFO, "a TRIAL frame field has a non-zero high word (X-09)",
+    "ACTUAL_START_FIELD or ACTUAL_END_FIELD word 2 != 0", "frame = low + high x 65536 (the manual's 65535 is "
+    "taken as a typo)")
+UNSIGNED_INTEGERS = Rule(
+    "UNSIGNED_INTEGERS", Severity.WARNING, "16-bit integers that only make sense unsigned read negative as "
+    "signed (seed note 10, §2.2)", "a count, pointer or frame number is negative as int16",
+    "read unsigned; the message says which evidence (file size fit) confirmed it")
+ANALOG_RATE_NOT_MULTIPLE = Rule(
+    "ANALOG_RATE_NOT_MULTIPLE", Severity.WARNING, "ANALOG:RATE is not a whole multiple of POINT:RATE (D-08, K3)",
+    "the rate ratio is not an integer", "the samples per frame that fit the file size are used (header word 10)")
+HEADER_FIRST_FRAME_ZERO = Rule(
+    "HEADER_FIRST_FRAME_ZERO", Severity.INFO, "the header numbers frames from 0 (H-06)", "header word 4 is 0",
+    "count = last - first + 1 is still used as a fallback")
+
+RULES = (DATA_START_MISMATCH, POINT_COUNT_MISMATCH, ANALOG_COUNT_MISMATCH, SAMPLES_PER_FRAME_MISMATCH,
+         SCALE_MISMATCH, SCALE_ZERO, RATE_MISMATCH, FRAME_COUNT_MISMATCH, FRAMES_ZERO_WITH_DATA, LONG_FRAME_COUNT,
+         TRIAL_HIGH_WORD, UNSIGNED_INTEGERS, ANALOG_RATE_NOT_MULTIPLE, HEADER_FIRST_FRAME_ZERO)
+
+FIT_EXACT, FIT_PADDED, FIT_TAIL, FIT_TRUNCATED, FIT_NO_DATA = 0, 1, 3, 4, 5
+FIT_NAMES = {FIT_EXACT: "fits exactly", FIT_PADDED: "fits with block padding", FIT_TAIL: "leaves trailing bytes",
+             FIT_TRUNCATED: "is truncated", FIT_NO_DATA: "has no data"}
+
+
+@dataclass(frozen=True)
+class Candidate:
+    value: Any
+    source: str
+
+
+def parameter(groups: GroupTable, key: str) -> Optional[Parameter]:
+    group, name = key.split(":")
+    found = groups.get(group)
+    return found.get(name) if found is not None else None
+
+
+def _first_number(p: Optional[Parameter], unsigned: bool = True) -> Optional[float]:
+    if p is None or p.is_char:
+        return None
+    if p.type_name == "float":
+        values = p.floats()
+    else:
+        values = p.ints(unsigned=unsigned)
+    if not values.size or not np.isfinite(values.reshape(-1)[0]):
+        return None
+    return float(values.reshape(-1)[0])
+
+
+def _count(p: Optional[Parameter]) -> Optional[int]:
+    value = _first_number(p)
+    return int(value) if value is not None and value >= 0 and value == int(value) else None
+
+
+def _dedupe(candidates: list[Candidate]) -> list[Candidate]:
+    seen, out = set(), []
+    for candidate in candidates:
+        if candidate.value is not None and candidate.value not in seen:
+            seen.add(candidate.value)
+            out.append(candidate)
+    return out
+
+
+class Structure:
+    """Candidates for every structural field of one file, and the chosen combination."""
+
+    def __init__(self, ctx: ReadContext, groups: GroupTable, chain_end: int):
+        self.ctx, self.groups, self.chain_end = ctx, groups, chain_end
+        header = ctx.header
+        self.header = header
+        self.data_starts = _dedupe([
+            c for c in (Candidate(_count(parameter(groups, "POINT:DATA_START")), "POINT:DATA_START"),
+                        Candidate(header.data_start, "header word 9"))
+            if c.value is not None and c.value > 1 and chain_end <= block_offset(c.value) <= ctx.size])
+        self.point_counts = _dedupe([Candidate(_count(parameter(groups, "POINT:USED")), "POINT:USED"),
+                                     Candidate(header.point_count, "header word 2")])
+        self.scales = self._scale_candidates()
+        self.analog_layouts = self._analog_candidates()
+        self.frame_counts = self._frame_candidates()
+
+    # candidates ---------------------------------------------------------------
+    def _scale_candidates(self) -> list[Candidate]:
+        scale = _first_number(parameter(self.groups, "POINT:SCALE"))
+        candidates = [Candidate(scale, "POINT:SCALE"), Candidate(self.header.scale, "header scale")]
+        if scale is not None and self.header.scale * scale < 0:
+            candidates[1] = Candidate(-scale, "header scale sign")  # magnitude from the parameter
+        return _dedupe(candidates)
+
+    def _analog_candidates(self) -> list[Candidate]:
+        header = self.header
+        channels = _count(parameter(self.groups, "ANALOG:USED"))
+        word10 = header.analog_samples_per_frame
+        analog_rate = _first_number(parameter(self.groups, "ANALOG:RATE"))
+        point_rate = _first_number(parameter(self.groups, "POINT:RATE")) or header.frame_rate
+        ratio = int(round(analog_rate / point_rate)) if analog_rate and point_rate else None
+        layouts = []
+        if channels == 0:
+            layouts.append(Candidate((0, max(word10, 1)), "ANALOG:USED"))
+        elif channels is not None:
+            for samples, source in ((word10, "ANALOG:USED and header word 10"), (ratio, "ANALOG:USED and rates")):
+                if samples:
+                    layouts.append(Candidate((channels, samples), source))
+            if not layouts:
+                layouts.append(Candidate((channels, 1), "ANALOG:USED"))
+        if word10 and header.analog_per_frame % word10 == 0:
+            layouts.append(Candidate((header.analog_per_frame // word10, word10), "header words 3 and 10"))
+        if header.analog_per_frame and channels and channels != header.analog_per_frame and \
+                (channels, word10) not in [c.value for c in layouts]:
+            layouts.append(Candidate((header.analog_per_frame, max(word10, 1)), "header word 3 as channels"))
+        if not layouts:
+            layouts.append(Candidate((0, max(word10, 1)), "no analog"))
+        return _dedupe(layouts)
+
+    def _frame_candidates(self) -> list[Candidate]:
+        frames_param = parameter(self.groups, "POINT:FRAMES")
+        frames = _first_number(frames_param)
+        candidates = []
+        long_frames = _first_number(parameter(self.groups, "POINT:LONG_FRAMES"))
+        start = trial_frame(parameter(self.groups, "TRIAL:ACTUAL_START_FIELD"))
+        end = trial_frame(parameter(self.groups, "TRIAL:ACTUAL_END_FIELD"))
+        trial = end - start + 1 if start is not None and end is not None and end >= start else None
+        if frames is not None and frames >= 0:
+            frames_value = int(frames)
+            if frames_value == 65535:
+                if long_frames and long_frames > 0:
+                    candidates.append(Candidate(int(long_frames), "POINT:LONG_FRAMES"))
+                if trial:
+                    candidates.append(Candidate(trial, "TRIAL:ACTUAL_START/END_FIELD"))
+            candidates.append(Candidate(frames_value, "POINT:FRAMES"))
+        else:
+            if long_frames and long_frames > 0:
+                candidates.append(Candidate(int(long_frames), "POINT:LONG_FRAMES"))
+            if trial:
+                candidates.append(Candidate(trial, "TRIAL:ACTUAL_START/END_FIELD"))
+        first, last = self.header.first_frame, self.header.last_frame
+        if last >= first and (first or last):
+            candidates.append(Candidate(last - first + 1, "header words 4-5"))
+        return _dedupe(candidates)
+
+    # scoring ------------------------------------------------------------------
+    def fit(self, start: int, frame_size: int, frames: int) -> int:
+        size = self.ctx.size
+        if frame_size == 0:
+            return FIT_EXACT if round_up_to_block(start) >= size else FIT_TAIL
+        end = start + frames * frame_size
+        if end > size:
+            return FIT_TRUNCATED
+        if end == size:
+            return FIT_EXACT if frames else FIT_NO_DATA
+        padded = round_up_to_block(end)
+        if size <= padded or (size == padded + BLOCK and not any(self.ctx.buffer[padded:size])):
+            return FIT_PADDED if frames else FIT_NO_DATA
+        return FIT_TAIL
+
+    def choose(self) -> Optional[tuple[DataGeometry, dict[str, Candidate], int]]:
+        if not self.data_starts:
+            return None
+        best = None
+        fields = (self.data_starts, self.point_counts, self.scales or [Candidate(1.0, "default")],
+                  self.analog_layouts, self.frame_counts or [Candidate(0, "none")])
+        for choice in itertools.product(*(list(enumerate(f)) for f in fields)):
+            ranks = sum(rank for rank, _ in choice)
+            block, points, scale, (channels, samples), frames = (c.value for _, c in choice)
+            frame_size = (4 * points + channels * samples) * (4 if scale < 0 else 2)
+            score = (self.fit(block_offset(block), frame_size, frames), ranks)
+            if best is None or score < best[0]:
+                best = (score, [c for _, c in choice])
+        (fit, _), chosen = best
+        block, points, scale, layout, frames = chosen
+        channels, samples = layout.value
+        if fit in (FIT_NO_DATA, FIT_TAIL) and frames.value == 0:
+            frame_size = (4 * points.value + channels * samples) * (4 if scale.value < 0 else 2)
+            if frame_size:
+                available = max(0, self.ctx.size - block_offset(block.value)) // frame_size
+                frames = chosen[4] = Candidate(available, "data size")
+        geometry = DataGeometry(start=block_offset(block.value), point_count=points.value, analog_channels=channels,
+                                samples_per_frame=samples, float_storage=scale.value < 0, scale=scale.value,
+                                declared_frames=frames.value, file_size=self.ctx.size)
+        names = ("data_start", "points", "scale", "analog", "frames")
+        return geometry, dict(zip(names, chosen)), fit
+
+
+def _report_choice(ctx: ReadContext, structure: Structure, chosen: dict[str, Candidate], fit: int) -> None:
+    how = FIT_NAMES[fit]
+    pairs = (("data_start", structure.data_starts, DATA_START_MISMATCH, 16),
+             ("points", structure.point_counts, POINT_COUNT_MISMATCH, 2),
+             ("scale", structure.scales, SCALE_MISMATCH, 12),
+             ("analog", structure.analog_layouts, ANALOG_COUNT_MISMATCH, 4),
+             ("frames", structure.frame_counts, FRAME_COUNT_MISMATCH, 8))
+    for key, candidates, rule, offset in pairs:
+        winner = chosen[key]
+        losers = [c for c in candidates if c.value != winner.value]
+        if key == "data_start":
+            losers += _invalid_data_starts(ctx, structure)
+        if not losers or winner.source == "data size":
+            continue
+        if key == "analog" and all(c.value[0] == winner.value[0] for c in losers):
+            rule = SAMPLES_PER_FRAME_MISMATCH
+        others = ", ".join(f"{c.source} = {_show(c.value)}" for c in losers)
+        ctx.report(rule, offset, f"{winner.source} = {_show(winner.value)} vs {others}",
+                   f"used {winner.source} = {_show(winner.value)}: the data {how}")
+    channels, samples = chosen["analog"].value
+    word3 = ctx.header.analog_per_frame
+    if word3 != channels * samples and not any(c.value != chosen["analog"].value for c in structure.analog_layouts):
+        ctx.report(ANALOG_COUNT_MISMATCH, 4, f"header word 3 = {word3}, ANALOG:USED x samples = {channels} x "
+                                             f"{samples}", f"used {channels} channels x {samples} samples: the data "
+                                                           f"{how}")
+    analog_rate = _first_number(parameter(structure.groups, "ANALOG:RATE"))
+    point_rate = _first_number(parameter(structure.groups, "POINT:RATE")) or ctx.header.frame_rate
+    if channels and analog_rate and point_rate and not float(analog_rate / point_rate).is_integer():
+        ctx.report(ANALOG_RATE_NOT_MULTIPLE, 18, f"ANALOG:RATE {analog_rate:g} / POINT:RATE {point_rate:g} = "
+                                                 f"{analog_rate / point_rate:.4g}", f"used {samples} samples per "
+                                                                                    f"frame: the data {how}")
+    if chosen["frames"].source == "data size":
+        ctx.report(FRAMES_ZERO_WITH_DATA, 8, f"declared frame count 0, the data holds {chosen['frames'].value} "
+                                             f"whole frames", f"used {chosen['frames'].value} frames")
+    if chosen["frames"].source in ("POINT:LONG_FRAMES", "TRIAL:ACTUAL_START/END_FIELD"):
+        ctx.report(LONG_FRAME_COUNT, 8, f"{chosen['frames'].value} frames from {chosen['frames'].source}")
+
+
+def _invalid_data_starts(ctx: ReadContext, structure: Structure) -> list[Candidate]:
+    """Data start values that could not even be candidates (0, 1, inside the parameters)."""
+    found = [Candidate(_count(parameter(structure.groups, "POINT:DATA_START")), "POINT:DATA_START"),
+             Candidate(ctx.header.data_start, "header word 9")]
+    valid = {c.value for c in structure.data_starts}
+    return [c for c in found if c.value is not None and c.value not in valid]
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, tuple):
+        return f"{value[0]} channels x {value[1]} samples"
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+COUNT_PARAMETERS = ("POINT:USED", "POINT:FRAMES", "POINT:DATA_START", "ANALOG:USED", "FORCE_PLATFORM:USED",
+                    "EVENT:USED", "POINT:DATA_START")
+
+
+def _report_unsigned(ctx: ReadContext, groups: GroupTable, geometry: DataGeometry, fit: int) -> None:
+    for key in dict.fromkeys(COUNT_PARAMETERS):
+        p = parameter(groups, key)
+        if p is None or p.type_name not in ("int16", "byte"):
+            continue
+        try:
+            signed = p.ints()
+        except ParameterTypeError:
+            continue
+        if signed.size and signed.reshape(-1)[0] < 0:
+            unsigned = int(p.ints(unsigned=True).reshape(-1)[0])
+            ctx.report(UNSIGNED_INTEGERS, p.record.data_offset,
+                       f"{key} reads {int(signed.reshape(-1)[0])} as signed; unsigned {unsigned} and the data "
+                       f"{FIT_NAMES[fit]}", "read unsigned")
+    for name, offset in (("point_count", 2), ("analog_per_frame", 4), ("first_frame", 6), ("last_frame", 8),
+                         ("data_start", 16), ("analog_samples_per_frame", 18)):
+        value = ctx.header.values[name]
+        if value > 32767:
+            ctx.report(UNSIGNED_INTEGERS, offset, f"header {name} reads {value - 65536} as signed; unsigned {value}",
+                       "read unsigned")
+
+
+def _report_rates(ctx: ReadContext, groups: GroupTable) -> None:
+    rate = _first_number(parameter(groups, "POINT:RATE"))
+    header_rate = ctx.header.frame_rate
+    if rate is not None and not np.isclose(rate, header_rate, rtol=1e-6):
+        ctx.report(RATE_MISMATCH, 20, f"POINT:RATE = {rate:g} vs header rate {header_rate:g}",
+                   "used POINT:RATE" if rate > 0 else "used the header rate")
+    elif rate is None and not header_rate > 0:
+        ctx.report(RATE_MISMATCH, 20, f"header rate {header_rate:g} and no POINT:RATE", "rate unknown")
+    start, end = (parameter(groups, f"TRIAL:ACTUAL_{which}_FIELD") for which in ("START", "END"))
+    for p in (start, end):
+        if p is not None and not p.is_char and p.ints(unsigned=True).size >= 2 and \
+                p.ints(unsigned=True).reshape(-1)[1]:
+            ctx.report(TRIAL_HIGH_WORD, p.record.data_offset, f"TRIAL:{p.name} high word "
+                                                              f"{int(p.ints(unsigned=True).reshape(-1)[1])}")
+    if ctx.header.first_frame == 0 and ctx.header.last_frame:
+        ctx.report(HEADER_FIRST_FRAME_ZERO, 6, f"header frame range 0..{ctx.header.last_frame}")
+
+
+def resolve_structure(ctx: ReadContext, groups: GroupTable, chain_end: int) -> Optional[DataGeometry]:
+    structure = Structure(ctx, groups, chain_end)
+    chosen = structure.choose()
+    if chosen is None:
+        return None
+    geometry, choice, fit = chosen
+    _report_choice(ctx, structure, choice, fit)
+    if geometry.scale == 0:
+        ctx.report(SCALE_ZERO, 12, "point scale is 0")
+    _report_unsigned(ctx, groups, geometry, fit)
+    _report_rates(ctx, groups)
+    return geometry
