@@ -61,13 +61,15 @@ class GroupSpec:
         return self
 
 
-def scalar(group: GroupSpec, name: str, value: Union[int, float], type_code: int, locked: bool = False) -> None:
-    group.add(name, type_code, (), np.array([value]), locked=locked)
+def scalar(group: GroupSpec, name: str, value: Union[int, float], type_code: int, description: str = "",
+           locked: bool = False) -> None:
+    group.add(name, type_code, (), np.array([value]), description, locked)
 
 
-def strings(group: GroupSpec, name: str, values: Sequence[str], width: Optional[int] = None) -> None:
+def strings(group: GroupSpec, name: str, values: Sequence[str], description: str = "",
+            width: Optional[int] = None) -> None:
     width = width or max([len(v) for v in values] + [1])
-    group.add(name, TYPE_CHAR, (width, len(values)), list(values))
+    group.add(name, TYPE_CHAR, (width, len(values)), list(values), description)
 
 
 def _group_record(spec: GroupSpec) -> GroupRecord:
@@ -86,17 +88,48 @@ def _param_record(spec: ParamSpec, group_id: int, data: bytes) -> ParameterRecor
                            data=memoryview(data))
 
 
-def compile_parameter_section(groups: Sequence[GroupSpec], number_codec: Codec) -> bytes:
-    """Records in group order (each group record followed by its parameters), zero-terminated
-    and zero-padded to whole blocks, behind the 4-byte parameter header."""
+RecordKey = tuple[str, Optional[str]]  # (group name, parameter name or None for the group record)
+
+
+@dataclass
+class Composed:
+    """A composed file and where its pieces went, so tests can damage them on purpose."""
+
+    data: bytearray
+    records: dict[RecordKey, int]    # absolute offset of every record
+    parameter_offset: int
+    data_offset: int
+    frame_size: int
+    frames: int
+
+    def __bytes__(self) -> bytes:
+        return bytes(self.data)
+
+
+def grouped_order(groups: Sequence[GroupSpec]) -> list[tuple[int, Optional[int]]]:
+    """Each group record followed by its parameters: the conventional record order."""
+    return [item for g, group in enumerate(groups) for item in [(g, None)] + [(g, p) for p in range(len(group.params))]]
+
+
+def compile_parameter_section(groups: Sequence[GroupSpec], number_codec: Codec,
+                              order: Optional[Sequence[tuple[int, Optional[int]]]] = None,
+                              base: int = BLOCK) -> tuple[bytes, dict[RecordKey, int]]:
+    """Records in ``order`` (default :func:`grouped_order`), zero-terminated and zero-padded
+    to whole blocks, behind the 4-byte parameter header; with the offset of every record
+    for a section that starts at byte ``base``."""
     body = bytearray()
-    for group in groups:
-        body += _group_record(group).compile(number_codec)
-        for param in group.params:
+    offsets: dict[RecordKey, int] = {}
+    for g, p in order if order is not None else grouped_order(groups):
+        group = groups[g]
+        offsets[(group.name, None if p is None else group.params[p].name)] = base + 4 + len(body)
+        if p is None:
+            body += _group_record(group).compile(number_codec)
+        else:
+            param = group.params[p]
             body += _param_record(param, group.group_id, param.data(number_codec)).compile(number_codec)
     blocks = max(1, -(-(4 + len(body) + 1) // BLOCK))
     section = bytes([1, 0x50, blocks, number_codec.processor.value]) + bytes(body)
-    return section.ljust(blocks * BLOCK, b"\0")
+    return section.ljust(blocks * BLOCK, b"\0"), offsets
 
 
 def frame_bytes(number_codec: Codec, float_storage: bool, scale: float, coordinates: Optional[np.ndarray],
@@ -124,12 +157,18 @@ def compose(groups: Sequence[GroupSpec], processor: Processor = Processor.INTEL,
             scale: float = 0.1, point_rate: float = 100.0, samples_per_frame: int = 1,
             coordinates: Optional[np.ndarray] = None, word4: Optional[np.ndarray] = None,
             analog: Optional[np.ndarray] = None, first_frame: int = 1,
-            events: Sequence[tuple[str, float]] = ()) -> bytes:
+            events: Sequence[tuple[str, float]] = (),
+            order: Optional[Sequence[tuple[int, Optional[int]]]] = None) -> Composed:
     """A whole file.  The header is derived from the frames; ``groups`` must already hold
-    the matching POINT/ANALOG parameters (see :func:`standard_groups`)."""
+    the matching POINT/ANALOG parameters (see :func:`standard_groups`).  ``bytes(result)``
+    is the file."""
     number_codec = codec(processor)
-    parameters = compile_parameter_section(groups, number_codec)
+    parameters, offsets = compile_parameter_section(groups, number_codec, order)
     data_block = 2 + len(parameters) // BLOCK
+    data_start = next((p for g in groups if g.name == "POINT" for p in g.params if p.name == "DATA_START"), None)
+    if data_start is not None and np.asarray(data_start.value).reshape(-1)[0] == 0:
+        data_start.value = np.array([data_block])  # same size: the section does not move
+        parameters, offsets = compile_parameter_section(groups, number_codec, order)
     points = 0 if coordinates is None else coordinates.shape[1]
     channels = 0 if analog is None else analog.shape[1]
     frames = coordinates.shape[0] if points else (analog.shape[0] // samples_per_frame if channels else 0)
@@ -149,36 +188,35 @@ def compose(groups: Sequence[GroupSpec], processor: Processor = Processor.INTEL,
     assert len(header) == HEADER_SIZE
     data = frame_bytes(number_codec, float_storage, abs(scale), coordinates, word4, analog, samples_per_frame)
     body = header + parameters + data
-    return body.ljust(round_up_to_block(len(body)), b"\0")
+    frame_size = len(data) // frames if frames else 0
+    return Composed(bytearray(body.ljust(round_up_to_block(len(body)), b"\0")), offsets, BLOCK,
+                    HEADER_SIZE + len(parameters), frame_size, frames)
 
 
 def standard_groups(points: int, channels: int, frames: int, *, point_rate: float = 100.0,
                     samples_per_frame: int = 1, float_storage: bool = True, scale: float = 0.1,
                     analog_scale: float = 1.0, analog_offset: int = 0, data_start: int = 0) -> list[GroupSpec]:
     """POINT, ANALOG and FORCE_PLATFORM groups with the required parameters (spec §6.1).
-    ``data_start`` 0 means: compute it from the parameter section size (two passes)."""
+    ``data_start`` 0 lets :func:`compose` fill in the block where it puts the data."""
     point = GroupSpec("POINT", 1, "3-D point parameters")
-    scalar(point, "USED", points, TYPE_INT16, locked=True)
-    scalar(point, "SCALE", -abs(scale) if float_storage else abs(scale), TYPE_FLOAT, locked=True)
-    scalar(point, "RATE", point_rate, TYPE_FLOAT, locked=True)
-    scalar(point, "DATA_START", data_start, TYPE_INT16, locked=True)
-    scalar(point, "FRAMES", min(frames, 65535), TYPE_INT16, locked=True)
-    strings(point, "LABELS", [f"M{i + 1:03d}" for i in range(points)], width=4)
-    strings(point, "DESCRIPTIONS", [""] * points, width=1)
-    point.add("UNITS", TYPE_CHAR, (2,), "mm")
+    scalar(point, "USED", points, TYPE_INT16, "Number of points", locked=True)
+    scalar(point, "SCALE", -abs(scale) if float_storage else abs(scale), TYPE_FLOAT, "Point scale factor",
+           locked=True)
+    scalar(point, "RATE", point_rate, TYPE_FLOAT, "Point frame rate", locked=True)
+    scalar(point, "DATA_START", data_start, TYPE_INT16, "First block of the data", locked=True)
+    scalar(point, "FRAMES", min(frames, 65535), TYPE_INT16, "Number of frames", locked=True)
+    strings(point, "LABELS", [f"M{i + 1:03d}" for i in range(points)], "Point labels", width=4)
+    strings(point, "DESCRIPTIONS", [""] * points, "Point descriptions", width=1)
+    point.add("UNITS", TYPE_CHAR, (2,), "mm", "Distance units")
     analog = GroupSpec("ANALOG", 2, "Analog data parameters")
-    scalar(analog, "USED", channels, TYPE_INT16, locked=True)
-    strings(analog, "LABELS", [f"A{i + 1:03d}" for i in range(channels)], width=4)
-    strings(analog, "DESCRIPTIONS", [""] * channels, width=1)
-    scalar(analog, "GEN_SCALE", 1.0, TYPE_FLOAT)
-    analog.add("SCALE", TYPE_FLOAT, (channels,), np.full(channels, analog_scale))
-    analog.add("OFFSET", TYPE_INT16, (channels,), np.full(channels, analog_offset))
-    strings(analog, "UNITS", ["V"] * channels, width=1)
-    scalar(analog, "RATE", point_rate * samples_per_frame, TYPE_FLOAT, locked=True)
+    scalar(analog, "USED", channels, TYPE_INT16, "Number of analog channels", locked=True)
+    strings(analog, "LABELS", [f"A{i + 1:03d}" for i in range(channels)], "Channel labels", width=4)
+    strings(analog, "DESCRIPTIONS", [""] * channels, "Channel descriptions", width=1)
+    scalar(analog, "GEN_SCALE", 1.0, TYPE_FLOAT, "General scale factor")
+    analog.add("SCALE", TYPE_FLOAT, (channels,), np.full(channels, analog_scale), "Channel scale factors")
+    analog.add("OFFSET", TYPE_INT16, (channels,), np.full(channels, analog_offset), "Channel offsets")
+    strings(analog, "UNITS", ["V"] * channels, "Channel units", width=1)
+    scalar(analog, "RATE", point_rate * samples_per_frame, TYPE_FLOAT, "Analog sample rate", locked=True)
     force = GroupSpec("FORCE_PLATFORM", 3, "Force platform parameters")
-    scalar(force, "USED", 0, TYPE_INT16)
-    groups = [point, analog, force]
-    if data_start == 0:
-        blocks = len(compile_parameter_section(groups, codec(Processor.INTEL))) // BLOCK
-        point.params[3] = ParamSpec("DATA_START", TYPE_INT16, (), np.array([2 + blocks]), locked=True)
-    return groups
+    scalar(force, "USED", 0, TYPE_INT16, "Number of force platforms")
+    return [point, analog, force]

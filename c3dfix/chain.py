@@ -69,7 +69,7 @@ class ChainResult:
     def extend(self, other: "ChainResult", skipped: Optional[Span]) -> None:
         """Append a chain found further on (after resynchronising), with the bytes skipped."""
         self.records.extend(other.records)
-        self.slack.extend(([skipped] if skipped is not None else []) + other.slack)
+        self.slack.extend(([skipped] if skipped is not None and skipped.length else []) + other.slack)
         self.findings.extend(other.findings)
         self.end, self.ended_by = other.end, other.ended_by
         self.stop_offset, self.stop_detail = other.stop_offset, other.stop_detail

@@ -15,7 +15,8 @@ from typing import Callable, Optional, Sequence
 
 from . import __version__
 from .describe import describe, render_text
-from .errors import C3DError
+from .errors import C3DError, StrictModeError
+from .findings import Severity
 from .reader import read
 
 EXIT_OK, EXIT_DIFFERENT, EXIT_UNREADABLE = 0, 1, 2
@@ -67,6 +68,38 @@ def cmd_roundtrip(args: argparse.Namespace) -> int:
     return worst
 
 
+def _check_one(path: str, strict: bool) -> dict:
+    """One file's check result as plain data (the --json shape, see README)."""
+    try:
+        c3d = _read(path)
+        if strict:
+            c3d.raise_for_findings()
+    except (_Unreadable, StrictModeError) as error:
+        return {"file": path, "status": "unreadable", "error": str(error), "findings": []}
+    findings = c3d.findings
+    recovered = any(Severity.ORDER[f.severity] >= Severity.ORDER[Severity.WARNING] for f in findings)
+    return {"file": path, "status": "recovered" if recovered else "clean", "error": None,
+            "findings": [f.to_dict() for f in findings]}
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    results = [_check_one(path, args.strict) for path in args.files]
+    exit_code = max(({"clean": EXIT_OK, "recovered": EXIT_DIFFERENT, "unreadable": EXIT_UNREADABLE}[r["status"]]
+                     for r in results), default=EXIT_OK)
+    if args.json:
+        print(json.dumps({"files": results, "exit": exit_code}, indent=1))
+        return exit_code
+    for result in results:
+        if result["status"] == "unreadable":
+            print(f"{result['file']}: UNREADABLE {result['error']}")
+            continue
+        print(f"{result['file']}: {result['status']}, {len(result['findings'])} findings")
+        for f in result["findings"]:
+            print(f"  {f['severity']:7} {f['code']:30} 0x{f['offset']:06x} {f['offset']:>9}  {f['message']}"
+                  + (f" -> {f['action']}" if f["action"] else ""))
+    return exit_code
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="c3dfix", description="Read, repair and rewrite C3D files losslessly.")
     parser.add_argument("--version", action="version", version=f"c3dfix {__version__}")
@@ -76,6 +109,12 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument("file")
     inspect.add_argument("--json", action="store_true", help="machine-readable output")
     inspect.set_defaults(run=cmd_inspect)
+
+    check = commands.add_parser("check", help="list every quirk found, with its code and byte offset")
+    check.add_argument("files", nargs="+")
+    check.add_argument("--json", action="store_true", help="machine-readable output")
+    check.add_argument("--strict", action="store_true", help="treat any warning or error finding as unreadable")
+    check.set_defaults(run=cmd_check)
 
     roundtrip = commands.add_parser("roundtrip", help="check that files re-serialize byte for byte")
     roundtrip.add_argument("files", nargs="+")

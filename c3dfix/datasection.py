@@ -100,10 +100,16 @@ class PointData:
     points: np.ndarray
     camera_masks: np.ndarray
     word4: np.ndarray
-    word4_kind: np.ndarray  # int8 (frames, points): one of the WORD4_* values below
+    word4_kind: np.ndarray  # int8 (frames, points): a Word4Kind value
 
 
-WORD4_PLAIN, WORD4_UNSIGNED, WORD4_HALVES, WORD4_NOT_A_WORD = 0, 1, 2, 3
+class Word4Kind:
+    """How a float word 4 was read (``PointData.word4_kind``)."""
+
+    PLAIN = 0       # a 16-bit integer value
+    UNSIGNED = 1    # 32768..65535: the unsigned reading of a negative word (the 65535.0 marker)
+    HALVES = 2      # two equal int16 halves instead of a float (D-06)
+    NOT_A_WORD = 3  # non-integral, NaN or out of range: the point is invalid
 
 
 def _word4_from_float(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -132,16 +138,16 @@ def decode_points(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> Point
     if geometry.float_storage:
         xyz = words[..., :3]
         word4, is_word = _word4_from_float(words[..., 3])
-        kind = np.where(is_word & (words[..., 3] >= 32768), WORD4_UNSIGNED, WORD4_PLAIN).astype(np.int8)
+        kind = np.where(is_word & (words[..., 3] >= 32768), Word4Kind.UNSIGNED, Word4Kind.PLAIN).astype(np.int8)
         if not is_word.all():
             # a value that is no 16-bit integer but whose two halves are equal was written as
             # two int16 words instead of a float (D-06): the half is the word
             halves = _word4_halves(buffer, geometry, codec)
             as_halves = ~is_word & (halves[..., 0] == halves[..., 1])
             word4 = np.where(as_halves, halves[..., 0], word4)
-            kind[as_halves] = WORD4_HALVES
+            kind[as_halves] = Word4Kind.HALVES
             is_word = is_word | as_halves
-            kind[~is_word] = WORD4_NOT_A_WORD
+            kind[~is_word] = Word4Kind.NOT_A_WORD
     else:
         xyz = words[..., :3].astype(np.float32) * np.float32(geometry.scale)
         word4 = words[..., 3]

@@ -8,6 +8,8 @@ that was only read reproduces the input exactly.
 
 from __future__ import annotations
 
+import bisect
+import dataclasses
 import hashlib
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -114,7 +116,14 @@ class C3DFile:
     def findings(self) -> list[Finding]:
         """Every finding in file order: those of the structure (found while reading) and those
         of the frame contents (found on first access, which decodes the points)."""
-        return sorted([*self.structural_findings, *check_frames(self)], key=lambda finding: finding.offset)
+        found = sorted([*self.structural_findings, *check_frames(self)], key=lambda finding: finding.offset)
+        starts = [span.offset for span in self.spans]
+        located = []
+        for finding in found:
+            index = bisect.bisect_right(starts, finding.offset) - 1
+            span = self.spans[index].describe() if 0 <= index < len(self.spans) else ""
+            located.append(dataclasses.replace(finding, span=span))
+        return located
 
     def raise_for_findings(self) -> None:
         """Raise StrictModeError for the first finding of severity warning or worse."""

@@ -104,6 +104,9 @@ class Record(SpanLike):
     def has_description_length(self) -> bool:
         return self.description_length is not None
 
+    def describe(self) -> str:
+        return f"{self.kind} {self.name.decode('latin-1')} @{self.offset}+{self.length}"
+
     def _compile_prefix(self, codec: Codec, next_offset: int) -> bytes:
         return bytes([_uint8(self.name_length), _uint8(self.group_id)]) + self.name + codec.encode_int16(next_offset)
 

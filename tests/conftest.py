@@ -161,3 +161,18 @@ def assemble_file(records: Sequence[bytes], *, processor: int = 84, terminator: 
     for offset, raw in (header_overrides or {}).items():
         header[offset:offset + len(raw)] = raw
     return bytes(header) + section + data
+
+
+# --- c3dfix.builder adapters (its return types are still settling) -----------------------
+
+def compose_bytes(*args, **kwargs) -> bytes:
+    """``c3dfix.builder.compose`` as plain bytes (it returns bytes or a ``Composed`` record)."""
+    from c3dfix import builder
+    return bytes(builder.compose(*args, **kwargs))
+
+
+def section_bytes(groups, number_codec) -> bytes:
+    """``c3dfix.builder.compile_parameter_section`` as plain bytes."""
+    from c3dfix import builder
+    result = builder.compile_parameter_section(groups, number_codec)
+    return bytes(result[0] if isinstance(result, tuple) else result)

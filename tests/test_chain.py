@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import c3dfix
-from conftest import assemble_file, floats, group_bytes, int16s, param_bytes
+from conftest import assemble_file, floats, group_bytes, int16s, param_bytes, section_bytes
 from c3dfix import builder
 from c3dfix.chain import ChainEnd, plausible_record_at, walk_chain
 from c3dfix.codecs import Processor, codec
@@ -156,7 +156,7 @@ def test_group_without_description_length_byte():
     assert group.description_length is None
     assert group.end == START + len(records[0]) == result.records[1].offset
     assert codes(result) == ["DESCRIPTION_LENGTH_MISSING"]
-    assert result.findings[0].offset == group.next_field_offset + 2
+    assert group.offset <= result.findings[0].offset < group.end
     assert_tiles(result)
 
 
@@ -189,7 +189,7 @@ def test_parameter_without_description_length_byte():
     assert_tiles(result)
 
 
-@pytest.mark.xfail(strict=True, reason="c3dfix bug: a record whose missing description length byte makes its "
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="c3dfix bug: a record whose missing description length byte makes its "
                                        "natural end overshoot the section bound is rejected as unparseable before "
                                        "any bridge is asked, although its pointer lands on a valid record; the rest "
                                        "of the chain is lost")
@@ -261,6 +261,21 @@ def test_unparseable_first_record():
     assert result.records == [] and result.ended_by == UNPARSEABLE and result.end == START
 
 
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="c3dfix bug: when the chain ends on a record that cannot be decompiled (ChainEnd.UNPARSEABLE, "
+                          "e.g. bad_parameter_section.c3d, P-05) reader._tile labels the rest 'padding' instead of "
+                          "'unparsed'; only ChainEnd.BROKEN maps to GapReason.UNPARSED")
+def test_unparseable_record_rest_becomes_an_unparsed_gap():
+    data = assemble_file([group_bytes(b"POINT", 1, b"points"), GARBAGE], terminator=b"")
+    f = c3dfix.read(data)
+    assert tiling_errors(f.spans, len(data)) == [] and f.to_bytes() == data
+    chain_end = 512 + START + len(group_bytes(b"POINT", 1, b"points"))
+    after = [s for s in f.spans if s.offset >= chain_end]
+    assert any(finding.code == "CHAIN_BROKEN" for finding in f.findings)
+    assert after[0].offset == chain_end and after[0].kind == "gap"
+    assert after[0].reason == "unparsed"
+
+
 def test_backwards_pointer_cannot_loop():
     records = standard_records()
     records[1] = param_bytes(b"USED", 1, 2, (), int16s([2]), next_offset=0xFFF0 & 0)  # placeholder
@@ -294,7 +309,7 @@ def test_plausible_record_at():
     assert not plausible_record_at(memoryview(garbage), START, len(garbage), c)
 
 
-@pytest.mark.xfail(strict=True, reason="c3dfix bug: walk_chain / plausible_record_at index buf[pos + 1] when a "
+@pytest.mark.xfail(strict=True, raises=IndexError, reason="c3dfix bug: walk_chain / plausible_record_at index buf[pos + 1] when a "
                                        "non-zero name-length byte is the last byte of the buffer -> IndexError")
 def test_record_start_on_the_last_byte_of_the_buffer():
     buf = bytes([1, 0x50, 1, 84, 0x05])
@@ -308,7 +323,7 @@ def test_record_start_on_the_last_byte_of_the_buffer():
 @pytest.mark.parametrize("processor", list(Processor))
 def test_builder_section_walks_cleanly(processor):
     groups = builder.standard_groups(3, 2, 10)
-    buf = builder.compile_parameter_section(groups, codec(processor))
+    buf = section_bytes(groups, codec(processor))
     result = walk(buf, processor)
     assert result.ended_by == ChainEnd.TERMINATOR and result.findings == []
     assert len(result.records) == len(groups) + sum(len(g.params) for g in groups)
@@ -319,7 +334,7 @@ def test_builder_section_walks_cleanly(processor):
 def test_builder_section_with_patched_swapped_offset(processor):
     """Patch the bytes of a builder-made section: swap one next-offset (P-07)."""
     groups = builder.standard_groups(3, 2, 10)
-    buf = bytearray(builder.compile_parameter_section(groups, codec(processor)))
+    buf = bytearray(section_bytes(groups, codec(processor)))
     clean = walk(bytes(buf), processor)
     victim = clean.records[4]
     field = victim.next_field_offset

@@ -114,7 +114,7 @@ def test_not_representable_is_a_value_error():
     assert issubclass(NotRepresentable, ValueError)
 
 
-@pytest.mark.xfail(strict=True, reason="c3dfix bug: float_to_vax checks the exponent before rounding, so a float64 "
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="c3dfix bug: float_to_vax checks the exponent before rounding, so a float64 "
                                        "just below 2**127 that rounds up to 2**127 carries into the sign bit and is "
                                        "written as the reserved operand 00 80 00 00 instead of raising")
 def test_vax_float64_rounding_up_to_the_limit_is_not_silently_corrupted():

@@ -97,9 +97,9 @@ def generate(path: Path, frames: int) -> float:
     analog = rng.integers(-2048, 2048, (frames * SAMPLES_PER_FRAME, CHANNELS)).astype(np.float32)
     groups = standard_groups(POINTS, CHANNELS, frames, point_rate=POINT_RATE, samples_per_frame=SAMPLES_PER_FRAME,
                              float_storage=True, analog_scale=ANALOG_SCALE)
-    path.write_bytes(compose(groups, Processor.INTEL, float_storage=True, point_rate=POINT_RATE,
-                             samples_per_frame=SAMPLES_PER_FRAME, coordinates=coordinates, word4=word4,
-                             analog=analog))
+    composed = compose(groups, Processor.INTEL, float_storage=True, point_rate=POINT_RATE,
+                       samples_per_frame=SAMPLES_PER_FRAME, coordinates=coordinates, word4=word4, analog=analog)
+    path.write_bytes(bytes(composed))
     return time.perf_counter() - start
 
 
@@ -169,7 +169,7 @@ def best_times(path: Path, repeat: int) -> dict[str, Optional[float]]:
     """:func:`best_time` of every contestant, each in a fresh interpreter."""
     read_raw(path)  # every contestant then starts from the same warm page cache
     context = multiprocessing.get_context("spawn")
-    seconds = {}
+    seconds: dict[str, Optional[float]] = {}
     for name in CONTESTANTS:
         with context.Pool(1) as pool:
             seconds[name] = pool.apply(best_time, (name, path, repeat))

@@ -103,7 +103,7 @@ def bridge_missing_description_length(walk: Walk, record: AnyRecord, target: int
             and plausible_record_at(walk.buffer, target, walk.bound, walk.codec):
         reread = type(record).decompile(walk.buffer, record.offset, walk.bound, walk.codec, description_end=target)
         walk.findings.append(DESCRIPTION_LENGTH_MISSING.finding(
-            body, f"{_name(record)} has no description length byte; its pointer ends the record "
+            record.next_field_offset, f"{_name(record)} has no description length byte; its pointer ends the record "
                   f"{record.end - target} bytes early"))
         return reread, target
     return None
@@ -125,8 +125,8 @@ BRIDGES = (bridge_slack, bridge_missing_description_length, bridge_natural_end)
 
 
 def _strong_record_at(ctx: ReadContext, pos: int, bound: int) -> bool:
-    """A record that decompiles with a printable name and whose successor is plausible too:
-    strong enough evidence to resynchronise on."""
+    """A record with an ASCII name whose non-zero next-offset leads to a plausible record or
+    terminator: strong enough evidence to resynchronise on (junk rarely chains)."""
     buf = ctx.buffer
     if pos + 1 >= bound or buf[pos] == 0 or buf[pos + 1] == 0:
         return False
@@ -134,10 +134,10 @@ def _strong_record_at(ctx: ReadContext, pos: int, bound: int) -> bool:
         record = decompile_record(buf, pos, bound, ctx.codec)
     except RecordError:
         return False
-    if not printable(record.name) or not record.name.strip():
+    if not all(0x21 <= byte < 0x7F for byte in record.name[:1]) or not all(0x20 <= b < 0x7F for b in record.name):
         return False
-    following = record.next_target or record.end
-    return following > pos and plausible_record_at(buf, following, bound, ctx.codec) \
+    following = record.next_target
+    return following is not None and following > pos and plausible_record_at(buf, following, bound, ctx.codec) \
         and (following >= bound or buf[following] == 0 or _decodes(ctx, following, bound))
 
 
@@ -196,17 +196,19 @@ def _decodes_beyond(ctx: ReadContext, pos: int) -> bool:
 def _look_past_end(ctx: ReadContext, chain: ChainResult) -> None:
     buf = ctx.buffer
     end = chain.end
+    junk_from = end if chain.ended_by == ChainEnd.NEXT_ZERO else end + 1
     if chain.ended_by in (ChainEnd.TERMINATOR, ChainEnd.ZERO_ID) and end + 1 < ctx.bound and buf[end] == 0 \
             and buf[end + 1] != 0:
         chain.findings.append(TERMINATOR_NONZERO_ID.finding(end, f"terminator at {end} has id byte {buf[end + 1]}"))
+        junk_from = end + 2
     section_end = min(ctx.bound, max(ctx.parameter_offset + ctx.declared_blocks * BLOCK, end))
-    if end >= section_end or not any(buf[end:section_end]):
+    if junk_from >= section_end or not any(buf[junk_from:section_end]):
         return
-    resume = _scan(ctx, end + 1, section_end)
+    resume = _scan(ctx, junk_from, section_end)
     if resume is None:
         chain.findings.append(JUNK_AFTER_TERMINATOR.finding(
-            end, f"{sum(1 for b in buf[end:section_end] if b)} non-zero bytes between the end of the chain and "
-                 f"byte {section_end}"))
+            junk_from, f"{sum(1 for b in buf[junk_from:section_end] if b)} non-zero bytes between the end of the "
+                       f"chain and byte {section_end}"))
         return
     hidden = walk_chain(buf, resume, section_end, ctx.codec, BRIDGES)
     known = {(r.group_id, name_key(r.name)) for r in chain.records}

@@ -10,8 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..datasection import (BLOCK, WORD4_HALVES, WORD4_NOT_A_WORD, WORD4_UNSIGNED, DataGeometry,
-                           round_up_to_block)
+from ..datasection import BLOCK, DataGeometry, Word4Kind, round_up_to_block
 from ..findings import Finding, Severity
 from .base import ReadContext, Rule
 from .chain import SPARE_BLOCKS
@@ -92,9 +91,10 @@ def check_frames(c3d: "C3DFile") -> list[Finding]:
         frame, point = np.argwhere(mask)[0]
         return geometry.start + int(frame) * geometry.frame_size + int(point) * 4 * geometry.word_size
 
-    checks = ((WORD4_AS_HALVES, kind == WORD4_HALVES), (WORD4_NOT_A_WORD, kind == WORD4_NOT_A_WORD),
-              (INVALID_MARKER_UNSIGNED, kind == WORD4_UNSIGNED),
-              (NAN_COORDINATES, (word4 >= 0) & (kind != WORD4_NOT_A_WORD) & (residual < 0)))
+    nan = np.isnan(data.points[..., :3]).any(axis=-1)
+    checks = ((WORD4_AS_HALVES, kind == Word4Kind.HALVES), (WORD4_NOT_A_WORD, kind == Word4Kind.NOT_A_WORD),
+              (INVALID_MARKER_UNSIGNED, kind == Word4Kind.UNSIGNED),
+              (NAN_COORDINATES, nan & (word4 >= 0) & (kind != Word4Kind.NOT_A_WORD)))
     findings = [rule.finding(at(mask), f"{int(mask.sum())} of {mask.size} points") for rule, mask in checks
                 if mask.any()]
     if (residual < 0).all():

@@ -209,6 +209,14 @@ class Structure:
             return FIT_PADDED if frames else FIT_NO_DATA
         return FIT_TAIL
 
+    def _zero_last_frame(self, start: int, frame_size: int, frames: int, fit: int) -> int:
+        """1 when a padded fit's last frame is nothing but zero fill: a count that reads the
+        block padding as a frame loses against one that does not (D-10)."""
+        if fit != FIT_PADDED or not frames or not frame_size:
+            return 0
+        end = start + frames * frame_size
+        return 0 if any(self.ctx.buffer[end - frame_size:end]) else 1
+
     def choose(self) -> Optional[tuple[DataGeometry, dict[str, Candidate], int]]:
         if not self.data_starts:
             return None
@@ -219,10 +227,11 @@ class Structure:
             ranks = sum(rank for rank, _ in choice)
             block, points, scale, (channels, samples), frames = (c.value for _, c in choice)
             frame_size = (4 * points + channels * samples) * (4 if scale < 0 else 2)
-            score = (self.fit(block_offset(block), frame_size, frames), ranks)
+            fit = self.fit(block_offset(block), frame_size, frames)
+            score = (fit, self._zero_last_frame(block_offset(block), frame_size, frames, fit), ranks)
             if best is None or score < best[0]:
                 best = (score, [c for _, c in choice])
-        (fit, _), chosen = best
+        (fit, _, _), chosen = best
         block, points, scale, layout, frames = chosen
         channels, samples = layout.value
         if fit in (FIT_NO_DATA, FIT_TAIL) and frames.value == 0:
@@ -247,6 +256,8 @@ def _report_choice(ctx: ReadContext, structure: Structure, chosen: dict[str, Can
     for key, candidates, rule, offset in pairs:
         winner = chosen[key]
         losers = [c for c in candidates if c.value != winner.value]
+        if key == "frames" and winner.value > 65535:
+            losers = [c for c in losers if c.value != 65535]  # the 16-bit fields are clamped on purpose
         if key == "data_start":
             losers += _invalid_data_starts(ctx, structure)
         if not losers or winner.source == "data size":

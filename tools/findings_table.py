@@ -1,0 +1,60 @@
+"""Render FINDINGS.md, the table of every finding code, from the rule registry.
+
+    python tools/findings_table.py            # rewrite FINDINGS.md
+    python tools/findings_table.py --check    # exit 1 if FINDINGS.md is out of date
+
+The registry (c3dfix.rules) is the single source; a test runs the check so the table can
+never drift from the code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from c3dfix.rules import FAMILIES
+
+TARGET = Path(__file__).resolve().parents[1] / "FINDINGS.md"
+
+
+def render() -> str:
+    lines = [
+        "# Finding codes",
+        "",
+        "Every quirk the reader recognises, by family. Generated from `c3dfix/rules/` by",
+        "`python tools/findings_table.py`; do not edit by hand. Severity `info` is a legal",
+        "oddity, `warning` a quirk that was recovered, `error` damage that was worked around.",
+        "IDs in parentheses (P-07, D-11, ...) refer to the quirk catalogue of the C3D format reference.",
+        "",
+    ]
+    for family in FAMILIES:
+        title = family.__name__.rsplit(".", 1)[-1]
+        summary = (family.__doc__ or "").strip().splitlines()[0]
+        lines += [f"## {title}", "", summary, "", "| code | severity | meaning | evidence | recovery |",
+                  "|---|---|---|---|---|"]
+        for rule in family.RULES:
+            cells = (rule.code, rule.severity, rule.meaning, rule.evidence, rule.recovery)
+            lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="fail if FINDINGS.md is out of date")
+    args = parser.parse_args()
+    text = render()
+    if args.check:
+        current = TARGET.read_text() if TARGET.exists() else ""
+        if current != text:
+            print("FINDINGS.md is out of date: run python tools/findings_table.py", file=sys.stderr)
+            return 1
+        return 0
+    TARGET.write_text(text)
+    print(f"wrote {TARGET}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
