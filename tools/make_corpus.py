@@ -529,6 +529,25 @@ def _():
     return bytes(file), sample
 
 
+@case("samples_per_frame_mismatch", "header word 10 is 3 but ANALOG:RATE / POINT:RATE is 2; the data fits 3 (K3)",
+      {"SAMPLES_PER_FRAME_MISMATCH"})
+def _():
+    sample = make_sample(162, True)
+    groups = groups_for(sample)
+    param(groups, "ANALOG", "RATE").value = np.array([2 * POINT_RATE])
+    return bytes(build(sample, groups=groups)), sample
+
+
+@case("no_data_section", "header word 9 and POINT:DATA_START both 0: nothing can be decoded (X-01, X-02)",
+      {"NO_DATA_SECTION"})
+def _():
+    sample = make_sample(163, True)
+    file = build(sample)
+    set_data_start(file, 0)
+    nothing = Sample(np.zeros((0, 0, 3)), np.zeros((0, 0), np.int16), np.zeros((0, 0)), False)
+    return bytes(file), nothing
+
+
 @case("point_count_mismatch", "POINT:USED one more than header word 2; only the header fits (X-04)",
       {"POINT_COUNT_MISMATCH"})
 def _():
