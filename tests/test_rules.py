@@ -1,0 +1,179 @@
+"""Recovery rules: registry invariants, strict mode, and what the rules decide (not just
+which code they raise) on files that have a quirk and on files that do not."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import c3dfix
+from c3dfix.errors import StrictModeError
+from c3dfix.findings import Severity
+from c3dfix.rules import FAMILIES, RULES
+
+CORPUS = Path(__file__).resolve().parents[1] / "corpus"
+
+
+def read(name: str) -> c3dfix.C3DFile:
+    return c3dfix.read(CORPUS / f"{name}.c3d")
+
+
+def codes(f: c3dfix.C3DFile) -> set[str]:
+    return {finding.code for finding in f.findings}
+
+
+def test_codes_are_unique_and_documented():
+    all_rules = [rule for family in FAMILIES for rule in family.RULES]
+    assert len(all_rules) == len(RULES)
+    for rule in all_rules:
+        assert rule.code.isupper() and rule.severity in Severity.ORDER
+        assert rule.meaning and rule.evidence and rule.recovery
+
+
+def test_findings_are_in_file_order_with_their_span():
+    f = read("combo_dec_orphans_missing_description_length")
+    offsets = [finding.offset for finding in f.findings]
+    assert offsets == sorted(offsets)
+    assert all(finding.span for finding in f.findings)
+    missing = next(x for x in f.findings if x.code == "DESCRIPTION_LENGTH_MISSING")
+    assert missing.span.startswith("group POINT")
+
+
+def test_strict_mode_raises_on_a_warning_and_not_on_info():
+    with pytest.raises(StrictModeError) as raised:
+        c3dfix.read(CORPUS / "point_count_mismatch.c3d", strict=True)
+    assert raised.value.finding.code == "POINT_COUNT_MISMATCH"
+    assert isinstance(raised.value, c3dfix.C3DError)
+    c3dfix.read(CORPUS / "groups_out_of_order.c3d", strict=True)  # info only
+    c3dfix.read(CORPUS / "clean_intel_float.c3d", strict=True)
+
+
+def test_params_before_group_are_attached_to_their_group():
+    quirky, clean = read("params_before_group"), read("clean_intel_float")
+    assert quirky["POINT:RATE"].group.name == "POINT"
+    assert quirky["POINT:LABELS"].strings() == clean["POINT:LABELS"].strings()
+
+
+def test_orphans_kept_in_a_synthetic_group_named_after_their_id():
+    f = read("orphan_parameters")
+    orphans = [g for g in f.groups if g.synthetic]
+    assert [g.name for g in orphans] == ["<orphans of group id 4>"]
+    assert orphans[0].params.names() == ["USED", "NAMES"]
+    assert orphans[0]["NAMES"].strings() == ["Walker"]
+
+
+def test_duplicate_group_id_parameters_join_the_nearest_preceding_group():
+    f = read("duplicate_group_id")
+    assert f["FORCE_PLATFORM:USED"].int_value() == 0
+    assert f["SUBJECTS:NAMES"].strings() == ["Walker"]
+    assert "NAMES" not in f.groups["FORCE_PLATFORM"].params
+
+
+def test_duplicate_parameters_are_all_kept_and_the_last_wins():
+    f = read("duplicate_parameter")
+    group = f.groups["PROCESSING"]
+    assert [p.float_value() for p in group.params.all("BODYMASS")] == [71.5, 72.0]
+    assert f["PROCESSING:BODYMASS"].float_value() == 72.0
+
+
+def test_duplicate_group_names_merge_for_lookup():
+    f = read("duplicate_group_name")
+    assert len(f.groups.all("PROCESSING")) == 2
+    assert f["PROCESSING:BODYMASS"].float_value() == 71.5
+    assert f["PROCESSING:HEIGHT"].float_value() == 1780.0
+
+
+def test_unsigned_counts_read_unsigned_and_confirmed_by_size():
+    f = read("unsigned_frames")
+    assert f.frame_count == 40000
+    assert f["POINT:FRAMES"].ints()[()] == 40000 - 65536
+    finding = next(x for x in f.findings if x.code == "UNSIGNED_INTEGERS" and "POINT:FRAMES" in x.message)
+    assert "fits" in finding.message
+
+
+def test_long_frame_counts():
+    assert read("long_frames").frame_count == 70000
+    assert read("trial_frames").frame_count == 70000
+
+
+def test_frames_stored_as_float_still_count():
+    f = read("frames_as_float")
+    assert f["POINT:FRAMES"].type_name == "float" and f["POINT:FRAMES"].int_value() == 20
+    assert f.frame_count == 20
+
+
+def test_unsigned_analog_by_format_and_by_evidence():
+    by_format = read("analog_format_unsigned")
+    assert by_format.analog_raw.dtype == np.uint16
+    assert by_format.calibration.offsets[0] == 32768
+    by_evidence = read("analog_offset_unsigned")
+    assert by_evidence.calibration.offsets[0] == 32768
+    assert abs(by_evidence.analog).max() < 2000  # the signed reading would be ~65536 counts off
+    assert read("clean_intel_float").calibration.offsets[0] == 3
+
+
+@pytest.mark.parametrize("name", ["next_offset_zero_early", "next_offset_swapped", "description_length_missing",
+                                  "record_slack", "chain_broken", "block_count_too_small",
+                                  "block_count_too_large", "block_count_overlaps_data", "spare_blocks",
+                                  "junk_after_terminator", "stale_records", "terminator_nonzero_id"])
+def test_chain_quirks_keep_every_parameter(name):
+    f, clean = read(name), read("clean_intel_float")
+    expected = {(g.name, p.name) for g in clean.groups for p in g.params}
+    if name == "chain_broken":
+        expected.discard(("POINT", "UNITS"))  # the damaged record itself stays an unparsed gap
+    assert {(g.name, p.name) for g in f.groups for p in g.params} == expected
+    assert f.frame_count == 20
+
+
+def test_chain_broken_keeps_the_damaged_record_as_a_gap():
+    f = read("chain_broken")
+    gaps = [s for s in f.spans if s.kind == "gap" and s.reason == "unparsed"]
+    assert len(gaps) == 1 and b"UNITS" in gaps[0].to_bytes()
+
+
+def test_record_crossing_the_data_keeps_its_bytes_and_the_data_start():
+    f = read("record_crosses_data")
+    assert "TEXT" not in f.groups["NOTES"].params
+    assert f.frame_count == 20
+
+
+def test_hidden_records_are_read_but_stale_ones_are_not():
+    assert "FORCE_PLATFORM" in read("next_offset_zero_early").groups
+    stale = read("stale_records")
+    assert [p.name for p in stale.groups["POINT"].params.all("USED")] == ["USED"]
+
+
+@pytest.mark.parametrize("name, frames, points", [
+    ("data_start_parameter_zero", 20, 5), ("data_start_header_zero", 20, 5), ("point_count_mismatch", 20, 5),
+    ("frames_off_by_one", 20, 5), ("frames_zero_with_data", 20, 5), ("analog_word3_channels", 20, 5),
+    ("truncated", 12, 5), ("combo_mips_swapped_truncated", 15, 5), ("no_data_section", 0, 0)])
+def test_structure_is_decided_by_the_data_size(name, frames, points):
+    f = read(name)
+    assert (f.frame_count, f.point_count) == (frames, points)
+
+
+def test_mismatch_findings_name_both_values():
+    finding = next(x for x in read("point_count_mismatch").findings if x.code == "POINT_COUNT_MISMATCH")
+    assert "POINT:USED = 6" in finding.message and "header word 2 = 5" in finding.message
+    assert "used header word 2 = 5" in finding.action
+
+
+def test_processor_inferred_when_the_byte_is_unknown():
+    f = read("processor_unknown_dec")
+    assert f.processor is c3dfix.Processor.DEC
+    assert read("processor_legacy_mips").processor is c3dfix.Processor.MIPS
+
+
+def test_names_are_kept_verbatim():
+    assert read("name_trailing_blanks").groups["SUBJECT"].params.names() == ["MASS  "]
+    assert read("name_trailing_blanks")["SUBJECT:MASS"].float_value() == 1.0  # the key ignores the blanks
+    assert read("name_non_ascii").groups["SUBJECT"].params.all("GR\xd6SSE")
+
+
+def test_word4_quirks_decode_as_the_spec_says():
+    halves = read("word4_halves")
+    assert (halves.points[..., 3] >= 0).sum() > 0
+    marker = read("invalid_marker_65535")
+    assert (marker.points[..., 3] == -1).sum() == (np.array(marker.decoded_points.word4) < 0).sum()
