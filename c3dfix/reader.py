@@ -120,9 +120,12 @@ def _tile(buf: memoryview, parameter_offset: int, chain, geometry: Optional[Data
     if after_chain == GapReason.UNPARSED:
         declared_end = section_end
     _add_gap(spans, buf, chain.end, max(declared_end, chain.end), after_chain)
-    _add_gap(spans, buf, max(declared_end, chain.end), section_end, GapReason.SPARE)
     if geometry is None:
+        if size > max(declared_end, chain.end):  # nothing says what these bytes are: keep them as data
+            spans.append(Span(SpanKind.TAIL, max(declared_end, chain.end), buf[max(declared_end, chain.end):],
+                              "no_data_section"))
         return spans
+    _add_gap(spans, buf, max(declared_end, chain.end), section_end, GapReason.SPARE)
     if geometry.end > geometry.start:
         spans.append(Span(SpanKind.DATA, geometry.start, buf[geometry.start:geometry.end]))
     _tile_after_data(spans, buf, geometry)
