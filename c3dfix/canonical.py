@@ -35,8 +35,10 @@ from .model import C3DFile
 from .parameters import Group, Parameter, name_key
 from .records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, GroupRecord, ParameterRecord
 from .rules.base import Rule
+from .storage import ConvertedFrames, StorageError, convert_frames
 
 IDS_SEQUENTIAL, IDS_STANDARD = "sequential", "standard"
+STORAGE_FLOAT, STORAGE_INT = "float", "int"
 STANDARD_IDS = {"POINT": 1, "ANALOG": 2, "FORCE_PLATFORM": 3, "TRIAL": 4, "EVENT": 5, "EVENT_CONTEXT": 6,
                 "SUBJECTS": 7, "MANUFACTURER": 8, "PROCESSING": 9, "ANALYSIS": 10, "ROTATION": 11, "SEG": 12,
                 "FPLOC": 13, "SUBJECT": 14}
@@ -60,7 +62,9 @@ GAP_DROPPED = Rule("GAP_DROPPED", Severity.INFO, "padding, slack or spare blocks
                    "gap bytes that carry no information", "dropped; the diff lists them")
 LABEL_RANGE_ZEROED = Rule("LABEL_RANGE_ZEROED", Severity.INFO, "header words 148-149 zeroed (the legacy "
                           "label/range section is not carried along, spec C9)", "words 148-149 non-zero", "zeroed")
-CANONICAL_RULES = (ID_RENUMBERED, GROUP_RECORD_ADDED, HEADER_SYNCED, PARAMETER_SYNCED, PARAMETER_ADDED,
+STORAGE_CONVERTED = Rule("STORAGE_CONVERTED", Severity.INFO, "frames converted between integer and float storage",
+                         "convert --storage", "coordinates and analog re-quantised; the largest error is reported")
+CANONICAL_RULES = (STORAGE_CONVERTED, ID_RENUMBERED, GROUP_RECORD_ADDED, HEADER_SYNCED, PARAMETER_SYNCED, PARAMETER_ADDED,
                    PARAMETER_PADDED, GAP_SALVAGED, GAP_DROPPED, LABEL_RANGE_ZEROED)
 
 
@@ -72,6 +76,8 @@ class CanonicalError(ValueError):
 class CanonicalResult:
     data: bytes
     findings: list[Finding] = field(default_factory=list)
+    coordinate_error: float = 0.0   # largest quantisation error of a storage conversion
+    analog_error: float = 0.0
 
 
 # --- values ---------------------------------------------------------------------------------
@@ -140,17 +146,32 @@ def _new_parameter(group: str, name: str, type_code: int, dimensions: tuple[int,
 # --- the writer -------------------------------------------------------------------------------
 
 class _Writer:
-    def __init__(self, c3d: C3DFile, processor: Optional[Processor], ids: str):
+    def __init__(self, c3d: C3DFile, processor: Optional[Processor], ids: str, storage: Optional[str]):
         if ids not in (IDS_SEQUENTIAL, IDS_STANDARD):
             raise ValueError(f"ids must be {IDS_SEQUENTIAL!r} or {IDS_STANDARD!r}")
+        if storage not in (None, STORAGE_FLOAT, STORAGE_INT):
+            raise ValueError(f"storage must be {STORAGE_FLOAT!r} or {STORAGE_INT!r}")
         self.c3d = c3d
         self.target = codec(processor if processor is not None else c3d.processor)
         self.ids = ids
         self.findings: list[Finding] = []
+        self.converted: Optional[ConvertedFrames] = None
+        source_float = bool(c3d.geometry and c3d.geometry.float_storage)
+        if storage is not None and c3d.geometry is not None and (storage == STORAGE_FLOAT) != source_float:
+            try:
+                self.converted = convert_frames(c3d, self.target, storage == STORAGE_FLOAT)
+            except (StorageError, NotRepresentable) as error:
+                raise CanonicalError(str(error)) from error
+            self.note(STORAGE_CONVERTED, c3d.geometry.start,
+                      f"{'integer' if source_float else 'float'} -> {storage} storage, scale "
+                      f"{self.converted.scale:g}; largest error: coordinates {self.converted.coordinate_error:g}, "
+                      f"analog {self.converted.analog_error:g}")
 
     @property
     def scale(self) -> float:
         """The reconciled point scale (header and POINT:SCALE get the same one)."""
+        if self.converted is not None:
+            return self.converted.scale
         if self.c3d.geometry is not None:
             return self.c3d.geometry.scale
         return self.c3d.header.scale or -1.0
@@ -228,6 +249,9 @@ class _Writer:
         if channels:
             self._ensure_array(groups, "ANALOG", "SCALE", TYPE_FLOAT, channels, 1.0)
             self._ensure_array(groups, "ANALOG", "OFFSET", TYPE_INT16, channels, 0)
+            if self.converted is not None and self.converted.analog_scales is not None:
+                self._set_array(groups, "ANALOG", "SCALE", self.converted.analog_scales)
+                self._set_array(groups, "ANALOG", "OFFSET", self.converted.analog_offsets)
         self._ensure_labels(groups, "POINT", points)
         self._ensure_labels(groups, "ANALOG", channels)
 
@@ -263,6 +287,17 @@ class _Writer:
         self.note(PARAMETER_PADDED if family else PARAMETER_ADDED, 0,
                   f"{group_name}:{base} {sum(r.dimensions[0] if r.dimensions else 1 for r in family)} -> {count} "
                   f"entries", f"filled with {fill:g}")
+
+    def _set_array(self, groups, group_name: str, base: str, values: np.ndarray) -> None:
+        """Overwrite a 1-D per-channel family (already padded to ``values.size``) in place."""
+        start = 0
+        for record in self._family(self._group(groups, group_name), base):
+            count = record.dimensions[0] if record.dimensions else 1
+            part = values[start:start + count]
+            record.data = _encode(part if record.type_code == TYPE_FLOAT else np.rint(part).astype(np.int64),
+                                  record.type_code, self.target)
+            start += count
+        self.note(PARAMETER_SYNCED, 0, f"{group_name}:{base} rewritten for integer storage")
 
     def _ensure_labels(self, groups, group_name: str, count: int) -> None:
         """Add blank LABELS (seed note 17: spaces) when a group has none at all."""
@@ -348,6 +383,8 @@ class _Writer:
         record.data = _encode(values.astype(np.int64), TYPE_INT16, self.target)
 
     def frames(self) -> bytes:
+        if self.converted is not None:
+            return self.converted.data
         g = self.c3d.geometry
         if g is None or g.frames == 0 or g.frame_size == 0:
             return b""
@@ -465,8 +502,14 @@ class _Writer:
         return CanonicalResult(body.ljust(round_up_to_block(len(body)), b"\0"), self.findings)
 
 
-def canonical(c3d: C3DFile, processor: Optional[Processor] = Processor.INTEL,
-              ids: str = IDS_SEQUENTIAL) -> CanonicalResult:
+def canonical(c3d: C3DFile, processor: Optional[Processor] = Processor.INTEL, ids: str = IDS_SEQUENTIAL,
+              storage: Optional[str] = None) -> CanonicalResult:
     """The canonical bytes of ``c3d`` and the findings that say what was rewritten.
-    ``processor=None`` keeps the source processor."""
-    return _Writer(c3d, processor, ids).write()
+    ``processor=None`` keeps the source processor; ``storage`` ("float" or "int") converts
+    the frames, otherwise they keep their storage."""
+    writer = _Writer(c3d, processor, ids, storage)
+    result = writer.write()
+    if writer.converted is not None:
+        result.coordinate_error = writer.converted.coordinate_error
+        result.analog_error = writer.converted.analog_error
+    return result
