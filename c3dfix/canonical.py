@@ -33,7 +33,7 @@ from .header import HEADER_SIZE
 from .layout import GapReason, SpanKind
 from .model import C3DFile
 from .parameters import Group, Parameter, name_key
-from .records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, GroupRecord, ParameterRecord
+from .records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, TYPE_NAMES, GroupRecord, ParameterRecord
 from .rules.base import Rule
 from .storage import ConvertedFrames, StorageError, convert_frames
 
@@ -115,6 +115,7 @@ class _Record:
     dimensions: tuple[int, ...]
     data: bytes
     description: bytes
+    source_offset: int = 0           # where the value came from in the source (0 for added records)
 
     def compile(self, group_id: int, target: Codec, last: bool) -> bytes:
         if self.type_code is None:
@@ -133,7 +134,8 @@ class _Record:
 def _from_parameter(parameter: Parameter, group: str, target: Codec) -> _Record:
     record = parameter.record
     return _Record(group, record.name, record.name_length, record.type_code, record.dimensions,
-                   convert_values(record.data, record.type_code, parameter.codec, target), record.description)
+                   convert_values(record.data, record.type_code, parameter.codec, target), record.description,
+                   record.data_offset)
 
 
 def _new_parameter(group: str, name: str, type_code: int, dimensions: tuple[int, ...], data: bytes,
@@ -319,8 +321,8 @@ class _Writer:
         return groups[-1][1]
 
     def _sync_one(self, record: _Record, key: str, want: float) -> None:
-        if key in ("POINT:RATE", "ANALOG:RATE", "ANALOG:GEN_SCALE", "FORCE_PLATFORM:USED"):
-            return  # the reconciled values come from these parameters: nothing to sync
+        if key in ("POINT:RATE", "ANALOG:RATE", "ANALOG:GEN_SCALE", "FORCE_PLATFORM:USED", "POINT:DATA_START"):
+            return  # the reconciled values come from these parameters (DATA_START: set_data_start)
         if record.type_code == TYPE_CHAR or not record.data:
             return
         current = self._decode(record)
@@ -334,7 +336,7 @@ class _Writer:
             record.type_code = TYPE_INT16  # the header copy is an integer that may not fit a byte
         record.data = _encode(new if record.type_code == TYPE_FLOAT else new.astype(np.int64), record.type_code,
                               self.target)
-        self.note(PARAMETER_SYNCED, 0, f"{key} {current[0]:g} -> {want:g}")
+        self.note(PARAMETER_SYNCED, record.source_offset, f"{key} {current[0]:g} -> {want:g}")
 
     def _decode(self, record: _Record) -> np.ndarray:
         if record.type_code == TYPE_INT16:
@@ -375,10 +377,11 @@ class _Writer:
     def set_data_start(self, groups: list[tuple[str, list[_Record]]], block: int) -> None:
         record = next(r for r in self._group(groups, "POINT")[1:] if name_key(r.name) == "DATA_START")
         current = self._decode(record)
-        if record.type_code != TYPE_INT16:
-            record.type_code = TYPE_INT16
-            self.note(PARAMETER_SYNCED, 0, "POINT:DATA_START stored as int16")
         values = current.copy() if current.size else np.array([0.0])
+        if record.source_offset and (record.type_code != TYPE_INT16 or values[0] != block):
+            self.note(PARAMETER_SYNCED, record.source_offset,
+                      f"POINT:DATA_START {values[0]:g} ({TYPE_NAMES[record.type_code]}) -> {block} (int16)")
+        record.type_code = TYPE_INT16
         values[0] = block
         record.data = _encode(values.astype(np.int64), TYPE_INT16, self.target)
 

@@ -10,16 +10,21 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import sys
 from typing import Callable, Optional, Sequence
 
 from . import __version__
 from .describe import describe, render_text
+from .canonical import IDS_SEQUENTIAL, IDS_STANDARD, STORAGE_FLOAT, STORAGE_INT, CanonicalError, canonical
+from .codecs import Processor
+from .diff import diff
 from .errors import C3DError, StrictModeError
 from .findings import Severity
 from .reader import read
+from .writer import write_atomic
 
-EXIT_OK, EXIT_DIFFERENT, EXIT_UNREADABLE = 0, 1, 2
+EXIT_OK, EXIT_DIFFERENT, EXIT_UNREADABLE, EXIT_REFUSED = 0, 1, 2, 3
 
 
 class _Unreadable(Exception):
@@ -100,6 +105,70 @@ def cmd_check(args: argparse.Namespace) -> int:
     return exit_code
 
 
+def cmd_diff(args: argparse.Namespace) -> int:
+    report = diff(_read(args.a), _read(args.b), tolerance=args.tolerance)
+    if args.json:
+        print(json.dumps(report.to_dict(), indent=1))
+    else:
+        print(report.summary())
+        if args.bytes:
+            for r in report.ranges:
+                extra = f" ({r.rule})" if r.rule else (" (zero)" if r.zero else " (non-zero)" if r.zero is False else "")
+                print(f"  {r.offset:>10} {r.length:>9}  {r.klass:10} {r.span}{extra}")
+    return EXIT_OK if report.equivalent else EXIT_DIFFERENT
+
+
+def _same_file(a: str, b: str) -> bool:
+    return os.path.exists(b) and os.path.samefile(a, b)
+
+
+def _rewrite(args: argparse.Namespace, storage: Optional[str]) -> int:
+    """Tolerant read, canonical write, diff against the input; write only what is proven."""
+    if _same_file(args.input, args.output) and not args.in_place:
+        print(f"c3dfix: refusing to overwrite {args.input} (use --in-place, which keeps a .bak copy)", file=sys.stderr)
+        return EXIT_UNREADABLE
+    source = _read(args.input)
+    processor = Processor.from_name(args.processor) if args.processor else None
+    try:
+        result = canonical(source, processor, ids=args.ids, storage=storage)
+    except CanonicalError as error:
+        print(f"c3dfix: {args.input}: not written: {error}", file=sys.stderr)
+        return EXIT_REFUSED
+    bound = max(result.coordinate_error, result.analog_error)
+    report = diff(source, result.data, tolerance=bound * (1 + 1e-9) if bound else 0.0)
+    if not report.equivalent:
+        print(f"c3dfix: {args.input}: not written, the output would lose information:", file=sys.stderr)
+        print(report.summary(), file=sys.stderr)
+        return EXIT_REFUSED
+    if args.in_place and _same_file(args.input, args.output):
+        backup = _backup_name(args.input)
+        shutil.copy2(args.input, backup)  # the original stays in place until the new file replaces it
+        print(f"backup: {backup}")
+    write_atomic(args.output, result.data)
+    warnings = [f for f in source.findings if f.severity != Severity.INFO]
+    print(f"{args.input} -> {args.output}: {len(source.findings)} findings ({len(warnings)} warnings or errors), "
+          f"{len(result.findings)} rewrites; {report.summary().splitlines()[0]}")
+    if args.verbose:
+        for finding in [*source.findings, *result.findings]:
+            print(f"  {finding.line()}")
+    return EXIT_OK
+
+
+def _backup_name(path: str) -> str:
+    candidate, index = f"{path}.bak", 1
+    while os.path.exists(candidate):
+        candidate, index = f"{path}.bak{index}", index + 1
+    return candidate
+
+
+def cmd_repair(args: argparse.Namespace) -> int:
+    return _rewrite(args, storage=None)
+
+
+def cmd_convert(args: argparse.Namespace) -> int:
+    return _rewrite(args, storage=args.storage)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="c3dfix", description="Read, repair and rewrite C3D files losslessly.")
     parser.add_argument("--version", action="version", version=f"c3dfix {__version__}")
@@ -115,6 +184,32 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--json", action="store_true", help="machine-readable output")
     check.add_argument("--strict", action="store_true", help="treat any warning or error finding as unreadable")
     check.set_defaults(run=cmd_check)
+
+    difference = commands.add_parser("diff", help="prove that B (a rewrite of A) lost nothing of A")
+    difference.add_argument("a")
+    difference.add_argument("b")
+    difference.add_argument("--json", action="store_true", help="machine-readable output")
+    difference.add_argument("--bytes", action="store_true", help="list every byte range of A and its class")
+    difference.add_argument("--tolerance", type=float, default=0.0,
+                            help="largest accepted difference of coordinates and analog values (default 0: bit-exact)")
+    difference.set_defaults(run=cmd_diff)
+
+    for name, help_text, run in (("repair", "tolerant read, canonical write, verified by the diff harness", cmd_repair),
+                                 ("convert", "migrate to another processor or storage, verified", cmd_convert)):
+        sub = commands.add_parser(name, help=help_text)
+        sub.add_argument("input")
+        sub.add_argument("-o", "--output", required=True)
+        sub.add_argument("--processor", choices=["intel", "dec", "mips"],
+                         default="intel" if name == "repair" else None,
+                         help="number format of the output (repair: intel; convert: keep the input's)")
+        sub.add_argument("--ids", choices=[IDS_SEQUENTIAL, IDS_STANDARD], default=IDS_SEQUENTIAL,
+                         help="group IDs 1..N in order, or fixed IDs for the common groups")
+        sub.add_argument("--in-place", action="store_true", help="allow OUTPUT = INPUT; the input is kept as .bak")
+        sub.add_argument("-v", "--verbose", action="store_true", help="list every finding and rewrite")
+        if name == "convert":
+            sub.add_argument("--storage", choices=[STORAGE_FLOAT, STORAGE_INT], default=None,
+                             help="integer or float storage of points and analog (default: keep)")
+        sub.set_defaults(run=run)
 
     roundtrip = commands.add_parser("roundtrip", help="check that files re-serialize byte for byte")
     roundtrip.add_argument("files", nargs="+")

@@ -182,6 +182,11 @@ class C3DFile:
         return digest_arrays(self.points, self.camera_masks, self.analog_raw, self.analog)
 
     # writing ------------------------------------------------------------------
-    def to_bytes(self) -> bytes:
-        """The file as spans re-emitted in order: byte-identical to the input when unmodified."""
-        return join(self.spans)
+    def to_bytes(self, canonical: bool = False, processor: Optional[Processor] = Processor.INTEL,
+                 ids: str = "sequential", storage: Optional[str] = None) -> bytes:
+        """The file as spans re-emitted in order: byte-identical to the input.  With
+        ``canonical=True``, the canonical form instead (:func:`c3dfix.canonical.canonical`)."""
+        if not canonical:
+            return join(self.spans)
+        from .canonical import canonical as canonical_form  # the writer builds on this module
+        return canonical_form(self, processor, ids, storage).data

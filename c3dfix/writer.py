@@ -1,20 +1,45 @@
 """Writing a C3DFile back to disk.
 
 Lossless mode re-emits the spans the reader found, so an unmodified file comes back byte
-for byte: gaps, padding, junk and trailing bytes included.
+for byte: gaps, padding, junk and trailing bytes included.  Every write goes through a
+temporary file and an atomic rename.
 """
 
 from __future__ import annotations
 
 import os
-from typing import Union
+import tempfile
+from typing import Optional, Union
 
+from .codecs import Processor
 from .model import C3DFile
 
+PathLike = Union[str, os.PathLike]
 
-def write(c3d: C3DFile, path: Union[str, os.PathLike]) -> int:
-    """Write ``c3d`` to ``path``; returns the number of bytes written."""
-    data = c3d.to_bytes()
-    with open(path, "wb") as handle:
-        handle.write(data)
+
+def write_atomic(path: PathLike, data: bytes) -> None:
+    """Write to a temporary file beside ``path``, flush and fsync it, then rename it over
+    ``path``: a crash or Ctrl-C leaves either the old file or the complete new one."""
+    directory = os.path.dirname(os.path.abspath(path))
+    handle, temporary = tempfile.mkstemp(prefix=".c3dfix-", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(handle, "wb") as out:
+            out.write(data)
+            out.flush()
+            os.fsync(out.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+        raise
+
+
+def write(c3d: C3DFile, path: PathLike, canonical: bool = False, processor: Optional[Processor] = Processor.INTEL,
+          ids: str = "sequential", storage: Optional[str] = None) -> int:
+    """Write ``c3d`` to ``path`` (atomically); returns the number of bytes written.
+
+    Lossless by default: the input comes back byte for byte.  With ``canonical=True`` the
+    canonical form (see :mod:`c3dfix.canonical`) in ``processor`` format is written."""
+    data = c3d.to_bytes(canonical=canonical, processor=processor, ids=ids, storage=storage)
+    write_atomic(path, data)
     return len(data)
