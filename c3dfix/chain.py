@@ -45,6 +45,9 @@ class Walk:
 # A bridge gets the walk, a record whose pointer misses its natural end, and the pointer's
 # target; it returns the (possibly re-read) record and where the chain continues, or None.
 Bridge = Callable[[Walk, AnyRecord, int], Optional[tuple[AnyRecord, int]]]
+# A rescue gets the walk, the position of a record that cannot be decompiled and the error;
+# it returns a record read another way and where the chain continues, or None.
+Rescue = Callable[[Walk, int, RecordError], Optional[tuple[AnyRecord, int]]]
 
 
 @dataclass
@@ -77,6 +80,8 @@ class ChainResult:
 
 def decompile_record(buf: memoryview, pos: int, bound: int, codec: Codec,
                      description_end: Optional[int] = None) -> AnyRecord:
+    if pos + 2 > bound:
+        raise RecordError("record header runs past the end of the section", pos)
     kind = GroupRecord if buf[pos + 1] >= 0x80 else ParameterRecord
     return kind.decompile(buf, pos, bound, codec, description_end)
 
@@ -100,7 +105,8 @@ def plausible_record_at(buf: memoryview, pos: int, bound: int, codec: Codec) -> 
         return False
 
 
-def walk_chain(buf: memoryview, start: int, bound: int, codec: Codec, bridges: Sequence[Bridge] = ()) -> ChainResult:
+def walk_chain(buf: memoryview, start: int, bound: int, codec: Codec, bridges: Sequence[Bridge] = (),
+               rescues: Sequence[Rescue] = ()) -> ChainResult:
     """Walk records from ``start`` (the first byte after the 4-byte parameter header)."""
     walk = Walk(buf, bound, codec)
     result = ChainResult(start=start, end=start)
@@ -119,8 +125,13 @@ def walk_chain(buf: memoryview, start: int, bound: int, codec: Codec, bridges: S
         try:
             record = decompile_record(buf, pos, bound, codec)
         except RecordError as error:
-            result.ended_by, result.stop_offset, result.stop_detail = ChainEnd.UNPARSEABLE, error.offset, str(error)
-            break
+            rescued = next((r for r in (rescue(walk, pos, error) for rescue in rescues) if r is not None), None)
+            if rescued is None:
+                result.ended_by, result.stop_offset, result.stop_detail = ChainEnd.UNPARSEABLE, error.offset, str(error)
+                break
+            result.records.append(rescued[0])
+            pos = rescued[1]
+            continue
         result.records.append(record)
         target = record.next_target
         if target is None:

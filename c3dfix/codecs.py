@@ -104,12 +104,12 @@ def float_to_vax(values: np.ndarray | float) -> bytes:
         raise NotRepresentable("Inf or NaN cannot be stored as a VAX F_floating value")
     mantissa, exp2 = np.frexp(np.abs(x))  # |x| = m * 2**k, 0.5 <= m < 1
     exponent = exp2.astype(np.int64) + 128
-    if (exponent[x != 0] > 255).any():
-        raise NotRepresentable("magnitude >= 2**127 cannot be stored as a VAX F_floating value")
     fraction = np.rint((mantissa - 0.5) * (1 << 24)).astype(np.int64)
     carry = fraction >= (1 << 23)  # rounding of a float64 input may carry into the exponent
     fraction[carry] = 0
     exponent[carry] += 1
+    if (exponent[x != 0] > 255).any():
+        raise NotRepresentable("magnitude >= 2**127 cannot be stored as a VAX F_floating value")
     zero = (x == 0) | (exponent < 1)
     hi = (np.signbit(x).astype(np.int64) << 15) | (exponent << 7) | (fraction >> 16)
     lo = fraction & 0xFFFF
@@ -167,6 +167,9 @@ class Codec:
         """Decode ``rows`` x ``columns`` values of ``kind`` (int16, uint16 or float32) laid out
         as rows of ``row_stride`` bytes from ``offset``: one view over the buffer, one
         conversion, no per-row Python (the data-section fast path)."""
+        if rows <= 0 or columns <= 0:
+            return np.empty((max(rows, 0), max(columns, 0)), dtype=np.float32 if kind == "float32" else
+                            self._i16.newbyteorder("=") if kind == "int16" else self._u16.newbyteorder("="))
         if kind == "float32" and self._f32 is None:
             words = np.ndarray((rows, columns, 2), dtype="<u2", buffer=buffer, offset=offset,
                                strides=(row_stride, 4, 2))

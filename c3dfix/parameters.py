@@ -241,9 +241,8 @@ class GroupTable(_NamedTable[Group]):
         if len(found) == 1:
             return found[0]
         merged = Group(found[0].record, found[0].id, found[0].codec)
-        for group in found:
-            for parameter in group.params:
-                merged.params.append(parameter)
+        for parameter in sorted((p for group in found for p in group.params), key=lambda p: p.record.offset):
+            merged.params.append(parameter)
         return merged
 
     def get(self, name: str) -> Optional[Group]:

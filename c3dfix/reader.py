@@ -116,7 +116,8 @@ def _tile(buf: memoryview, parameter_offset: int, chain, geometry: Optional[Data
     section_end = geometry.start if geometry else size
     declared_end = min(parameter_offset + buf[parameter_offset + 2] * BLOCK, section_end)
     after_chain = {ChainEnd.TERMINATOR: GapReason.TERMINATOR, ChainEnd.ZERO_ID: GapReason.TERMINATOR,
-                   ChainEnd.BROKEN: GapReason.UNPARSED}.get(chain.ended_by, GapReason.PADDING)
+                   ChainEnd.BROKEN: GapReason.UNPARSED, ChainEnd.UNPARSEABLE: GapReason.UNPARSED}.get(
+        chain.ended_by, GapReason.PADDING)
     if after_chain == GapReason.UNPARSED:
         declared_end = section_end
     _add_gap(spans, buf, chain.end, max(declared_end, chain.end), after_chain)

@@ -47,7 +47,7 @@ class _Prefix:
     next_offset: int       # unsigned distance from the field itself to the next record; 0 = last
 
 
-def _decompile_prefix(buf: memoryview, pos: int, bound: int, codec: Codec) -> _Prefix:
+def decompile_prefix(buf: memoryview, pos: int, bound: int, codec: Codec) -> _Prefix:
     if pos + 2 > bound:
         raise RecordError("record header runs past the end of the section", pos)
     name_length, group_id = _int8(buf[pos]), _int8(buf[pos + 1])
@@ -148,7 +148,7 @@ class GroupRecord(Record):
                   description_end: Optional[int] = None) -> "GroupRecord":
         """Decompile a group record at ``pos``; with ``description_end`` the description is
         taken as the bytes up to that offset, without a length byte (quirk P-09)."""
-        prefix = _decompile_prefix(buf, pos, bound, codec)
+        prefix = decompile_prefix(buf, pos, bound, codec)
         if prefix.group_id > 0:
             raise RecordError("not a group record", pos)
         body = prefix.next_field_offset + 2
@@ -191,7 +191,7 @@ class ParameterRecord(Record):
     @classmethod
     def decompile(cls, buf: memoryview, pos: int, bound: int, codec: Codec,
                   description_end: Optional[int] = None) -> "ParameterRecord":
-        prefix = _decompile_prefix(buf, pos, bound, codec)
+        prefix = decompile_prefix(buf, pos, bound, codec)
         if prefix.group_id < 0:
             raise RecordError("not a parameter record", pos)
         at = prefix.next_field_offset + 2

@@ -12,6 +12,7 @@ the code under test.
 from __future__ import annotations
 
 import csv
+import os
 import struct
 import sys
 from functools import lru_cache
@@ -23,6 +24,8 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:  # `pytest` run from elsewhere, without an installed package
     sys.path.insert(0, str(REPO))
+# tools run as subprocesses (tools/*.py) must find the package without an install too
+os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO), os.environ.get("PYTHONPATH", "")) if p)
 
 CORPUS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "corpus" / "real"
 CORPUS_PRESENT = CORPUS_DIR.is_dir()

@@ -189,17 +189,20 @@ def test_parameter_without_description_length_byte():
     assert_tiles(result)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="c3dfix bug: a record whose missing description length byte makes its "
-                                       "natural end overshoot the section bound is rejected as unparseable before "
-                                       "any bridge is asked, although its pointer lands on a valid record; the rest "
-                                       "of the chain is lost")
-def test_missing_description_length_near_the_bound():
-    records = standard_records()
-    records[-1] = group_bytes(b"EVENT", 3, b"zzz", length_byte=False)  # 'z' = 122 bytes "description"
+def test_missing_description_length_near_the_end_of_the_section():
+    head = [group_bytes(b"POINT", 1, b"points"), param_bytes(b"USED", 1, 2, (), int16s([0]))]
+    event = group_bytes(b"EVENT", 3, b"zzz", length_byte=False)  # 'z' = 122 would-be description bytes
     final = param_bytes(b"USED", 3, 2, (), int16s([0]))
-    buf = bytes([1, 0x50, 1, 84]) + b"".join(records) + final + b"\0"
-    result = walk(buf)
-    assert names(result)[-2:] == [b"EVENT", b"USED"]
+    room = 512 - (START + sum(map(len, head)) + len(event) + len(final) + 1)  # end the records at the block end
+    fill = room - len(param_bytes(b"FILL", 1, -1, (0, 2), b""))
+    filler = param_bytes(b"FILL", 1, -1, (fill // 2, 2), b"x" * (fill // 2 * 2), b"d" * (fill % 2))
+    records = head + [filler, event, final]
+    data = assemble_file(records, terminator=b"\0")
+    assert len(data) == 1024 and START + sum(map(len, records)) + 1 == 512
+    f = c3dfix.read(data)
+    assert tiling_errors(f.spans, len(data)) == [] and f.to_bytes() == data
+    assert [g.name for g in f.groups] == ["POINT", "EVENT"]
+    assert f["EVENT:USED"].int_value() == 0 and f.groups["EVENT"].description == "zzz"
 
 
 # --- P-10 slack ----------------------------------------------------------------------------------
@@ -261,10 +264,6 @@ def test_unparseable_first_record():
     assert result.records == [] and result.ended_by == UNPARSEABLE and result.end == START
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="c3dfix bug: when the chain ends on a record that cannot be decompiled (ChainEnd.UNPARSEABLE, "
-                          "e.g. bad_parameter_section.c3d, P-05) reader._tile labels the rest 'padding' instead of "
-                          "'unparsed'; only ChainEnd.BROKEN maps to GapReason.UNPARSED")
 def test_unparseable_record_rest_becomes_an_unparsed_gap():
     data = assemble_file([group_bytes(b"POINT", 1, b"points"), GARBAGE], terminator=b"")
     f = c3dfix.read(data)
@@ -278,8 +277,7 @@ def test_unparseable_record_rest_becomes_an_unparsed_gap():
 
 def test_backwards_pointer_cannot_loop():
     records = standard_records()
-    records[1] = param_bytes(b"USED", 1, 2, (), int16s([2]), next_offset=0xFFF0 & 0)  # placeholder
-    # next-offset that points back to the group record: field at START + len(g) + 6, target START
+    # a next-offset that points back to the group record (P-11): field at START + len(group) + 2 + 4
     field = START + len(records[0]) + 2 + 4
     records[1] = param_bytes(b"USED", 1, 2, (), int16s([2]), next_offset=(START - field) & 0xFFFF)
     result = walk(section(*records))
@@ -309,8 +307,6 @@ def test_plausible_record_at():
     assert not plausible_record_at(memoryview(garbage), START, len(garbage), c)
 
 
-@pytest.mark.xfail(strict=True, raises=IndexError, reason="c3dfix bug: walk_chain / plausible_record_at index buf[pos + 1] when a "
-                                       "non-zero name-length byte is the last byte of the buffer -> IndexError")
 def test_record_start_on_the_last_byte_of_the_buffer():
     buf = bytes([1, 0x50, 1, 84, 0x05])
     result = walk(buf)

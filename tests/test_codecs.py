@@ -114,9 +114,6 @@ def test_not_representable_is_a_value_error():
     assert issubclass(NotRepresentable, ValueError)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="c3dfix bug: float_to_vax checks the exponent before rounding, so a float64 "
-                                       "just below 2**127 that rounds up to 2**127 carries into the sign bit and is "
-                                       "written as the reserved operand 00 80 00 00 instead of raising")
 def test_vax_float64_rounding_up_to_the_limit_is_not_silently_corrupted():
     x = float(np.nextafter(DEC_LIMIT, 0.0))  # < 2**127, but rounds to 2**127 at 24 bits
     try:
@@ -217,7 +214,7 @@ INT_FORMAT = {Processor.INTEL: "<", Processor.DEC: "<", Processor.MIPS: ">"}
 def test_int16(processor, values):
     c = codec(processor)
     raw = struct.pack(f"{INT_FORMAT[processor]}{len(values)}h", *values)
-    assert c.encode_int16(values) == raw if values else True
+    assert c.encode_int16(values) == raw
     assert c.int16(raw).tolist() == values
     assert c.int16(raw).dtype == np.int16
     assert c.uint16(raw).tolist() == [v & 0xFFFF for v in values]

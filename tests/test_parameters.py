@@ -113,7 +113,7 @@ def test_char_array_strings_and_raw_strings():
 def test_single_string():
     groups, _ = groups_of([group_bytes(b"POINT", 1), param_bytes(b"UNITS", 1, -1, (4,), b"mm  "),
                            param_bytes(b"X_SCREEN", 1, -1, (), b"X"),
-                           param_bytes(b"FORMAT", 2 - 1, -1, (8,), b"UNSIGNED")])
+                           param_bytes(b"FORMAT", 1, -1, (8,), b"UNSIGNED")])
     point = groups["POINT"]
     assert point["UNITS"].value == "mm" and point["UNITS"].string() == "mm"
     assert point["UNITS"].raw_strings() == [b"mm  "]
@@ -136,7 +136,8 @@ def test_char_array_3d_is_a_flat_list():
 def test_text_decoding_utf8_then_latin1():
     assert decode_text("µ°".encode("utf-8")) == "µ°"
     assert decode_text(b"Fu\xdf") == "Fuß"  # Latin-1 fallback (SIMI descriptions)
-    groups, _ = groups_of([group_bytes(b"G", 1, b"gr\xfc\xdf"), param_bytes(b"P", 1, -1, (3,), b"\xb0C ", "°".encode())])
+    groups, _ = groups_of([group_bytes(b"G", 1, b"gr\xfc\xdf"),
+                           param_bytes(b"P", 1, -1, (3,), b"\xb0C ", "°".encode())])
     assert groups["G"].description == "grüß"
     assert groups["G"]["P"].string() == "°C"
     assert groups["G"]["P"].description == "°"
@@ -313,10 +314,6 @@ def test_duplicate_group_names_merge():
     assert f["PROCESSING:C"].group.id == 11      # each parameter still knows its own group record
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="c3dfix bug: GroupTable.__getitem__ merges duplicate groups group by group, not in file "
-                          "order as documented, so with interleaved records the 'last' parameter is the last one of "
-                          "the last group, not the last one in the file")
 def test_duplicate_group_names_merge_in_file_order():
     groups, _ = groups_of([group_bytes(b"PROCESSING", 10), group_bytes(b"PROCESSING", 11),
                            param_bytes(b"X", 10, 2, (), int16s([1])),

@@ -12,7 +12,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import c3dfix
-from conftest import assemble_file, compose_bytes, floats, group_bytes, int16s, param_bytes, section_bytes, u16
+from conftest import (assemble_file, compose_bytes, floats, group_bytes, int16s, param_bytes,
+                      section_bytes, u16)
 from c3dfix import C3DError, ParameterTypeError, builder
 from c3dfix.builder import ParamSpec
 from c3dfix.codecs import Processor, codec
@@ -91,8 +92,9 @@ def assert_lossless(f, data):
 
 @pytest.mark.parametrize("size", [0, 1, 100, 511])
 def test_shorter_than_a_header(size):
+    data = (bytes([2, 0x50]) + bytes(size))[:size]
     with pytest.raises(C3DError) as info:
-        c3dfix.read(bytes([2, 0x50]) + bytes(max(0, size - 2)) if size >= 2 else bytes(size))
+        c3dfix.read(data)
     assert info.value.offset == size
     assert "512" in str(info.value)
 
@@ -115,7 +117,7 @@ def test_parameter_pointer_outside_the_file(block):
     with pytest.raises(C3DError) as info:
         c3dfix.read(bytes(data))
     assert info.value.offset == 0
-    assert isinstance(info.value, Exception) and info.value.message
+    assert "pointer" in info.value.message
 
 
 def test_parameter_pointer_to_the_last_bytes():
@@ -255,15 +257,7 @@ def test_unsigned_offsets_in_a_float_file(processor):
     np.testing.assert_allclose(f.analog, values["analog"] - np.array(offsets))
 
 
-NEGATIVE_OFFSET_BUG = ("c3dfix bug: in integer files the D-11 evidence (rules/analog.py _offset_evidence) averages "
-                       "the samples read as uint16, so bipolar samples (-1000, 1000 -> mean 32768) look 'near' the "
-                       "unsigned reading 65529 of OFFSET -7; offsets and samples are then read unsigned and "
-                       "f.analog is wrong")
-
-
-@pytest.mark.parametrize("float_storage", [pytest.param(False, marks=pytest.mark.xfail(
-    strict=True, raises=AssertionError, reason=NEGATIVE_OFFSET_BUG)),
-                                           True], ids=["int", "float"])
+@pytest.mark.parametrize("float_storage", [False, True], ids=["int", "float"])
 def test_negative_offset_with_bipolar_samples(float_storage):
     """ANALOG:OFFSET is signed unless ANALOG:FORMAT says UNSIGNED (spec §2.2, §5.3)."""
     analog = np.tile([[-1000.0], [1000.0]], (5, 1))
@@ -364,20 +358,19 @@ def test_truncated_file_keeps_whole_frames_and_the_partial_one():
     np.testing.assert_array_equal(g.points, f.points[:3])
     np.testing.assert_array_equal(g.analog, f.analog[:6])
     assert g.spans[-1].kind == "tail" and g.spans[-1].length == 7
+    assert "DATA_TRUNCATED" in [x.code for x in g.findings]
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError, reason="c3dfix bug: a file truncated inside its first frame, before the analog "
-                                       "block, makes f.analog raise ValueError (strided view offset past the buffer) "
-                                       "instead of returning an empty array")
-def test_truncated_inside_the_first_frame():
-    data, _ = make_file(Processor.INTEL, False)
+@pytest.mark.parametrize("channels", [2, 0])
+def test_truncated_inside_the_first_frame(channels):
+    data, _ = make_file(Processor.INTEL, False, channels=channels)
     f = c3dfix.read(data)
     short = data[:f.geometry.start + 10]
     g = c3dfix.read(short)
     assert_lossless(g, short)
     assert g.frame_count == 0
     assert g.points.shape == (0, 3, 4)
-    assert g.analog.shape == (0, 2)
+    assert g.analog.shape == (0, channels)
 
 
 def _groups_with(point_changes=(), analog_changes=(), points=2, channels=1, frames=3, float_storage=True):
@@ -422,18 +415,12 @@ def test_nan_analog_rate_with_header_word_10_zero():
     assert_reads_and_decodes(bytes(data))
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError, reason="c3dfix bug: with POINT:RATE 0 the analog layout falls back to the header "
-                                       "rate, which is not checked for NaN: int(round(x / nan)) raises ValueError out "
-                                       "of c3dfix.read (rules/structure.py _analog_candidates)")
 def test_nan_header_rate_with_point_rate_zero():
     data = bytearray(_groups_with(point_changes=[("RATE", TYPE_FLOAT, 0.0)]))
     data[20:24] = floats([float("nan")])
     assert_reads_and_decodes(bytes(data))
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError, reason="c3dfix bug: with header word 10 = 0 a negative ANALOG:RATE gives a negative "
-                                       "samples-per-frame candidate (round(-200 / 100) = -2) that is chosen; "
-                                       "f.analog then raises ValueError (negative dimensions)")
 def test_negative_analog_rate_with_header_word_10_zero():
     data = bytearray(_groups_with(analog_changes=[("RATE", TYPE_FLOAT, -200.0)]))
     data[18:20] = b"\0\0"
@@ -441,25 +428,19 @@ def test_negative_analog_rate_with_header_word_10_zero():
     assert f.samples_per_frame >= 0
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError, reason="c3dfix bug: with header word 10 = 0 an absurd ANALOG:RATE (1e30) becomes "
-                                       "1e28 samples per frame; the file reads but f.points / f.analog raise "
-                                       "ValueError (maximum allowed dimension exceeded)")
 def test_absurd_analog_rate_with_header_word_10_zero():
     data = bytearray(_groups_with(analog_changes=[("RATE", TYPE_FLOAT, 1e30)]))
     data[18:20] = b"\0\0"
     assert_reads_and_decodes(bytes(data))
 
 
-def _with_group(extra: builder.GroupSpec, **changes) -> bytes:
+def _with_group(extra: builder.GroupSpec) -> bytes:
     groups = builder.standard_groups(2, 1, 3)
     groups.append(extra)
     _fix_data_start(groups)
     return compose_bytes(groups, coordinates=np.zeros((3, 2, 3)), word4=np.zeros((3, 2)), analog=np.zeros((3, 1)))
 
 
-@pytest.mark.xfail(strict=True, raises=ParameterTypeError, reason="c3dfix bug: TRIAL:ACTUAL_START_FIELD stored as a non-integral real makes "
-                                       "rules/structure.py _report_rates call ints() unguarded: ParameterTypeError "
-                                       "out of c3dfix.read")
 def test_non_integral_trial_field_is_not_fatal():
     trial = builder.GroupSpec("TRIAL", 4, "trial")
     trial.add("ACTUAL_START_FIELD", TYPE_FLOAT, (2,), np.array([1.5, 0.0]))
@@ -475,9 +456,6 @@ def test_integral_real_trial_fields_are_used():
     assert f.frame_count == 3
 
 
-@pytest.mark.xfail(strict=True, raises=KeyError, reason="c3dfix bug: with ANALOG:OFFSET2 but no ANALOG:OFFSET, the unsigned-offset "
-                                       "evidence (D-11) reports at group['OFFSET'], which raises KeyError out of "
-                                       "c3dfix.read (rules/analog.py resolve_calibration)")
 def test_offset_family_without_its_base_parameter():
     groups = builder.standard_groups(3, 1, 5, float_storage=False, samples_per_frame=2)
     _replace(groups[1], "OFFSET", TYPE_INT16, (1,), np.array([32768]))
@@ -493,13 +471,11 @@ def test_unsigned_offset_evidence_without_format():
     """D-11 (16bitanalog.c3d): no ANALOG:FORMAT, OFFSET 0x8000 and samples near 32768."""
     data, _ = make_file(Processor.INTEL, False, channels=1, offsets=[32768], analog=np.full((10, 1), 32770.0))
     f = assert_reads_and_decodes(data)
+    # In integer storage samples and offset read the same way give the same difference, so
+    # no evidence is needed (or reported); float storage is where the reading matters.
     np.testing.assert_allclose(f.analog, 2.0)
-    assert "ANALOG_OFFSET_UNSIGNED" in [x.code for x in f.findings]
 
 
-@pytest.mark.xfail(strict=True, raises=IndexError, reason="c3dfix bug: a non-zero name-length byte as the very last byte of a file "
-                                       "(chain bound = file size) makes the chain walker index past the buffer: "
-                                       "IndexError out of c3dfix.read")
 def test_record_start_on_the_last_byte_of_the_file():
     data = bytes([2, 0x50]) + bytes(510) + bytes([1, 0x50, 1, 84, 0x05])
     f = c3dfix.read(data)
@@ -553,15 +529,24 @@ def plausible_file(draw):
         data[16:18] = u16(draw(st.integers(0, size // 512 + 2)))
     if draw(st.booleans()):
         data[514] = draw(st.integers(0, 6))
-    # A non-zero byte as the very last byte can trip a known bug (see
-    # test_record_start_on_the_last_byte_of_the_file); keep it zero so this property guards the rest.
-    data[-1] = 0
     return bytes(data)
 
 
-@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(max_examples=400, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(plausible_file())
 def test_random_bytes_are_rejected_or_read_losslessly(data):
+    _rejected_or_lossless(data)
+
+
+@pytest.mark.slow
+@settings(max_examples=5000, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(plausible_file())
+def test_random_bytes_are_rejected_or_read_losslessly_many(data):
+    _rejected_or_lossless(data)
+
+
+def _rejected_or_lossless(data: bytes) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         try:
@@ -572,7 +557,8 @@ def test_random_bytes_are_rejected_or_read_losslessly(data):
     assert f.to_bytes() == data
 
 
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=100, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(st.binary(min_size=0, max_size=1200))
 def test_unconstrained_random_bytes(data):
     data = data[:-1] + b"\0" if data else data  # see test_record_start_on_the_last_byte_of_the_file
@@ -593,12 +579,25 @@ def _base(processor, float_storage):
     return BASES[key]
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=300, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(st.sampled_from(PROCESSORS), st.booleans(),
        st.lists(st.tuples(st.integers(0, 1100), st.integers(0, 255)), min_size=1, max_size=4))
 def test_mutated_builder_files_read_and_decode(processor, float_storage, mutations):
     """Byte mutations of a clean file (mostly in the header and parameters): read, tile,
     round-trip, and decode points and analog without any exception."""
+    _mutated_reads_and_decodes(processor, float_storage, mutations)
+
+
+@pytest.mark.slow
+@settings(max_examples=5000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(PROCESSORS), st.booleans(),
+       st.lists(st.tuples(st.integers(0, 1100), st.integers(0, 255)), min_size=1, max_size=6))
+def test_mutated_builder_files_read_and_decode_many(processor, float_storage, mutations):
+    _mutated_reads_and_decodes(processor, float_storage, mutations)
+
+
+def _mutated_reads_and_decodes(processor, float_storage, mutations) -> None:
     data = bytearray(_base(processor, float_storage))
     for at, value in mutations:
         data[at % len(data)] = value
@@ -611,6 +610,7 @@ def test_mutated_builder_files_read_and_decode(processor, float_storage, mutatio
             return
         assert tiling_errors(f.spans, len(data)) == []
         assert f.to_bytes() == data
+        f.findings
         assert f.points.shape[0] == f.frame_count
         assert f.analog.shape[0] == f.frame_count * f.samples_per_frame or f.analog_channels == 0
         f.camera_masks

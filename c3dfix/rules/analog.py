@@ -39,24 +39,33 @@ RULES = (ANALOG_FORMAT_UNSIGNED, ANALOG_FORMAT_EMPTY, ANALOG_OFFSET_UNSIGNED, AN
 
 
 def _offset_evidence(ctx: ReadContext, groups: GroupTable, geometry: DataGeometry) -> str:
-    """Why the offsets must be read unsigned, or "" when they need not be."""
-    family = overflow_family(groups, "ANALOG", "OFFSET")
-    signed = family_values([p for p in family if p.type_name != "float"], unsigned=False)
+    """Why the offsets must be read unsigned, or "" when they need not be: for every channel
+    whose OFFSET is negative as int16, the unsigned reading of offset (and, in integer
+    files, of the samples) must sit nearer the samples than the signed one."""
+    family = [p for p in overflow_family(groups, "ANALOG", "OFFSET") if p.type_name != "float"]
+    signed = family_values(family, unsigned=False)
     if signed is None or not (signed < 0).any() or geometry.frames == 0:
         return ""
-    unsigned = family_values([p for p in family if p.type_name != "float"], unsigned=True)
+    unsigned = family_values(family, unsigned=True)
     channels = min(geometry.analog_channels, signed.size)
-    raw = decode_analog_raw(ctx.buffer, geometry, ctx.codec, unsigned=not geometry.float_storage)
     negative = [c for c in range(channels) if signed[c] < 0]
     if not negative:
         return ""
-    means = raw[:, negative].astype(np.float64).mean(axis=0)
-    nearer = np.abs(means - unsigned[negative]) < np.abs(means - signed[negative])
-    if not nearer.all():
+    as_unsigned = decode_analog_raw(ctx.buffer, geometry, ctx.codec, unsigned=True)[:, negative].astype(float)
+    as_signed = decode_analog_raw(ctx.buffer, geometry, ctx.codec, unsigned=False)[:, negative].astype(float)
+    distance_unsigned = np.abs(as_unsigned - unsigned[negative]).mean(axis=0)
+    distance_signed = np.abs(as_signed - signed[negative]).mean(axis=0)
+    if not (distance_unsigned < distance_signed).all():
         return ""
     first = negative[0]
-    return (f"OFFSET[{first + 1}] reads {int(signed[first])} signed; the samples of that channel average "
-            f"{means[0]:.0f}, near its unsigned value {int(unsigned[first])}")
+    return (f"OFFSET[{first + 1}] reads {int(signed[first])} signed; the samples of that channel lie "
+            f"{distance_unsigned[0]:.0f} counts from its unsigned value {int(unsigned[first])} on average, "
+            f"{distance_signed[0]:.0f} from the signed one")
+
+
+def _offset_of(groups: GroupTable, base: str) -> int:
+    family = overflow_family(groups, "ANALOG", base)
+    return family[0].record.data_offset if family else 0
 
 
 def resolve_calibration(ctx: ReadContext, groups: GroupTable, geometry: DataGeometry) -> AnalogCalibration:
@@ -71,7 +80,7 @@ def resolve_calibration(ctx: ReadContext, groups: GroupTable, geometry: DataGeom
     if channels and fmt != "SIGNED" and not unsigned:
         evidence = _offset_evidence(ctx, groups, geometry)
         if evidence:
-            ctx.report(ANALOG_OFFSET_UNSIGNED, group["OFFSET"].record.data_offset, evidence)
+            ctx.report(ANALOG_OFFSET_UNSIGNED, _offset_of(groups, "OFFSET"), evidence)
             unsigned = True
     result = calibration(groups, channels, geometry.float_storage, offsets_unsigned=unsigned,
                          samples_unsigned=unsigned)
@@ -80,8 +89,7 @@ def resolve_calibration(ctx: ReadContext, groups: GroupTable, geometry: DataGeom
             values = family_values(overflow_family(groups, "ANALOG", base), unsigned=False)
             present = 0 if values is None else values.size
             if present < channels:
-                where = group[base].record.data_offset if group is not None and base in group.params else 0
-                ctx.report(ANALOG_CALIBRATION_SHORT, where,
+                ctx.report(ANALOG_CALIBRATION_SHORT, _offset_of(groups, base),
                            f"ANALOG:{base} has {present} entries for {channels} channels")
         if result.gen_scale <= 0:
             where = group["GEN_SCALE"].record.data_offset if group is not None and "GEN_SCALE" in group.params else 0

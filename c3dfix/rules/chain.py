@@ -16,7 +16,7 @@ from ..datasection import BLOCK
 from ..findings import Severity
 from ..layout import GapReason, gap
 from ..parameters import name_key
-from ..records import ParameterRecord, RecordError
+from ..records import GroupRecord, ParameterRecord, RecordError, decompile_prefix
 from .base import ReadContext, Rule
 
 RECORD_SLACK = Rule(
@@ -124,6 +124,32 @@ def bridge_natural_end(walk: Walk, record: AnyRecord, target: int) -> Optional[t
 BRIDGES = (bridge_slack, bridge_missing_description_length, bridge_natural_end)
 
 
+def rescue_missing_description_length(walk: Walk, pos: int, error: RecordError) -> Optional[tuple[AnyRecord, int]]:
+    """A record without its description length byte whose misread length runs past the
+    section (P-09 near the end of the parameters): read it up to where its pointer lands."""
+    try:
+        prefix = decompile_prefix(walk.buffer, pos, walk.bound, walk.codec)
+    except RecordError:
+        return None
+    target = prefix.next_field_offset + prefix.next_offset if prefix.next_offset else None
+    if target is None or not pos + 2 < target <= walk.bound or \
+            not plausible_record_at(walk.buffer, target, walk.bound, walk.codec):
+        return None
+    kind = GroupRecord if prefix.group_id < 0 else ParameterRecord
+    try:
+        record = kind.decompile(walk.buffer, pos, walk.bound, walk.codec, description_end=target)
+    except RecordError:
+        return None
+    if not printable(bytes(walk.buffer[_body_end(record):target])):
+        return None
+    walk.findings.append(DESCRIPTION_LENGTH_MISSING.finding(
+        record.next_field_offset, f"{_name(record)} has no description length byte; read up to its pointer"))
+    return record, target
+
+
+RESCUES = (rescue_missing_description_length,)
+
+
 def _strong_record_at(ctx: ReadContext, pos: int, bound: int) -> bool:
     """A record with an ASCII name whose non-zero next-offset leads to a plausible record or
     terminator: strong enough evidence to resynchronise on (junk rarely chains)."""
@@ -159,13 +185,13 @@ def _scan(ctx: ReadContext, start: int, bound: int) -> Optional[int]:
 def read_chain(ctx: ReadContext) -> ChainResult:
     """Walk the chain with the bridges, resynchronise after breaks, look past an early end."""
     start = ctx.parameter_offset + 4
-    chain = walk_chain(ctx.buffer, start, ctx.bound, ctx.codec, BRIDGES)
+    chain = walk_chain(ctx.buffer, start, ctx.bound, ctx.codec, BRIDGES, RESCUES)
     while chain.broken:
         _report_break(ctx, chain)
         resume = _scan(ctx, chain.end + 1, ctx.bound)
         if resume is None:
             break
-        chain.extend(walk_chain(ctx.buffer, resume, ctx.bound, ctx.codec, BRIDGES),
+        chain.extend(walk_chain(ctx.buffer, resume, ctx.bound, ctx.codec, BRIDGES, RESCUES),
                      gap(ctx.buffer, chain.end, resume, GapReason.UNPARSED))
     if not chain.broken:
         _look_past_end(ctx, chain)
@@ -210,7 +236,7 @@ def _look_past_end(ctx: ReadContext, chain: ChainResult) -> None:
             junk_from, f"{sum(1 for b in buf[junk_from:section_end] if b)} non-zero bytes between the end of the "
                        f"chain and byte {section_end}"))
         return
-    hidden = walk_chain(buf, resume, section_end, ctx.codec, BRIDGES)
+    hidden = walk_chain(buf, resume, section_end, ctx.codec, BRIDGES, RESCUES)
     known = {(r.group_id, name_key(r.name)) for r in chain.records}
     repeats = [r for r in hidden.records if (r.group_id, name_key(r.name)) in known]
     if repeats or hidden.broken or not hidden.records:

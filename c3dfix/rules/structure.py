@@ -109,6 +109,14 @@ def _count(p: Optional[Parameter]) -> Optional[int]:
     return int(value) if value is not None and value >= 0 and value == int(value) else None
 
 
+def _samples_per_frame(analog_rate: Optional[float], point_rate: Optional[float]) -> Optional[int]:
+    """ANALOG:RATE / POINT:RATE rounded, when both are usable and the ratio fits word 10."""
+    if not (analog_rate and point_rate and np.isfinite(analog_rate) and np.isfinite(point_rate)):
+        return None
+    ratio = analog_rate / point_rate
+    return int(round(ratio)) if 0.5 <= ratio <= 65535 else None
+
+
 def _dedupe(candidates: list[Candidate]) -> list[Candidate]:
     seen, out = set(), []
     for candidate in candidates:
@@ -149,7 +157,7 @@ class Structure:
         word10 = header.analog_samples_per_frame
         analog_rate = _first_number(parameter(self.groups, "ANALOG:RATE"))
         point_rate = _first_number(parameter(self.groups, "POINT:RATE")) or header.frame_rate
-        ratio = int(round(analog_rate / point_rate)) if analog_rate and point_rate else None
+        ratio = _samples_per_frame(analog_rate, point_rate)
         layouts = []
         if channels == 0:
             layouts.append(Candidate((0, max(word10, 1)), "ANALOG:USED"))
@@ -275,7 +283,7 @@ def _report_choice(ctx: ReadContext, structure: Structure, chosen: dict[str, Can
                                                            f"{how}")
     analog_rate = _first_number(parameter(structure.groups, "ANALOG:RATE"))
     point_rate = _first_number(parameter(structure.groups, "POINT:RATE")) or ctx.header.frame_rate
-    if channels and analog_rate and point_rate and not float(analog_rate / point_rate).is_integer():
+    if channels and _samples_per_frame(analog_rate, point_rate) and not float(analog_rate / point_rate).is_integer():
         ctx.report(ANALOG_RATE_NOT_MULTIPLE, 18, f"ANALOG:RATE {analog_rate:g} / POINT:RATE {point_rate:g} = "
                                                  f"{analog_rate / point_rate:.4g}", f"used {samples} samples per "
                                                                                     f"frame: the data {how}")
@@ -334,12 +342,11 @@ def _report_rates(ctx: ReadContext, groups: GroupTable) -> None:
                    "used POINT:RATE" if rate > 0 else "used the header rate")
     elif rate is None and not header_rate > 0:
         ctx.report(RATE_MISMATCH, 20, f"header rate {header_rate:g} and no POINT:RATE", "rate unknown")
-    start, end = (parameter(groups, f"TRIAL:ACTUAL_{which}_FIELD") for which in ("START", "END"))
-    for p in (start, end):
-        if p is not None and not p.is_char and p.ints(unsigned=True).size >= 2 and \
-                p.ints(unsigned=True).reshape(-1)[1]:
-            ctx.report(TRIAL_HIGH_WORD, p.record.data_offset, f"TRIAL:{p.name} high word "
-                                                              f"{int(p.ints(unsigned=True).reshape(-1)[1])}")
+    for which in ("START", "END"):
+        p = parameter(groups, f"TRIAL:ACTUAL_{which}_FIELD")
+        frame = trial_frame(p)
+        if frame is not None and frame >> 16:
+            ctx.report(TRIAL_HIGH_WORD, p.record.data_offset, f"TRIAL:{p.name} high word {frame >> 16}")
     if ctx.header.first_frame == 0 and ctx.header.last_frame:
         ctx.report(HEADER_FIRST_FRAME_ZERO, 6, f"header frame range 0..{ctx.header.last_frame}")
 
