@@ -113,13 +113,18 @@ class Word4Kind:
 
 
 def _word4_from_float(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Float word 4 -> (int16 word, is-a-word mask): round toward zero; 32768..65535 is the
-    unsigned reading of the same bits (the 65535.0 invalid marker, spec §5.2)."""
+    """Float word 4 -> (int32 value, is-a-word mask): round toward zero and keep only values
+    that are integers in -32768..65535 (32768..65535 being the unsigned reading of a
+    negative word, e.g. the 65535.0 invalid marker, spec §5.2).  Few passes: this runs
+    over every point of every frame."""
     with np.errstate(invalid="ignore"):
-        is_word = np.isfinite(values) & (values >= -32768) & (values <= 65535) & (values == np.trunc(values))
-        whole = np.where(is_word, values, 0).astype(np.int32)
-    whole = np.where(whole >= 32768, whole - 65536, whole)
-    return whole.astype(np.int16), is_word
+        whole = values.astype(np.int32)  # NaN, Inf and out-of-range values become INT_MIN
+    is_word = whole.astype(np.float32) == values
+    whole += 32768
+    is_word &= whole.view(np.uint32) <= 32768 + 65535  # one unsigned compare for the whole range
+    whole -= 32768
+    whole *= is_word
+    return whole, is_word
 
 
 def _word4_halves(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> np.ndarray:
@@ -133,32 +138,39 @@ def decode_points(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> Point
     frames, count = geometry.frames, geometry.point_count
     kind = "float32" if geometry.float_storage else "int16"
     words = codec.strided(buffer, geometry.start, frames, geometry.frame_size, geometry.point_words, kind)
-    words = words.reshape(frames, count, 4)
-    magnitude = np.float32(abs(geometry.scale))
+    words = words.reshape(frames, count, 4)  # a fresh array: float storage decodes into it in place
     if geometry.float_storage:
-        xyz = words[..., :3]
-        word4, is_word = _word4_from_float(words[..., 3])
-        kind = np.where(is_word & (words[..., 3] >= 32768), Word4Kind.UNSIGNED, Word4Kind.PLAIN).astype(np.int8)
-        if not is_word.all():
+        points = words
+        whole, valid = _word4_from_float(np.ascontiguousarray(words[..., 3]))
+        word4_kind = (whole >= 32768).astype(np.int8)  # Word4Kind.UNSIGNED or PLAIN
+        word4 = whole.astype(np.int16)  # 32768..65535 wrap to the negative word they stand for
+        if not valid.all():
             # a value that is no 16-bit integer but whose two halves are equal was written as
             # two int16 words instead of a float (D-06): the half is the word
             halves = _word4_halves(buffer, geometry, codec)
-            as_halves = ~is_word & (halves[..., 0] == halves[..., 1])
-            word4 = np.where(as_halves, halves[..., 0], word4)
-            kind[as_halves] = Word4Kind.HALVES
-            is_word = is_word | as_halves
-            kind[~is_word] = Word4Kind.NOT_A_WORD
+            as_halves = ~valid & (halves[..., 0] == halves[..., 1])
+            word4[as_halves] = halves[..., 0][as_halves]
+            word4_kind[as_halves] = Word4Kind.HALVES
+            valid |= as_halves
+            word4_kind[~valid] = Word4Kind.NOT_A_WORD
+        for axis in range(3):  # three passes beat a reduction over a short strided axis
+            valid &= ~np.isnan(points[..., axis])
     else:
-        xyz = words[..., :3].astype(np.float32) * np.float32(geometry.scale)
-        word4 = words[..., 3]
-        is_word = np.ones(word4.shape, dtype=bool)
-        kind = np.zeros(word4.shape, dtype=np.int8)
-    valid = is_word & (word4 >= 0) & ~np.isnan(xyz).any(axis=-1)
-    points = np.empty((frames, count, 4), dtype=np.float32)
-    points[..., :3] = xyz
-    points[..., 3] = np.where(valid, (word4.astype(np.int32) & 0xFF) * magnitude, np.float32(-1.0))
-    masks = np.where(valid, (word4.astype(np.int32) >> 8) & 0x7F, 0).astype(np.uint8)
-    return PointData(points, masks, word4, kind)
+        word4 = np.ascontiguousarray(words[..., 3])
+        points = words.astype(np.float32)
+        points[..., :3] *= np.float32(geometry.scale)
+        valid = np.ones(word4.shape, dtype=bool)
+        word4_kind = np.zeros(word4.shape, dtype=np.int8)
+    valid &= word4 >= 0
+    invalid = ~valid
+    residual = (word4 & 0xFF).astype(np.float32)
+    residual *= np.float32(abs(geometry.scale))
+    residual[invalid] = -1.0
+    points[..., 3] = residual
+    masks = (word4 >> 8).astype(np.uint8)
+    masks &= 0x7F
+    masks[invalid] = 0
+    return PointData(points, masks, word4, word4_kind)
 
 
 @dataclass(frozen=True)
@@ -184,9 +196,12 @@ def decode_analog_raw(buffer: Buffer, geometry: DataGeometry, codec: Codec, unsi
 
 
 def scale_analog(raw: np.ndarray, calibration: AnalogCalibration) -> np.ndarray:
-    """(raw - OFFSET) x SCALE x GEN_SCALE per channel, in float64 (spec §5.3)."""
-    factor = calibration.scales * calibration.gen_scale
-    return (raw.astype(np.float64) - calibration.offsets) * factor
+    """(raw - OFFSET) x SCALE x GEN_SCALE per channel, in float64 (spec §5.3), in place on
+    one new array."""
+    out = raw.astype(np.float64)
+    out -= calibration.offsets
+    out *= calibration.scales * calibration.gen_scale
+    return out
 
 
 def pad(values: Optional[np.ndarray], count: int, fill: float) -> np.ndarray:

@@ -15,6 +15,7 @@ kept and the lookup rule is explicit:
 
 from __future__ import annotations
 
+import weakref
 from typing import Generic, Iterator, Optional, TypeVar, Union
 
 import numpy as np
@@ -46,7 +47,17 @@ class Parameter:
     def __init__(self, record: ParameterRecord, codec: Codec):
         self.record = record
         self.codec = codec
-        self.group: Optional[Group] = None
+        self._group: Optional[weakref.ref] = None
+
+    @property
+    def group(self) -> Optional["Group"]:
+        """The group the parameter belongs to.  Held weakly: groups hold their parameters, and
+        a cycle would keep a memory-mapped file open until the garbage collector runs."""
+        return self._group() if self._group is not None else None
+
+    @group.setter
+    def group(self, group: "Group") -> None:
+        self._group = weakref.ref(group)
 
     def __repr__(self) -> str:
         group = self.group.name if self.group else "?"

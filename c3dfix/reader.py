@@ -10,6 +10,7 @@ all (too short, wrong key byte, parameter pointer outside the file) raises
 from __future__ import annotations
 
 import io
+import mmap
 import os
 from typing import BinaryIO, Optional, Union
 
@@ -39,12 +40,16 @@ PARAMETER_HEADER_SIZE = 4
 
 
 def _load(source: Source) -> tuple[memoryview, Optional[str]]:
-    """One read of the whole input (or a zero-copy view of caller-supplied bytes)."""
+    """A zero-copy view of the input: a read-only memory map of a path (pages are read only
+    when decoding touches them), the caller's bytes, or one read of a file object."""
     if isinstance(source, (bytes, bytearray, memoryview)):
         return memoryview(source).cast("B") if isinstance(source, memoryview) else memoryview(source), None
     if isinstance(source, (str, os.PathLike)):
         with open(source, "rb") as handle:
-            return memoryview(handle.read()), os.fspath(source)
+            size = os.fstat(handle.fileno()).st_size
+            if size < HEADER_SIZE:
+                return memoryview(handle.read()), os.fspath(source)
+            return memoryview(mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ)), os.fspath(source)
     if isinstance(source, io.IOBase) or hasattr(source, "read"):
         return memoryview(source.read()), getattr(source, "name", None)
     raise TypeError(f"cannot read a C3D file from {type(source).__name__}")

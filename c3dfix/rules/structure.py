@@ -61,7 +61,7 @@ TRIAL_HIGH_WORD = Rule(
     "ACTUAL_START_FIELD or ACTUAL_END_FIELD word 2 != 0", "frame = low + high x 65536 (the manual's 65535 is "
     "taken as a typo)")
 UNSIGNED_INTEGERS = Rule(
-    "UNSIGNED_INTEGERS", Severity.WARNING, "16-bit integers that only make sense unsigned read negative as "
+    "UNSIGNED_INTEGERS", Severity.INFO, "16-bit integers that only make sense unsigned read negative as "
     "signed (seed note 10, §2.2)", "a count, pointer or frame number is negative as int16",
     "read unsigned; the message says which evidence (file size fit) confirmed it")
 ANALOG_RATE_NOT_MULTIPLE = Rule(
