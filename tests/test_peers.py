@@ -12,7 +12,8 @@ What is compared, per file and per peer (an *aspect*):
                    *high* byte and its camera mask the *low* byte (a documented ezc3d bug, spec §5.2), so
                    the check asserts exactly that swap;
 * ``analog``    -- scaled analog samples;
-* ``param:G:N`` -- ezc3d only: the value of parameter G:N (numbers by value and shape, chars by bytes).
+* ``param:G:N`` -- the value of parameter G:N, last record of a name winning (numbers by value and shape;
+                   chars by bytes, trailing blanks/NULs stripped for ezc3d, raw fixed-width for py-c3d).
 
 Known peer disagreements are listed in EXCLUDED with their reason.  Every entry is checked three ways:
 the generic test skips it naming the reason, ``test_exclusion_still_disagrees`` fails as soon as the
@@ -29,6 +30,7 @@ address-space cap: uncapped, ezc3d touches ~12.6 GB on two of those files before
 
 from __future__ import annotations
 
+import atexit
 import json
 import logging
 import os
@@ -177,6 +179,8 @@ R_AMTIX = ("ezc3d subtracts the offset in float32 (non-integral float samples), 
 R_PY_BLOCKS = ("py-c3d stops after the 3 parameter blocks the section header declares and never sees the ANALOG "
                "group, so its analog values are uncalibrated (GEN_SCALE 1 instead of -1) "
                "-- test_pyc3d_stops_at_declared_parameter_blocks")
+R_PY_UNSEEN = ("stored after the 3 parameter blocks the section header declares, where py-c3d stops reading "
+               "(spec §4.6) -- test_pyc3d_stops_at_declared_parameter_blocks")
 
 EXCLUDED: dict[tuple[str, str, str], str] = {}
 for _rel in MARKER_65535:
@@ -198,9 +202,7 @@ for _rel in PHOENIX:
     EXCLUDED[(_rel, "pyc3d", "analog")] = R_PY_BLOCKS
 for _rel, _keys in PYC3D_UNSEEN.items():
     for _key in _keys:
-        EXCLUDED[(_rel, "pyc3d", f"param:{_key}")] = R_PY_BLOCKS.replace("never sees the ANALOG group, so its analog "
-                                                                         "values are uncalibrated (GEN_SCALE 1 instead "
-                                                                         "of -1)", "never sees this parameter")
+        EXCLUDED[(_rel, "pyc3d", f"param:{_key}")] = R_PY_UNSEEN
 for _rel, _keys in PYC3D_DEC_ZERO.items():
     for _key in _keys:
         EXCLUDED[(_rel, "pyc3d", f"param:{_key}")] = ("DEC float scalar 0.0: py-c3d's float_value returns -2**127 "
@@ -329,6 +331,15 @@ except BaseException as error:
     print(json.dumps({"ok": False, "type": type(error).__name__, "message": str(error)}))
 """
 _PROBES: dict[str, subprocess.Popen] = {}
+
+
+@atexit.register
+def _stop_probes() -> None:
+    """Probes whose result no test asked for (deselected tests) are ended here, by their own handle."""
+    for process in _PROBES.values():
+        if process.poll() is None:
+            process.kill()
+        process.communicate()
 
 
 def start_ezc3d_probes() -> None:
