@@ -170,8 +170,9 @@ R_FRAMES_REWRITE = ("ezc3d rewrites POINT:FRAMES to the frame count it decodes; 
                     "stored (and decodes the same frame count) -- test_ezc3d_rewrites_point_frames")
 R_ABS_UNSIGNED = ("ezc3d takes |int16 OFFSET| where ANALOG:FORMAT = UNSIGNED needs the uint16 reading (spec §5.3) "
                   "-- test_ezc3d_takes_abs_of_unsigned_offset")
-R_ABS_SIGNED = ("ANALOG:FORMAT = SIGNED and OFFSET = 0x8000: c3dfix and py-c3d read -32768 (spec §5.3), ezc3d "
-                "|OFFSET| = +32768 -- test_ezc3d_abs_offset_in_signed_file")
+R_ABS_SIGNED = ("ANALOG:FORMAT = SIGNED but OFFSET 0x8000 on constant samples of 32768: c3dfix reads the offset "
+                "unsigned from the data (D-11), py-c3d trusts FORMAT and is 65536 counts off -- "
+                "test_pyc3d_reads_0x8000_offsets_signed_against_the_data")
 R_PY_16BIT = ("no ANALOG:FORMAT, OFFSET 0x8000 on samples around 32768: c3dfix and ezc3d use +32768 (spec D-11), "
               "py-c3d -32768 -- test_pyc3d_reads_0x8000_offsets_signed_without_format")
 R_AMTIX = ("ezc3d subtracts the offset in float32 (non-integral float samples), c3dfix in float64 "
@@ -209,7 +210,7 @@ for _rel, _keys in PYC3D_DEC_ZERO.items():
                                                       "-- test_pyc3d_dec_zero_scalar_becomes_huge")
 for _rel in (BTK + "shd01.c3d", C3DIO + "128analogchannels.c3d"):
     EXCLUDED[(_rel, "ezc3d", "analog")] = R_ABS_UNSIGNED
-EXCLUDED[(BTK + "Analysis.c3d", "ezc3d", "analog")] = R_ABS_SIGNED
+EXCLUDED[(BTK + "Analysis.c3d", "pyc3d", "analog")] = R_ABS_SIGNED
 EXCLUDED[(C3DIO + "16bitanalog.c3d", "pyc3d", "analog")] = R_PY_16BIT
 EXCLUDED[("Open3DMotionGroup__Open3DMotion/gait-bilateral-2005-amtix2.c3d", "ezc3d", "analog")] = R_AMTIX
 for _rel, (_type, _message) in EZC3D_FAILS.items():
@@ -795,19 +796,20 @@ def test_ezc3d_takes_abs_of_unsigned_offset(name, offsets):
     assert np.all(shift[high] != 0) and np.all(shift[~high] == 0)
 
 
-def test_ezc3d_abs_offset_in_signed_file():
+def test_pyc3d_reads_0x8000_offsets_signed_against_the_data():
     """Analysis.c3d says ANALOG:FORMAT = SIGNED with OFFSET 0x8000 on every channel and holds the constant
-    sample 32768.0: c3dfix and py-c3d subtract the signed -32768 (spec §5.3: int16 unless FORMAT says
-    UNSIGNED) and give 65536; ezc3d subtracts |-32768| and gives 0.  FORMAT is explicit here, so the data-driven
-    D-11 rule (which c3dfix applies when FORMAT is absent, see 16bitanalog) does not apply."""
+    sample 32768.0 (16-bit offset-binary, empty channels).  Read signed, every sample would be 65536 counts
+    off its offset; c3dfix follows the data (D-11, reported as ANALOG_OFFSET_UNSIGNED) and gives 0, as
+    ezc3d does (by its |OFFSET|); py-c3d trusts FORMAT and gives 65536."""
     d = full(BTK + "Analysis.c3d")
     f = d.fix
     assert f["ANALOG:FORMAT"].strings() == ["SIGNED"]
     assert np.all(f["ANALOG:OFFSET"].ints() == -32768)
     assert np.all(f.analog_raw == 32768.0)
-    assert np.all(f.analog == 65536.0)
-    assert np.array_equal(d.py.analog, f.analog)
+    assert "ANALOG_OFFSET_UNSIGNED" in {x.code for x in f.findings}
+    assert np.all(f.analog == 0.0)
     assert np.all(d.ez.analog == 0.0)
+    assert np.all(d.py.analog == 65536.0)
 
 
 def test_pyc3d_reads_0x8000_offsets_signed_without_format():

@@ -23,9 +23,9 @@ ANALOG_FORMAT_EMPTY = Rule(
     "ANALOG_FORMAT_EMPTY", Severity.INFO, "ANALOG:FORMAT is present but empty or unknown (V-10)",
     "ANALOG:FORMAT is neither SIGNED nor UNSIGNED", "treated as absent (signed unless the data say otherwise)")
 ANALOG_OFFSET_UNSIGNED = Rule(
-    "ANALOG_OFFSET_UNSIGNED", Severity.WARNING, "analog offsets are unsigned although ANALOG:FORMAT does not say so "
-    "(D-11)", "an OFFSET is negative as int16 and the channel's samples lie near its unsigned reading",
-    "offsets (and integer samples) read unsigned")
+    "ANALOG_OFFSET_UNSIGNED", Severity.WARNING, "analog offsets are unsigned although ANALOG:FORMAT does not say so, "
+    "or says SIGNED (D-11)", "an OFFSET is negative as int16 and every such channel's samples lie nearer its "
+    "unsigned reading than its signed one", "offsets (and integer samples) read unsigned")
 ANALOG_CALIBRATION_SHORT = Rule(
     "ANALOG_CALIBRATION_SHORT", Severity.WARNING, "ANALOG:SCALE or ANALOG:OFFSET has fewer entries than channels, or "
     "is missing (V-08)", "entries (all overflow parts counted) < ANALOG:USED",
@@ -77,10 +77,11 @@ def resolve_calibration(ctx: ReadContext, groups: GroupTable, geometry: DataGeom
         ctx.report(ANALOG_FORMAT_UNSIGNED, group["FORMAT"].record.data_offset, "ANALOG:FORMAT = UNSIGNED")
     elif fmt is not None and fmt != "SIGNED":
         ctx.report(ANALOG_FORMAT_EMPTY, group["FORMAT"].record.data_offset, f"ANALOG:FORMAT = {fmt!r}")
-    if channels and fmt != "SIGNED" and not unsigned:
+    if channels and not unsigned:
         evidence = _offset_evidence(ctx, groups, geometry)
         if evidence:
-            ctx.report(ANALOG_OFFSET_UNSIGNED, _offset_of(groups, "OFFSET"), evidence)
+            against = "; ANALOG:FORMAT says SIGNED, the data say otherwise" if fmt == "SIGNED" else ""
+            ctx.report(ANALOG_OFFSET_UNSIGNED, _offset_of(groups, "OFFSET"), evidence + against)
             unsigned = True
     result = calibration(groups, channels, geometry.float_storage, offsets_unsigned=unsigned,
                          samples_unsigned=unsigned)
