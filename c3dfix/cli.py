@@ -12,19 +12,23 @@ import json
 import os
 import shutil
 import sys
+from pathlib import Path
 from typing import Callable, Optional, Sequence
 
 from . import __version__
 from .describe import describe, render_text
-from .canonical import IDS_SEQUENTIAL, IDS_STANDARD, STORAGE_FLOAT, STORAGE_INT, CanonicalError, canonical
+from .batch import REPORT_NAME, Options, run_batch
+from .canonical import IDS_SEQUENTIAL, IDS_STANDARD, STORAGE_FLOAT, STORAGE_INT
+from .corpus import BASELINE_NAME, run_corpus
 from .codecs import Processor
 from .diff import diff
 from .errors import C3DError, StrictModeError
 from .findings import Severity
 from .reader import read
+from .repair import repair
 from .writer import write_atomic
 
-EXIT_OK, EXIT_DIFFERENT, EXIT_UNREADABLE, EXIT_REFUSED = 0, 1, 2, 3
+EXIT_OK, EXIT_DIFFERENT, EXIT_UNREADABLE, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
 class _Unreadable(Exception):
@@ -127,29 +131,22 @@ def _rewrite(args: argparse.Namespace, storage: Optional[str]) -> int:
     if _same_file(args.input, args.output) and not args.in_place:
         print(f"c3dfix: refusing to overwrite {args.input} (use --in-place, which keeps a .bak copy)", file=sys.stderr)
         return EXIT_UNREADABLE
-    source = _read(args.input)
     processor = Processor.from_name(args.processor) if args.processor else None
-    try:
-        result = canonical(source, processor, ids=args.ids, storage=storage)
-    except CanonicalError as error:
-        print(f"c3dfix: {args.input}: not written: {error}", file=sys.stderr)
-        return EXIT_REFUSED
-    bound = max(result.coordinate_error, result.analog_error)
-    report = diff(source, result.data, tolerance=bound * (1 + 1e-9) if bound else 0.0)
-    if not report.equivalent:
-        print(f"c3dfix: {args.input}: not written, the output would lose information:", file=sys.stderr)
-        print(report.summary(), file=sys.stderr)
+    outcome = repair(_read(args.input), processor, ids=args.ids, storage=storage)
+    if outcome.output is None:
+        print(f"c3dfix: {args.input}: not written: {outcome.reason}", file=sys.stderr)
         return EXIT_REFUSED
     if args.in_place and _same_file(args.input, args.output):
         backup = _backup_name(args.input)
         shutil.copy2(args.input, backup)  # the original stays in place until the new file replaces it
         print(f"backup: {backup}")
-    write_atomic(args.output, result.data)
-    warnings = [f for f in source.findings if f.severity != Severity.INFO]
-    print(f"{args.input} -> {args.output}: {len(source.findings)} findings ({len(warnings)} warnings or errors), "
-          f"{len(result.findings)} rewrites; {report.summary().splitlines()[0]}")
+    write_atomic(args.output, outcome.output)
+    findings = outcome.findings
+    warnings = [f for f in findings if f.severity != Severity.INFO]
+    print(f"{args.input} -> {args.output}: {len(findings)} findings ({len(warnings)} warnings or errors), "
+          f"{len(outcome.result.findings)} rewrites; {outcome.report.summary().splitlines()[0]}")
     if args.verbose:
-        for finding in [*source.findings, *result.findings]:
+        for finding in [*findings, *outcome.result.findings]:
             print(f"  {finding.line()}")
     return EXIT_OK
 
@@ -167,6 +164,36 @@ def cmd_repair(args: argparse.Namespace) -> int:
 
 def cmd_convert(args: argparse.Namespace) -> int:
     return _rewrite(args, storage=args.storage)
+
+
+def cmd_batch(args: argparse.Namespace) -> int:
+    options = Options(processor=args.processor, ids=args.ids, dry_run=args.dry_run)
+    try:
+        summary = run_batch(Path(args.source), Path(args.destination), jobs=args.jobs, options=options,
+                            report=Path(args.report) if args.report else None, resume=args.resume,
+                            fail_fast=args.fail_fast, executor=args.executor, scheduler=args.scheduler)
+    except KeyboardInterrupt:
+        print("c3dfix: batch interrupted; run again with --resume to finish it", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (OSError, RuntimeError) as error:
+        print(f"c3dfix: {error}", file=sys.stderr)
+        return EXIT_UNREADABLE
+    print(summary.table())
+    return EXIT_DIFFERENT if summary.failed else EXIT_OK
+
+
+def cmd_corpus(args: argparse.Namespace) -> int:
+    directory = Path(args.directory)
+    if not directory.is_dir():
+        print(f"c3dfix: {directory} is not a directory", file=sys.stderr)
+        return EXIT_UNREADABLE
+    found, current = run_corpus(directory, Path(args.baseline) if args.baseline else None,
+                                update=args.update_baseline, jobs=args.jobs)
+    for line in found:
+        print(f"REGRESSION {line}")
+    verb = "baseline written for" if args.update_baseline else "checked"
+    print(f"{verb} {len(current)} files: {len(found)} regressions")
+    return EXIT_DIFFERENT if found else EXIT_OK
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -210,6 +237,27 @@ def build_parser() -> argparse.ArgumentParser:
             sub.add_argument("--storage", choices=[STORAGE_FLOAT, STORAGE_INT], default=None,
                              help="integer or float storage of points and analog (default: keep)")
         sub.set_defaults(run=run)
+
+    batch = commands.add_parser("batch", help="repair every C3D file under SRC into the same place under DST")
+    batch.add_argument("source", metavar="SRC")
+    batch.add_argument("destination", metavar="DST")
+    batch.add_argument("-j", "--jobs", type=int, default=0, help="worker processes (default: all cores)")
+    batch.add_argument("--processor", choices=["intel", "dec", "mips"], default="intel")
+    batch.add_argument("--ids", choices=[IDS_SEQUENTIAL, IDS_STANDARD], default=IDS_SEQUENTIAL)
+    batch.add_argument("--report", help=f"JSON lines report (default DST/{REPORT_NAME})")
+    batch.add_argument("--resume", action="store_true", help="skip files the report says are done")
+    batch.add_argument("--dry-run", action="store_true", help="check and verify only, write no output")
+    batch.add_argument("--fail-fast", action="store_true", help="stop at the first refused or unreadable file")
+    batch.add_argument("--executor", choices=["local", "dask"], default="local")
+    batch.add_argument("--scheduler", help="dask scheduler address (with --executor dask)")
+    batch.set_defaults(run=cmd_batch)
+
+    regression = commands.add_parser("corpus", help="regression-test a directory against its baseline")
+    regression.add_argument("directory", metavar="DIR")
+    regression.add_argument("--baseline", help=f"baseline file (default DIR/{BASELINE_NAME})")
+    regression.add_argument("--update-baseline", action="store_true", help="write the baseline from this run")
+    regression.add_argument("-j", "--jobs", type=int, default=1, help="worker processes")
+    regression.set_defaults(run=cmd_corpus)
 
     roundtrip = commands.add_parser("roundtrip", help="check that files re-serialize byte for byte")
     roundtrip.add_argument("files", nargs="+")

@@ -210,9 +210,11 @@ class _NamedTable(Generic[T]):
 
     def __init__(self) -> None:
         self._items: list[T] = []
+        self._index: Optional[tuple[dict[str, list[T]], dict[str, list[T]]]] = None
 
     def append(self, item: T) -> None:
         self._items.append(item)
+        self._index = None
 
     def __iter__(self) -> Iterator[T]:
         return iter(self._items)
@@ -223,10 +225,20 @@ class _NamedTable(Generic[T]):
     def __contains__(self, name: str) -> bool:
         return bool(self.all(name))
 
+    def _lookup(self) -> tuple[dict[str, list[T]], dict[str, list[T]]]:
+        if self._index is None:
+            exact: dict[str, list[T]] = {}
+            keyed: dict[str, list[T]] = {}
+            for item in self._items:
+                exact.setdefault(item.name, []).append(item)
+                keyed.setdefault(name_key(item.name), []).append(item)
+            self._index = exact, keyed
+        return self._index
+
     def all(self, name: str) -> list[T]:
         """Every item of that name, in file order: exact matches, else key matches."""
-        exact = [item for item in self._items if item.name == name]
-        return exact or [item for item in self._items if name_key(item.name) == name_key(name)]
+        exact, keyed = self._lookup()
+        return list(exact.get(name) or keyed.get(name_key(name), []))
 
     def names(self) -> list[str]:
         return [item.name for item in self._items]
