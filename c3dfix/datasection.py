@@ -158,13 +158,15 @@ def decode_points(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> Point
     else:
         word4 = np.ascontiguousarray(words[..., 3])
         points = words.astype(np.float32)
-        points[..., :3] *= np.float32(geometry.scale)
+        with np.errstate(over="ignore"):  # a garbage scale gives inf, not a warning
+            points[..., :3] *= np.float32(geometry.scale)
         valid = np.ones(word4.shape, dtype=bool)
         word4_kind = np.zeros(word4.shape, dtype=np.int8)
     valid &= word4 >= 0
     invalid = ~valid
     residual = (word4 & 0xFF).astype(np.float32)
-    residual *= np.float32(abs(geometry.scale))
+    with np.errstate(over="ignore"):
+        residual *= np.float32(abs(geometry.scale))
     residual[invalid] = -1.0
     points[..., 3] = residual
     masks = (word4 >> 8).astype(np.uint8)
@@ -198,9 +200,10 @@ def decode_analog_raw(buffer: Buffer, geometry: DataGeometry, codec: Codec, unsi
 def scale_analog(raw: np.ndarray, calibration: AnalogCalibration) -> np.ndarray:
     """(raw - OFFSET) x SCALE x GEN_SCALE per channel, in float64 (spec §5.3), in place on
     one new array."""
-    out = raw.astype(np.float64)
-    out -= calibration.offsets
-    out *= calibration.scales * calibration.gen_scale
+    with np.errstate(over="ignore", invalid="ignore"):  # garbage calibration gives inf/nan, as stored
+        out = raw.astype(np.float64)
+        out -= calibration.offsets
+        out *= calibration.scales * calibration.gen_scale
     return out
 
 

@@ -99,17 +99,23 @@ class C3DFile:
     def samples_per_frame(self) -> int:
         return self.geometry.samples_per_frame if self.geometry else 0
 
+    def _first_float(self, key: str) -> Optional[float]:
+        """The first value of a numeric parameter, or None when it is missing, text or empty."""
+        parameter = self.get(key)
+        if parameter is None or parameter.is_char:
+            return None
+        values = parameter.floats().reshape(-1)
+        return float(values[0]) if values.size else None
+
     @property
     def point_rate(self) -> float:
-        rate = self.get("POINT:RATE")
-        return rate.float_value() if rate is not None and not rate.is_char else self.header.frame_rate
+        rate = self._first_float("POINT:RATE")
+        return self.header.frame_rate if rate is None else rate
 
     @property
     def analog_rate(self) -> float:
-        rate = self.get("ANALOG:RATE")
-        if rate is not None and not rate.is_char:
-            return rate.float_value()
-        return self.point_rate * self.samples_per_frame
+        rate = self._first_float("ANALOG:RATE")
+        return self.point_rate * self.samples_per_frame if rate is None else rate
 
     # findings -----------------------------------------------------------------
     @cached_property
