@@ -80,16 +80,19 @@ def _finish_record(cls, buf: memoryview, pos: int, bound: int, prefix: _Prefix, 
                description_length=description_length, description=description, **fields)
 
 
+@dataclass(frozen=True, eq=False)
 class Record(SpanLike):
     """Fields shared by group and parameter records."""
 
-    name_length: int
-    group_id: int
+    offset: int
+    raw: memoryview
+    name_length: int         # signed: negative means locked
+    group_id: int            # signed: negative for groups, positive for parameters
     name: bytes
-    next_field_offset: int
-    next_offset: int
+    next_field_offset: int   # absolute offset of the 16-bit next-offset field
+    next_offset: int         # unsigned; 0 = last record
+    description_length: Optional[int]  # None when the record was written without the byte (P-09)
     description: bytes
-    description_length: Optional[int]
 
     @property
     def locked(self) -> bool:
@@ -128,15 +131,6 @@ class Record(SpanLike):
 @dataclass(frozen=True, eq=False)
 class GroupRecord(Record):
     kind: ClassVar[str] = SpanKind.GROUP
-    offset: int
-    raw: memoryview
-    name_length: int
-    group_id: int
-    name: bytes
-    next_field_offset: int
-    next_offset: int
-    description_length: Optional[int]
-    description: bytes
 
     @property
     def id(self) -> int:
@@ -166,15 +160,6 @@ class GroupRecord(Record):
 @dataclass(frozen=True, eq=False)
 class ParameterRecord(Record):
     kind: ClassVar[str] = SpanKind.PARAMETER
-    offset: int
-    raw: memoryview
-    name_length: int
-    group_id: int
-    name: bytes
-    next_field_offset: int
-    next_offset: int
-    description_length: Optional[int]
-    description: bytes
     type_code: int
     dimensions: tuple[int, ...]
     data_offset: int

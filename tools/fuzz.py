@@ -81,14 +81,16 @@ def truncate(rng: random.Random, data: bytearray, records: list[int]) -> None:
     del data[rng.randrange(1, len(data)):]
 
 
-def next_offset(rng: random.Random, data: bytearray, records: list[int]) -> None:
-    if not records:
-        return bit_flip(rng, data, records)
-    record = rng.choice(records)
+def _after_name(rng: random.Random, data: bytearray, records: list[int]) -> int:
+    """The offset just after the name of a random record of the seed (len(data) if none)."""
+    record = rng.choice(records) if records else len(data)
     if record >= len(data):
-        return
-    name_length = abs(data[record] - 256 if data[record] > 127 else data[record])
-    at = record + 2 + name_length
+        return len(data)
+    return record + 2 + abs(data[record] - 256 if data[record] > 127 else data[record])
+
+
+def next_offset(rng: random.Random, data: bytearray, records: list[int]) -> None:
+    at = _after_name(rng, data, records)
     if at + 2 <= len(data):
         data[at:at + 2] = rng.choice([0, 1, 2, 0xFFFF, 0x7FFF, 0x8000, rng.randrange(65536)]).to_bytes(2, "little")
 
@@ -99,14 +101,8 @@ def header_word(rng: random.Random, data: bytearray, records: list[int]) -> None
 
 
 def dims_and_counts(rng: random.Random, data: bytearray, records: list[int]) -> None:
-    """Random bytes right after a record's name: type, dimension count, dimensions, values."""
-    if not records:
-        return byte_run(rng, data, records)
-    record = rng.choice(records)
-    if record >= len(data):
-        return
-    name_length = abs(data[record] - 256 if data[record] > 127 else data[record])
-    at = record + 4 + name_length + rng.randrange(0, 6)
+    """Random bytes right after a record's next-offset: type, dimension count, dimensions, values."""
+    at = _after_name(rng, data, records) + 2 + rng.randrange(0, 6)
     if at < len(data):
         data[at] = rng.choice([0, 1, 7, 8, 127, 128, 255, rng.randrange(256)])
 
