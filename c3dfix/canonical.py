@@ -511,7 +511,10 @@ def canonical(c3d: C3DFile, processor: Optional[Processor] = Processor.INTEL, id
     ``processor=None`` keeps the source processor; ``storage`` ("float" or "int") converts
     the frames, otherwise they keep their storage."""
     writer = _Writer(c3d, processor, ids, storage)
-    result = writer.write()
+    try:
+        result = writer.write()
+    except NotRepresentable as error:  # a value derived while syncing (e.g. a rate) that cannot be stored
+        raise CanonicalError(str(error)) from error
     if writer.converted is not None:
         result.coordinate_error = writer.converted.coordinate_error
         result.analog_error = writer.converted.analog_error

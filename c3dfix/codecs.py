@@ -197,9 +197,15 @@ class Codec:
         return (v & 0xFFFF).astype(self._u16).tobytes()
 
     def encode_float32(self, values) -> bytes:
+        """Encode reals; a finite value too large for binary32 raises instead of becoming Inf."""
         if self._f32 is None:
             return float_to_vax(values)
-        return np.atleast_1d(np.asarray(values, dtype=np.float32)).reshape(-1).astype(self._f32).tobytes()
+        wide = np.atleast_1d(np.asarray(values, dtype=np.float64)).reshape(-1)
+        with np.errstate(over="ignore"):
+            narrow = wide.astype(np.float32)
+        if (np.isinf(narrow) & np.isfinite(wide)).any():
+            raise NotRepresentable("a finite value is too large for a 32-bit real")
+        return narrow.astype(self._f32).tobytes()
 
 
 CODECS = {p: Codec(p) for p in Processor}
