@@ -76,6 +76,7 @@ RULES = (DATA_START_MISMATCH, POINT_COUNT_MISMATCH, ANALOG_COUNT_MISMATCH, SAMPL
          TRIAL_HIGH_WORD, UNSIGNED_INTEGERS, ANALOG_RATE_NOT_MULTIPLE, HEADER_FIRST_FRAME_ZERO)
 
 FIT_EXACT, FIT_PADDED, FIT_TAIL, FIT_TRUNCATED, FIT_NO_DATA = 0, 1, 3, 4, 5
+LONG_SOURCES = ("POINT:LONG_FRAMES", "TRIAL:ACTUAL_START/END_FIELD")
 FIT_NAMES = {FIT_EXACT: "fits exactly", FIT_PADDED: "fits with block padding", FIT_TAIL: "leaves trailing bytes",
              FIT_TRUNCATED: "is truncated", FIT_NO_DATA: "has no data"}
 
@@ -200,6 +201,9 @@ class Structure:
         first, last = self.header.first_frame, self.header.last_frame
         if last >= first and (first or last):
             candidates.append(Candidate(last - first + 1, "header words 4-5"))
+        if any(c.source in LONG_SOURCES for c in candidates):
+            # 65535 is the 16-bit fields' "look elsewhere" value, not a count (spec §5.5)
+            candidates = [c for c in candidates if c.source in LONG_SOURCES or c.value < 65535]
         return _dedupe(candidates)
 
     # scoring ------------------------------------------------------------------
@@ -290,7 +294,7 @@ def _report_choice(ctx: ReadContext, structure: Structure, chosen: dict[str, Can
     if chosen["frames"].source == "data size":
         ctx.report(FRAMES_ZERO_WITH_DATA, 8, f"declared frame count 0, the data holds {chosen['frames'].value} "
                                              f"whole frames", f"used {chosen['frames'].value} frames")
-    if chosen["frames"].source in ("POINT:LONG_FRAMES", "TRIAL:ACTUAL_START/END_FIELD"):
+    if chosen["frames"].source in LONG_SOURCES:
         ctx.report(LONG_FRAME_COUNT, 8, f"{chosen['frames'].value} frames from {chosen['frames'].source}")
 
 
