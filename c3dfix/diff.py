@@ -225,7 +225,10 @@ class _Diff:
             if not (va == vb or (np.isnan(va) and np.isnan(vb))):
                 self.differ("structure", what, va, vb)
         ha, hb = a.header.values, b.header.values
-        times = _same_numbers(ha["event_times"], hb["event_times"], self.dec)
+        if a.processor is b.processor:  # the same format: compare the stored bits of every time
+            times = np.frombuffer(a.header.raw[304:376], np.uint32) == np.frombuffer(b.header.raw[304:376], np.uint32)
+        else:
+            times = _same_numbers(ha["event_times"], hb["event_times"], self.dec)
         for slot in range(MAX_EVENTS):
             if not times[slot] or ha["event_labels"][slot] != hb["event_labels"][slot] or \
                     ha["event_status"][slot] != hb["event_status"][slot]:
@@ -392,15 +395,18 @@ class _Diff:
     def same_storage(self, ga: DataGeometry, gb: DataGeometry) -> None:
         """Every stored frame word equal: the bytes (same processor) or the exact values."""
         a, b = self.a, self.b
-        if a.processor is b.processor and ga.frame_size == gb.frame_size and \
-                np.array_equal(np.frombuffer(a.buffer[ga.start:ga.end], np.uint8),
-                               np.frombuffer(b.buffer[gb.start:gb.end], np.uint8)):
-            return
-        words_a, words_b = frame_words(a), frame_words(b)
-        if ga.float_storage:
-            bad = ~_same_numbers(words_a, words_b, self.dec)
+        if a.processor is b.processor and ga.frame_size == gb.frame_size:
+            # the same format: the stored bits themselves (NaN payloads, DEC dirty zeros) must match
+            shape = (ga.frames, ga.frame_size // ga.word_size, ga.word_size)
+            stored_a = np.frombuffer(a.buffer[ga.start:ga.end], np.uint8).reshape(shape)
+            stored_b = np.frombuffer(b.buffer[gb.start:gb.end], np.uint8).reshape(shape)
+            if np.array_equal(stored_a, stored_b):
+                return
+            bad = (stored_a != stored_b).any(axis=2)
+            words_a, words_b = frame_words(a), frame_words(b)
         else:
-            bad = words_a != words_b
+            words_a, words_b = frame_words(a), frame_words(b)
+            bad = ~_same_numbers(words_a, words_b, self.dec) if ga.float_storage else words_a != words_b
         if bad.any():
             self.data_lost = True
             for frame, word in np.argwhere(bad)[:MAX_LISTED]:

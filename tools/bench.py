@@ -3,8 +3,8 @@
 Why: c3dfix promises that a full decode (``c3dfix.read(path)`` plus ``.points`` and
 ``.analog`` as numpy arrays) costs at most 3x a plain ``open(path, "rb").read()`` of the
 same file and runs at least 10x faster than the two established Python readers, ezc3d and
-py-c3d.  This script measures all four on one large file and tells whether those targets
-are met.
+py-c3d.  This script measures all four on one large file, and the diff harness on that
+file and its canonical rewrite, and tells whether those targets are met.
 
 The file is made with :func:`c3dfix.builder.standard_groups` and
 :func:`c3dfix.builder.compose`: 60 points, 16 analog channels at 10 samples per frame,
@@ -21,6 +21,9 @@ that later large reads skip their page faults (a raw read drops from about 45 ms
 * c3dfix: ``f = c3dfix.read(path); f.points; f.analog`` (a fresh read every time)
 * ezc3d: ``ezc3d.c3d(path)`` (header, parameters and all data)
 * py-c3d: ``c3d.Reader(open(path, "rb"))`` and every frame of ``read_frames()``
+* diff: ``c3dfix.diff.diff(path, copy)``, where ``copy`` is the canonical rewrite of the
+  file (``c3dfix.canonical.canonical``), written to the temporary directory before the
+  clock starts: the proof that a rewrite lost nothing must cost at most 3x a decode
 
 ezc3d and py-c3d are optional; a missing one is reported as "not installed" and its
 target as skipped.  The exit code is 0 unless ``--check`` is given, in which case it is 1
@@ -55,7 +58,9 @@ import numpy as np
 
 import c3dfix
 from c3dfix.builder import compose, standard_groups
+from c3dfix.canonical import canonical
 from c3dfix.codecs import Processor
+from c3dfix.diff import diff
 
 POINTS = 60
 CHANNELS = 16
@@ -67,6 +72,7 @@ ANALOG_SCALE = 10.0 / 2048   # volts per count of a +/-10 V, 12-bit converter
 
 RAW_TARGET = 3.0             # c3dfix may take at most this many raw reads
 PEER_TARGET = 10.0           # and must be at least this many times faster than each peer
+DIFF_TARGET = 3.0            # diff(file, canonical copy) may take at most this many c3dfix decodes
 
 
 @dataclass(frozen=True)
@@ -80,7 +86,8 @@ class Target:
 
 TARGETS = (Target("c3dfix/raw", "c3dfix", "raw", RAW_TARGET, at_most=True),
            Target("ezc3d/c3dfix", "ezc3d", "c3dfix", PEER_TARGET, at_most=False),
-           Target("py-c3d/c3dfix", "py-c3d", "c3dfix", PEER_TARGET, at_most=False))
+           Target("py-c3d/c3dfix", "py-c3d", "c3dfix", PEER_TARGET, at_most=False),
+           Target("diff/c3dfix", "diff", "c3dfix", DIFF_TARGET, at_most=True))
 
 
 def generate(path: Path, frames: int) -> float:
@@ -100,6 +107,13 @@ def generate(path: Path, frames: int) -> float:
     composed = compose(groups, Processor.INTEL, float_storage=True, point_rate=POINT_RATE,
                        samples_per_frame=SAMPLES_PER_FRAME, coordinates=coordinates, word4=word4, analog=analog)
     path.write_bytes(bytes(composed))
+    return time.perf_counter() - start
+
+
+def write_canonical_copy(path: Path, copy: Path) -> float:
+    """Write the canonical rewrite of ``path`` to ``copy``; returns the seconds it took."""
+    start = time.perf_counter()
+    copy.write_bytes(canonical(c3dfix.read(path)).data)
     return time.perf_counter() - start
 
 
@@ -129,17 +143,25 @@ def read_py_c3d(c3d: ModuleType, path: Path) -> int:
     return values
 
 
+def diff_copy(copy: Path, path: Path) -> bool:
+    """The diff harness on the file and its canonical copy; returns the verdict."""
+    return diff(path, copy).equivalent
+
+
 PEERS: dict[str, tuple[str, Callable[[ModuleType, Path], object]]] = {
     "ezc3d": ("ezc3d", read_ezc3d), "py-c3d": ("c3d", read_py_c3d)}
-CONTESTANTS = ("raw", "c3dfix", *PEERS)
+CONTESTANTS = ("raw", "c3dfix", *PEERS, "diff")
 
 
-def load_reader(name: str) -> Optional[Reader]:
-    """The reader called ``name``, with its module imported; None for a peer that is not installed."""
+def load_reader(name: str, copy: Optional[Path] = None) -> Optional[Reader]:
+    """The reader called ``name``, with its module imported; None for a peer that is not installed.
+    ``copy`` is the canonical copy that "diff" compares the file with."""
     if name == "raw":
         return read_raw
     if name == "c3dfix":
         return read_c3dfix
+    if name == "diff":
+        return functools.partial(diff_copy, copy)
     module_name, read = PEERS[name]
     try:
         module = importlib.import_module(module_name)
@@ -148,10 +170,10 @@ def load_reader(name: str) -> Optional[Reader]:
     return functools.partial(read, module)
 
 
-def best_time(name: str, path: Path, repeat: int) -> Optional[float]:
+def best_time(name: str, path: Path, repeat: int, copy: Optional[Path] = None) -> Optional[float]:
     """Best wall time of ``repeat`` runs of reader ``name``.  Only the read is timed: each
     result is freed after the clock stops."""
-    run = load_reader(name)
+    run = load_reader(name, copy)
     if run is None:
         return None
     best = float("inf")
@@ -165,14 +187,15 @@ def best_time(name: str, path: Path, repeat: int) -> Optional[float]:
     return best
 
 
-def best_times(path: Path, repeat: int) -> dict[str, Optional[float]]:
+def best_times(path: Path, repeat: int, copy: Path) -> dict[str, Optional[float]]:
     """:func:`best_time` of every contestant, each in a fresh interpreter."""
     read_raw(path)  # every contestant then starts from the same warm page cache
+    read_raw(copy)
     context = multiprocessing.get_context("spawn")
     seconds: dict[str, Optional[float]] = {}
     for name in CONTESTANTS:
         with context.Pool(1) as pool:
-            seconds[name] = pool.apply(best_time, (name, path, repeat))
+            seconds[name] = pool.apply(best_time, (name, path, repeat, copy))
     return seconds
 
 
@@ -207,6 +230,9 @@ def print_table(report: dict) -> None:
           f"{file['analog_channels']} analog channels x {file['samples_per_frame']} samples, "
           f"{file['processor']}, {'float' if file['float_storage'] else 'integer'} storage, "
           f"{file['findings']} findings")
+    copy = report["canonical_copy"]
+    print(f"copy: {copy['path']} ({copy['bytes']:,} bytes, canonical rewrite in {copy['write_seconds']:.1f} s, "
+          f"diff says {'equivalent' if copy['equivalent'] else 'NOT EQUIVALENT'})")
     print(f"\n{'reader':<16}{'best of ' + str(report['repeat']) + ' (s)':>18}")
     for name, seconds in report["seconds"].items():
         print(f"{name:<16}{'not installed' if seconds is None else f'{seconds:.4f}':>18}")
@@ -216,11 +242,17 @@ def print_table(report: dict) -> None:
         print(f"{row['ratio']:<16}{value:>10}{row['target']:>10}  {row['status']}")
 
 
-def run(path: Path, frames: int, repeat: int) -> dict:
+def run(path: Path, frames: int, repeat: int, directory: Path) -> dict:
+    """Measure every contestant on ``path`` (generated first if missing); the canonical copy
+    that "diff" compares it with is written to ``directory``."""
     generate_seconds = None if path.exists() else generate(path, frames)
-    seconds = best_times(path, repeat)
-    return {"file": {**describe(path), "generate_seconds": generate_seconds}, "repeat": repeat,
-            "seconds": seconds, "targets": judge(seconds)}
+    copy = directory / "bench-canonical.c3d"
+    canonical_seconds = write_canonical_copy(path, copy)
+    seconds = best_times(path, repeat, copy)
+    return {"file": {**describe(path), "generate_seconds": generate_seconds},
+            "canonical_copy": {"path": str(copy), "bytes": copy.stat().st_size, "write_seconds": canonical_seconds,
+                               "equivalent": diff_copy(copy, path)},
+            "repeat": repeat, "seconds": seconds, "targets": judge(seconds)}
 
 
 def positive(text: str) -> int:
@@ -247,11 +279,9 @@ def main(argv: Optional[list[str]] = None) -> int:
     parser.add_argument("--check", action="store_true", help="exit with status 1 when a target is missed")
     args = parser.parse_args(argv)
 
-    if args.file is not None:
-        report = run(args.file, args.frames, args.repeat)
-    else:
-        with tempfile.TemporaryDirectory(prefix="c3dfix-bench-") as directory:
-            report = run(Path(directory) / "bench.c3d", args.frames, args.repeat)
+    with tempfile.TemporaryDirectory(prefix="c3dfix-bench-") as directory:
+        path = args.file if args.file is not None else Path(directory) / "bench.c3d"
+        report = run(path, args.frames, args.repeat, Path(directory))
     if args.json:
         print(json.dumps(report, indent=2))
     else:
