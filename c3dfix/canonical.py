@@ -1,4 +1,6 @@
-"""The canonical writer: one deterministic layout for any file the reader understood.
+"""Canonical writer (repair, convert): what it rewrites, each change a finding of its own.
+
+The canonical writer writes one deterministic layout for any file the reader understood.
 
 The canonical form (documented in CANONICAL.md, a promise to users):
 
@@ -26,7 +28,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from .codecs import Codec, NotRepresentable, Processor, codec
+from .codecs import Codec, NotRepresentable, Processor, codec, transcode_reals
 from .datasection import BLOCK, Word4Kind, round_up_to_block
 from .findings import Finding, Severity
 from .header import HEADER_SIZE
@@ -54,6 +56,10 @@ PARAMETER_SYNCED = Rule("PARAMETER_SYNCED", Severity.WARNING, "a structural para
                         "the data", "the parameter disagrees with the reconciled model", "value rewritten")
 PARAMETER_ADDED = Rule("PARAMETER_ADDED", Severity.WARNING, "a required parameter was added (seed notes 12, 17)",
                        "the required parameter is missing", "added with a derived or null value")
+PARAMETER_NOT_ADDED = Rule("PARAMETER_NOT_ADDED", Severity.INFO, "a missing per-channel array was not added "
+                           "for more than 255 channels", "ANALOG:SCALE or OFFSET missing, ANALOG:USED > 255",
+                           "left out: its default is what every reader assumes, and readers disagree on "
+                           "overflow parts (SCALE2, ...)")
 PARAMETER_PADDED = Rule("PARAMETER_PADDED", Severity.WARNING, "ANALOG:SCALE or OFFSET padded to ANALOG:USED "
                         "entries (V-08)", "fewer entries than channels", "padded with 1.0 / 0")
 GAP_SALVAGED = Rule("GAP_SALVAGED", Severity.WARNING, "bytes no record could claim were kept in a parameter",
@@ -64,8 +70,8 @@ LABEL_RANGE_ZEROED = Rule("LABEL_RANGE_ZEROED", Severity.INFO, "header words 148
                           "label/range section is not carried along, spec C9)", "words 148-149 non-zero", "zeroed")
 STORAGE_CONVERTED = Rule("STORAGE_CONVERTED", Severity.INFO, "frames converted between integer and float storage",
                          "convert --storage", "coordinates and analog re-quantised; the largest error is reported")
-CANONICAL_RULES = (STORAGE_CONVERTED, ID_RENUMBERED, GROUP_RECORD_ADDED, HEADER_SYNCED, PARAMETER_SYNCED, PARAMETER_ADDED,
-                   PARAMETER_PADDED, GAP_SALVAGED, GAP_DROPPED, LABEL_RANGE_ZEROED)
+RULES = (STORAGE_CONVERTED, ID_RENUMBERED, GROUP_RECORD_ADDED, HEADER_SYNCED, PARAMETER_SYNCED, PARAMETER_ADDED,
+         PARAMETER_NOT_ADDED, PARAMETER_PADDED, GAP_SALVAGED, GAP_DROPPED, LABEL_RANGE_ZEROED)
 
 
 class CanonicalError(ValueError):
@@ -89,7 +95,7 @@ def convert_values(data: bytes, type_code: int, source: Codec, target: Codec) ->
     try:
         if type_code == TYPE_INT16:
             return target.encode_int16(source.uint16(data))
-        return target.encode_float32(source.float64(data))
+        return transcode_reals(data, source, target)
     except NotRepresentable as error:
         raise CanonicalError(f"cannot store a value as {target.processor.label}: {error}") from error
 
@@ -193,6 +199,8 @@ class _Writer:
         return list(seen.values())
 
     def assign_ids(self, names: list[str]) -> list[int]:
+        if len(names) > 127:
+            raise CanonicalError(f"{len(names)} groups: a C3D file holds at most 127 (the ID is a signed byte)")
         if self.ids == IDS_SEQUENTIAL:
             return list(range(1, len(names) + 1))
         taken = {STANDARD_IDS[name_key(n)] for n in names if name_key(n) in STANDARD_IDS}
@@ -243,7 +251,8 @@ class _Writer:
             records = self._group(groups, group_name)
             found = [r for r in records[1:] if name_key(r.name) == name]
             if found:
-                self._sync_one(found[-1], f"{group_name}:{name}", value)
+                for record in found:  # every copy of a repeated one: readers differ in which they use
+                    self._sync_one(record, f"{group_name}:{name}", value)
                 continue
             records.append(_new_parameter(records[0].group, name, type_code, (), _encode([value], type_code, self.target),
                                           "added by c3dfix", locked=name != "USED" or group_name != "FORCE_PLATFORM"))
@@ -275,6 +284,12 @@ class _Writer:
             return
         values = np.concatenate([self._decode(r) for r in family]) if family else np.array([])
         if values.size >= count:
+            return
+        if not family and count > 255:
+            # the defaults (1.0, 0) are what every reader assumes anyway, and readers disagree on
+            # overflow families (py-c3d reads only the first part): adding them would only hurt
+            self.note(PARAMETER_NOT_ADDED, 0, f"{group_name}:{base} missing for {count} channels",
+                      f"not added: every reader uses {fill:g}")
             return
         values = np.concatenate([values, np.full(count - values.size, float(fill))])
         stored = family[0].type_code if family else type_code
@@ -375,15 +390,20 @@ class _Writer:
         return section.ljust(blocks * BLOCK, b"\0")
 
     def set_data_start(self, groups: list[tuple[str, list[_Record]]], block: int) -> None:
-        record = next(r for r in self._group(groups, "POINT")[1:] if name_key(r.name) == "DATA_START")
-        current = self._decode(record)
-        values = current.copy() if current.size else np.array([0.0])
-        if record.source_offset and (record.type_code != TYPE_INT16 or values[0] != block):
-            self.note(PARAMETER_SYNCED, record.source_offset,
-                      f"POINT:DATA_START {values[0]:g} ({TYPE_NAMES[record.type_code]}) -> {block} (int16)")
-        record.type_code = TYPE_INT16
-        values[0] = block
-        record.data = _encode(values.astype(np.int64), TYPE_INT16, self.target)
+        """Every POINT:DATA_START record (a repeated one too: readers differ in which they use)
+        holds the data block, as int16 (C8); an empty one becomes a scalar."""
+        for record in (r for r in self._group(groups, "POINT")[1:] if name_key(r.name) == "DATA_START"):
+            current = self._decode(record)
+            if not current.size:
+                record.dimensions, current = (), np.array([0.0])
+                self.note(PARAMETER_SYNCED, record.source_offset, "POINT:DATA_START had no value: now a scalar")
+            values = current.copy()
+            if record.source_offset and (record.type_code != TYPE_INT16 or values[0] != block):
+                self.note(PARAMETER_SYNCED, record.source_offset,
+                          f"POINT:DATA_START {values[0]:g} ({TYPE_NAMES[record.type_code]}) -> {block} (int16)")
+            record.type_code = TYPE_INT16
+            values[0] = block
+            record.data = _encode(values.astype(np.int64), TYPE_INT16, self.target)
 
     def frames(self) -> bytes:
         if self.converted is not None:
@@ -403,17 +423,17 @@ class _Writer:
 
     def _convert_float_frames(self, raw, g, words: int) -> bytes:
         source = self.c3d.codec
-        values = source.float64(raw).reshape(g.frames, words)
         halves = self.c3d.decoded_points.word4_kind == Word4Kind.HALVES if g.point_count else None
         cells = np.argwhere(halves) if halves is not None else np.empty((0, 2), dtype=int)
         columns = cells[:, 1] * 4 + 3
-        values[cells[:, 0], columns] = 0.0  # not a float: converted below as two int16
+        region = np.frombuffer(raw, np.uint8).reshape(g.frames, words, 4).copy()
+        region[cells[:, 0], columns] = 0  # not a real: converted below as two int16
         try:
-            out = bytearray(self.target.encode_float32(values))
+            out = bytearray(transcode_reals(region.tobytes(), source, self.target))
         except NotRepresentable as error:
             raise CanonicalError(f"frame data cannot be stored as {self.target.processor.label}: {error}") from error
         if len(cells):
-            # word 4 written as two int16 halves (D-06) is converted as two int16, not as a float
+            # word 4 written as two int16 halves (D-06) is converted as two int16, not as a real
             half_values = source.strided(raw, 0, g.frames, g.frame_size, 2 * words, "uint16")
             for frame, column in zip(cells[:, 0], columns):
                 at = int(frame) * g.frame_size + int(column) * 4
@@ -454,8 +474,34 @@ class _Writer:
                 rotation.data = _encode(block.astype(np.int64), TYPE_INT16, self.target)
                 self.note(PARAMETER_SYNCED, 0, f"ROTATION:DATA_START moved by {moved_blocks} blocks")
                 section = self.parameter_section(groups, ids)
-        tail_bytes = b"".join(span.to_bytes() for span in tail)
+        tail_bytes = self.convert_rotation(b"".join(span.to_bytes() for span in tail), start)
         return body.ljust(at, b"\0") + tail_bytes, section
+
+    def convert_rotation(self, tail: bytes, start: int) -> bytes:
+        """The ROTATION block (reals) in the target's format; other tail bytes carry no known
+        structure and are copied as they are."""
+        region = self.c3d.rotation_region
+        if self.c3d.processor is self.target.processor or region is None or region[0] < start:
+            return tail
+        begin, length = region[0] - start, region[1]
+        try:
+            converted = transcode_reals(tail[begin:begin + length], self.c3d.codec, self.target)
+        except NotRepresentable as error:
+            raise CanonicalError(f"ROTATION data cannot be stored as {self.target.processor.label}: {error}") \
+                from error
+        self.note(PARAMETER_SYNCED, region[0], f"ROTATION block of {length} bytes converted")
+        return tail[:begin] + converted + tail[begin + length:]
+
+    def rate_ratio(self) -> int:
+        """Header word 10 of a file without analog channels: ANALOG:RATE / POINT:RATE when that
+        is a whole number (readers check it, C9), else the word as it was."""
+        analog_rate = self.c3d._first_float("ANALOG:RATE")
+        point_rate = self.c3d.point_rate
+        if analog_rate and point_rate and np.isfinite(analog_rate / point_rate):
+            ratio = analog_rate / point_rate
+            if ratio == int(ratio) and 1 <= ratio <= 65535:
+                return int(ratio)
+        return self.c3d.header.analog_samples_per_frame
 
     def header(self, frames: int, data_block: int) -> bytes:
         h = self.c3d.header
@@ -467,7 +513,7 @@ class _Writer:
             "analog_per_frame": g.analog_channels * g.samples_per_frame if g else 0,
             "first_frame": min(first, 65535), "last_frame": min(first + frames - 1, 65535) if frames else 0,
             "scale": self.scale, "data_start": data_block,
-            "analog_samples_per_frame": g.samples_per_frame if g and g.analog_channels else h.analog_samples_per_frame,
+            "analog_samples_per_frame": g.samples_per_frame if g and g.analog_channels else self.rate_ratio(),
             "frame_rate": self.c3d.point_rate,
         }
         if frames > 65535 and first + frames - 1 > 65535:

@@ -140,7 +140,11 @@ def _rewrite(args: argparse.Namespace, storage: Optional[str]) -> int:
         backup = _backup_name(args.input)
         shutil.copy2(args.input, backup)  # the original stays in place until the new file replaces it
         print(f"backup: {backup}")
-    write_atomic(args.output, outcome.output)
+    try:
+        write_atomic(args.output, outcome.output)
+    except OSError as error:
+        print(f"c3dfix: {args.output}: cannot write: {error.strerror or error}", file=sys.stderr)
+        return EXIT_UNREADABLE
     findings = outcome.findings
     warnings = [f for f in findings if f.severity != Severity.INFO]
     print(f"{args.input} -> {args.output}: {len(findings)} findings ({len(warnings)} warnings or errors), "

@@ -127,6 +127,7 @@ class Codec:
         self._i16 = np.dtype(">i2" if big else "<i2")
         self._u16 = np.dtype(">u2" if big else "<u2")
         self._f32 = None if self.processor is Processor.DEC else np.dtype(">f4" if big else "<f4")
+        self._u32 = np.dtype(">u4" if big else "<u4")  # the bits of an IEEE real, for exact transcoding
 
     def __repr__(self) -> str:
         return f"Codec({self.processor.label})"
@@ -206,6 +207,27 @@ class Codec:
         if (np.isinf(narrow) & np.isfinite(wide)).any():
             raise NotRepresentable("a finite value is too large for a 32-bit real")
         return narrow.astype(self._f32).tobytes()
+
+
+def transcode_reals(raw: Buffer, source: "Codec", target: "Codec") -> bytes:
+    """Reals from one processor's format to another's, exactly.
+
+    IEEE to IEEE only reorders bytes, so NaN payloads (signalling ones included) survive.  To
+    or from DEC the values go through float64 and must come back unchanged (DEC has no -0.0,
+    so a zero's sign is the one thing allowed to go); anything else — a subnormal, a value
+    below 2**-128, Inf, NaN — raises :class:`NotRepresentable` instead of being changed."""
+    if source.processor is target.processor:
+        return bytes(raw)
+    if source._f32 is not None and target._f32 is not None:
+        return _as_u8(raw).view(source._u32).astype(target._u32).tobytes()
+    values = source.float64(raw)
+    out = target.encode_float32(values)
+    back = target.float64(out)
+    same = (back == values) | (np.isnan(back) & np.isnan(values))
+    if not same.all():
+        bad = values[~same][0]
+        raise NotRepresentable(f"{bad!r} cannot be stored exactly as a {target.processor.label} real")
+    return out
 
 
 CODECS = {p: Codec(p) for p in Processor}

@@ -28,7 +28,7 @@ from typing import Optional, Union
 import numpy as np
 
 from .canonical import SALVAGE_GROUP
-from .codecs import Processor
+from .codecs import NotRepresentable, Processor, transcode_reals
 from .datasection import BLOCK, DataGeometry, Word4Kind, block_offset
 from .header import FIELDS, MAX_EVENTS
 from .layout import GapReason, SpanKind
@@ -481,7 +481,24 @@ class _Diff:
             elif span.kind == SpanKind.DATA:
                 self.account(span.offset, span.length, self.data_class(), label)
             elif span.kind == SpanKind.TAIL:
-                self.account(span.offset, span.length, KEPT if span.to_bytes() in b_tail else LOST, label)
+                self.account(span.offset, span.length, self.tail_class(span, b_tail), label)
+
+    def tail_class(self, span, b_tail: bytes) -> str:
+        """Bytes after the data are kept; a ROTATION block among them may be re-encoded reals,
+        with the bytes around it kept in the same places relative to the block."""
+        if span.to_bytes() in b_tail:
+            return KEPT
+        ra, rb = self.a.rotation_region, self.b.rotation_region
+        if ra is None or rb is None or ra[1] != rb[1] or not span.offset <= ra[0] < ra[0] + ra[1] <= span.end:
+            return LOST
+        try:
+            converted = transcode_reals(self.a.buffer[ra[0]:ra[0] + ra[1]], self.a.codec, self.b.codec)
+        except NotRepresentable:
+            return LOST
+        before, after = ra[0] - span.offset, span.end - (ra[0] + ra[1])
+        same_around = self.a.buffer[span.offset:ra[0]] == self.b.buffer[rb[0] - before:rb[0]] and \
+            self.a.buffer[ra[0] + ra[1]:span.end] == self.b.buffer[rb[0] + rb[1]:rb[0] + rb[1] + after]
+        return REENCODED if same_around and converted == self.b.buffer[rb[0]:rb[0] + rb[1]] else LOST
 
     def data_class(self) -> str:
         if self.data_lost:

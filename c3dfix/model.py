@@ -108,6 +108,18 @@ class C3DFile:
         return float(values[0]) if values.size else None
 
     @property
+    def rotation_region(self) -> Optional[tuple[int, int]]:
+        """(offset, length) of the ROTATION extension block (spec §5.9: per frame, RATIO
+        sub-frames of USED 4x4 transforms plus a reliability value, all reals), if the file has
+        one that lies inside it."""
+        block, used = self._first_float("ROTATION:DATA_START"), self._first_float("ROTATION:USED")
+        if not block or not used or block < 1 or used < 0:
+            return None
+        ratio = self._first_float("ROTATION:RATIO") or 1
+        start, length = (int(block) - 1) * 512, int(self.frame_count * ratio * used * 17 * 4)
+        return (start, length) if 0 < length and start + length <= self.size else None
+
+    @property
     def point_rate(self) -> float:
         rate = self._first_float("POINT:RATE")
         return self.header.frame_rate if rate is None else rate

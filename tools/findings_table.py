@@ -13,6 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from c3dfix import canonical
 from c3dfix.rules import FAMILIES
 
 TARGET = Path(__file__).resolve().parents[1] / "FINDINGS.md"
@@ -26,9 +27,10 @@ def render() -> str:
         "`python tools/findings_table.py`; do not edit by hand. Severity `info` is a legal",
         "oddity, `warning` a quirk that was recovered, `error` damage that was worked around.",
         "IDs in parentheses (P-07, D-11, ...) refer to the quirk catalogue of the C3D format reference.",
+        "The last section lists what the canonical writer (`repair`, `convert`) reports about its rewrites.",
         "",
     ]
-    for family in FAMILIES:
+    for family in (*FAMILIES, canonical):
         title = family.__name__.rsplit(".", 1)[-1]
         summary = (family.__doc__ or "").strip().splitlines()[0]
         lines += [f"## {title}", "", summary, "", "| code | severity | meaning | evidence | recovery |",

@@ -161,14 +161,14 @@ class Structure:
         ratio = _samples_per_frame(analog_rate, point_rate)
         layouts = []
         if channels == 0:
-            layouts.append(Candidate((0, max(word10, 1)), "ANALOG:USED"))
+            layouts.append(Candidate((0, 1), "ANALOG:USED"))  # no analog: no samples, whatever word 10 says
         elif channels is not None:
             for samples, source in ((word10, "ANALOG:USED and header word 10"), (ratio, "ANALOG:USED and rates")):
                 if samples:
                     layouts.append(Candidate((channels, samples), source))
             if not layouts:
                 layouts.append(Candidate((channels, 1), "ANALOG:USED"))
-        if word10 and header.analog_per_frame % word10 == 0:
+        if word10 and header.analog_per_frame and header.analog_per_frame % word10 == 0:
             layouts.append(Candidate((header.analog_per_frame // word10, word10), "header words 3 and 10"))
         if header.analog_per_frame and channels and channels != header.analog_per_frame and \
                 (channels, word10) not in [c.value for c in layouts]:
