@@ -11,9 +11,11 @@ exactly one line per file.
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import json
 import os
+import signal
 import sys
 import time
 from collections import Counter
@@ -53,14 +55,36 @@ class Task:
 
 def find_inputs(source: Path, exclude: Optional[Path] = None) -> list[Path]:
     """Every ``*.c3d`` file under ``source`` (extension in any case), sorted, skipping
-    ``exclude`` (the destination, when it lies inside the source)."""
+    ``exclude`` (the destination, when it lies inside the source) and anything that is not a
+    regular file or a link (a FIFO would block the batch); a dangling link is kept, so that it
+    is reported as unreadable."""
     found = []
     for root, dirs, files in os.walk(source):
         if exclude is not None:
             dirs[:] = [d for d in dirs if (Path(root) / d).resolve() != exclude]
         dirs.sort()
-        found.extend(Path(root) / name for name in sorted(files) if name.lower().endswith(".c3d"))
+        for name in sorted(files):
+            path = Path(root) / name
+            if name.lower().endswith(".c3d") and (path.is_symlink() or path.is_file()):
+                found.append(path)
     return found
+
+
+def _size(path: str) -> int:
+    try:
+        return os.path.getsize(path)
+    except OSError:
+        return 0
+
+
+def _ignore_interrupts_and_die_with_parent() -> None:
+    """Pool workers: Ctrl-C is the main process's to handle (it cancels what is queued and
+    lets running files finish, atomically); and a worker must not outlive a killed batch."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG (Linux)
+    except (AttributeError, OSError):
+        pass
 
 
 def _sha256(data) -> str:
@@ -133,7 +157,7 @@ def run_local(tasks: list[Task], jobs: int) -> Iterator[dict]:
         for task in tasks:
             yield process(task)
         return
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_interrupts_and_die_with_parent) as pool:
         pending = set()
         queue = iter(tasks)
         try:
@@ -146,7 +170,7 @@ def run_local(tasks: list[Task], jobs: int) -> Iterator[dict]:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 yield from (future.result() for future in done)
         except BaseException:
-            pool.shutdown(wait=False, cancel_futures=True)
+            pool.shutdown(wait=True, cancel_futures=True)
             raise
 
 
@@ -167,17 +191,22 @@ def run_dask(tasks: list[Task], scheduler: str) -> Iterator[dict]:
 
 @dataclass
 class Summary:
-    lines: list[dict] = field(default_factory=list)
-    skipped: int = 0
+    lines: list[dict] = field(default_factory=list)     # files processed by this run
+    earlier: list[dict] = field(default_factory=list)   # files a resumed run found done already
     seconds: float = 0.0
 
     @property
+    def skipped(self) -> int:
+        return len(self.earlier)
+
+    @property
     def statuses(self) -> Counter:
-        return Counter(line["status"] for line in self.lines)
+        """Over the whole batch, earlier runs included: a resume must not hide a failure."""
+        return Counter(line["status"] for line in [*self.earlier, *self.lines])
 
     @property
     def failed(self) -> bool:
-        return any(line["status"] in (REFUSED, UNREADABLE) for line in self.lines)
+        return any(line["status"] in (REFUSED, UNREADABLE) for line in [*self.earlier, *self.lines])
 
     def table(self) -> str:
         statuses = self.statuses
@@ -189,12 +218,12 @@ class Summary:
         out = [f"{len(self.lines)} files processed, {self.skipped} skipped as already done, "
                f"{size / 1e6:.1f} MB in {self.seconds:.1f} s ({rate:.1f} files/s, "
                f"{size / 1e6 / self.seconds if self.seconds else 0.0:.1f} MB/s)",
-               "  " + "  ".join(f"{status} {statuses.get(status, 0)}" for status in STATUSES)]
+               "  whole batch: " + "  ".join(f"{status} {statuses.get(status, 0)}" for status in STATUSES)]
         if codes:
             out.append("  findings:")
             width = max(len(code) for code in codes)
             out += [f"    {code:{width}}  {count}" for code, count in sorted(codes.items())]
-        failures = [line for line in self.lines if line["status"] in (REFUSED, UNREADABLE)]
+        failures = [line for line in [*self.earlier, *self.lines] if line["status"] in (REFUSED, UNREADABLE)]
         out += [f"  {line['status'].upper()} {line['path']}: {line['error']}" for line in failures]
         return "\n".join(out)
 
@@ -206,6 +235,10 @@ def run_batch(source: Path, destination: Path, *, jobs: int = 0, options: Option
     source, destination = source.resolve(), destination.resolve()
     if not source.is_dir():
         raise NotADirectoryError(f"{source} is not a directory")
+    if destination == source or destination in source.parents:
+        raise ValueError(f"DST {destination} would overwrite files of SRC {source}: choose a directory outside it")
+    if executor == "dask" and not scheduler:
+        raise ValueError("--executor dask needs --scheduler ADDRESS")
     destination.mkdir(parents=True, exist_ok=True)
     for stale in destination.rglob(TEMPORARY_GLOB):  # left by a killed run; never a complete output
         stale.unlink()
@@ -222,8 +255,8 @@ def run_batch(source: Path, destination: Path, *, jobs: int = 0, options: Option
         relative = path.relative_to(source).as_posix()
         if relative not in done:
             tasks.append(Task(str(path), str(destination / relative), relative, options))
-    summary = Summary(skipped=len(done))
-    total = sum(os.path.getsize(task.source) for task in tasks)
+    summary = Summary(earlier=list(done.values()))
+    total = sum(_size(task.source) for task in tasks)
     jobs = jobs or os.cpu_count() or 1
     results: Iterable[dict] = run_dask(tasks, scheduler) if executor == "dask" else run_local(tasks, jobs)
     started = time.perf_counter()

@@ -179,7 +179,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("c3dfix: batch interrupted; run again with --resume to finish it", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except (OSError, RuntimeError) as error:
+    except (OSError, RuntimeError, ValueError) as error:
         print(f"c3dfix: {error}", file=sys.stderr)
         return EXIT_UNREADABLE
     print(summary.table())

@@ -31,6 +31,8 @@ def snapshot(path: str) -> dict:
         source = read(path)
     except C3DError as error:
         return {"status": UNREADABLE, "error": str(error)}
+    except OSError as error:
+        return {"status": UNREADABLE, "error": f"{type(error).__name__}: {error.strerror or error}"}
     outcome = repair(source)
     return {
         "status": outcome.status,

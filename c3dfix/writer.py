@@ -17,12 +17,23 @@ from .model import C3DFile
 PathLike = Union[str, os.PathLike]
 
 
+def _mode_for(path: PathLike) -> int:
+    """The existing file's mode, or what a plain open() would create under the umask."""
+    try:
+        return os.stat(path).st_mode & 0o7777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
 def write_atomic(path: PathLike, data: bytes) -> None:
     """Write to a temporary file beside ``path``, flush and fsync it, then rename it over
     ``path``: a crash or Ctrl-C leaves either the old file or the complete new one."""
     directory = os.path.dirname(os.path.abspath(path))
     handle, temporary = tempfile.mkstemp(prefix=".c3dfix-", suffix=".tmp", dir=directory)
     try:
+        os.chmod(temporary, _mode_for(path))  # mkstemp makes 0600; a written file gets the usual mode
         with os.fdopen(handle, "wb") as out:
             out.write(data)
             out.flush()
