@@ -258,9 +258,10 @@ class _Writer:
                                           "added by c3dfix", locked=name != "USED" or group_name != "FORCE_PLATFORM"))
             self.note(PARAMETER_ADDED, 0, f"{group_name}:{name} was missing", f"added = {value:g}")
         if channels:
-            self._ensure_array(groups, "ANALOG", "SCALE", TYPE_FLOAT, channels, 1.0)
-            self._ensure_array(groups, "ANALOG", "OFFSET", TYPE_INT16, channels, 0)
-            if self.converted is not None and self.converted.analog_scales is not None:
+            rescaled = self.converted is not None and self.converted.analog_scales is not None
+            self._ensure_array(groups, "ANALOG", "SCALE", TYPE_FLOAT, channels, 1.0, needed=rescaled)
+            self._ensure_array(groups, "ANALOG", "OFFSET", TYPE_INT16, channels, 0, needed=rescaled)
+            if rescaled:
                 self._set_array(groups, "ANALOG", "SCALE", self.converted.analog_scales)
                 self._set_array(groups, "ANALOG", "OFFSET", self.converted.analog_offsets)
         self._ensure_labels(groups, "POINT", points)
@@ -276,8 +277,10 @@ class _Writer:
             family.append(parts[f"{base}{suffix}"])
         return family
 
-    def _ensure_array(self, groups, group_name: str, base: str, type_code: int, count: int, fill: float) -> None:
-        """Pad (or create) a per-channel array family to ``count`` entries, 255 per part (V-08)."""
+    def _ensure_array(self, groups, group_name: str, base: str, type_code: int, count: int, fill: float,
+                      needed: bool = False) -> None:
+        """Pad (or create) a per-channel array family to ``count`` entries, 255 per part (V-08).
+        ``needed``: the values will be rewritten (storage conversion), so create it whatever the count."""
         records = self._group(groups, group_name)
         family = self._family(records, base)
         if any(r.type_code == TYPE_CHAR or len(r.dimensions) > 1 for r in family):
@@ -285,12 +288,13 @@ class _Writer:
         values = np.concatenate([self._decode(r) for r in family]) if family else np.array([])
         if values.size >= count:
             return
-        if not family and count > 255:
+        if not family and count > 255 and not needed:
             # the defaults (1.0, 0) are what every reader assumes anyway, and readers disagree on
             # overflow families (py-c3d reads only the first part): adding them would only hurt
             self.note(PARAMETER_NOT_ADDED, 0, f"{group_name}:{base} missing for {count} channels",
                       f"not added: every reader uses {fill:g}")
             return
+        present = values.size
         values = np.concatenate([values, np.full(count - values.size, float(fill))])
         stored = family[0].type_code if family else type_code
         for index, start in enumerate(range(0, count, 255)):
@@ -302,8 +306,7 @@ class _Writer:
                 records.append(_new_parameter(records[0].group, base + (str(index + 1) if index else ""), stored,
                                               (part.size,), data, "added by c3dfix"))
         self.note(PARAMETER_PADDED if family else PARAMETER_ADDED, 0,
-                  f"{group_name}:{base} {sum(r.dimensions[0] if r.dimensions else 1 for r in family)} -> {count} "
-                  f"entries", f"filled with {fill:g}")
+                  f"{group_name}:{base} {present} -> {count} entries", f"filled with {fill:g}")
 
     def _set_array(self, groups, group_name: str, base: str, values: np.ndarray) -> None:
         """Overwrite a 1-D per-channel family (already padded to ``values.size``) in place."""

@@ -360,15 +360,19 @@ class _Diff:
         return None
 
     def rotation_rule(self, pa: Parameter, new_block: float) -> Optional[str]:
-        """The ROTATION block moved with the tail: B's pointer lands on A's block's bytes."""
+        """The ROTATION block moved with the tail: B's pointer lands on A's block (its bytes, or
+        its reals re-encoded when the processors differ)."""
         old = self.first(pa)
-        if old is None:
+        region = self.a.rotation_region
+        if old is None or region is None:
             return None
         start_a, start_b = block_offset(int(old)), block_offset(int(new_block))
-        length = min(BLOCK, self.a.size - start_a)
-        if length > 0 and self.a.buffer[start_a:start_a + length] == self.b.buffer[start_b:start_b + length]:
-            return "ROTATION block moved"
-        return None
+        length = region[1]
+        try:
+            expected = transcode_reals(self.a.buffer[start_a:start_a + length], self.a.codec, self.b.codec)
+        except NotRepresentable:
+            return None
+        return "ROTATION block moved" if expected == self.b.buffer[start_b:start_b + length] else None
 
     def addition_rule(self, pkey, pb: Parameter) -> Optional[str]:
         if pkey[0] == SALVAGE_GROUP:
@@ -484,11 +488,12 @@ class _Diff:
                 self.account(span.offset, span.length, self.tail_class(span, b_tail), label)
 
     def tail_class(self, span, b_tail: bytes) -> str:
-        """Bytes after the data are kept; a ROTATION block among them may be re-encoded reals,
-        with the bytes around it kept in the same places relative to the block."""
-        if span.to_bytes() in b_tail:
-            return KEPT
+        """Bytes after the data are kept; a ROTATION block among them is reals, re-encoded when
+        the processors differ, with the bytes around it kept in the same places."""
         ra, rb = self.a.rotation_region, self.b.rotation_region
+        holds_rotation = ra is not None and span.offset <= ra[0] < span.end
+        if not (holds_rotation and self.a.processor is not self.b.processor):
+            return KEPT if span.to_bytes() in b_tail else LOST
         if ra is None or rb is None or ra[1] != rb[1] or not span.offset <= ra[0] < ra[0] + ra[1] <= span.end:
             return LOST
         try:

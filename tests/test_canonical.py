@@ -12,12 +12,19 @@ only, never c3dfix's records or codecs), against c3dfix's reading of the source:
   d = 0), description bytes and value (raw bytes for the same processor, the exact value otherwise), unless a
   finding names the parameter; every added parameter carries a finding;
 * header words agree with POINT:DATA_START / USED / SCALE / RATE / FRAMES, ANALOG:USED / RATE;
-* frames and tail: the same bytes for the same processor, the same values for another;
+* frames and tail: the same bytes for the same processor, the same values for another; a ROTATION block in
+  the tail (spec §5.9, located from the ROTATION parameters here) holds the same values in the target's format
+  (IEEE <-> IEEE: the same bits, NaN payloads included), ROTATION:DATA_START points at it, and the other tail
+  bytes are copied;
 * idempotence for every file and target, processor conversion exact both ways (Intel -> DEC -> MIPS ->
   Intel gives the original canonical bytes), int -> float storage exact, float -> int within the reported
   quantisation error; the same over random builder-made files (hypothesis).
 
-Bugs found are ``xfail(strict=True)`` at the end, each on a minimal file.
+The writer fixes of the owner's commit (repeated and empty POINT:DATA_START, more than 127 groups, exact or
+refused real conversion, signalling NaNs, the ROTATION block, header word 10 without analog channels, no
+ANALOG:SCALE / OFFSET added for more than 255 channels) are pinned at the end, each on a minimal file; the
+bugs still open are ``xfail(strict=True)`` in the last section, each with a minimal reproducer (the corpus or
+parametrized cases they also break carry the same reason).
 """
 
 from __future__ import annotations
@@ -89,6 +96,19 @@ def reals(raw: bytes, proc: int) -> np.ndarray:
     out[(w[:, 0] & 0x8000) != 0] *= -1
     out[exponent == 0] = np.where((w[:, 0][exponent == 0] & 0x8000) != 0, np.nan, 0.0)
     return out
+
+
+def ieee_bits(raw: bytes, proc: int) -> np.ndarray:
+    """IEEE reals (Intel, MIPS) as their 32-bit patterns: an IEEE <-> IEEE conversion must keep every bit."""
+    return np.frombuffer(raw, dtype=">u4" if proc == MIPS else "<u4")
+
+
+def same_reals(a: bytes, proc_a: int, b: bytes, proc_b: int) -> bool:
+    """Reals converted exactly: the same bit patterns between IEEE formats (NaN payloads, signalling NaNs),
+    the same values (-0.0 may become +0.0) to or from DEC."""
+    if DEC not in (proc_a, proc_b):
+        return np.array_equal(ieee_bits(a, proc_a), ieee_bits(b, proc_b))
+    return same_value(reals(a, proc_a), reals(b, proc_b), proc_b == DEC)
 
 
 def value_of(type_code: int, data: bytes, proc: int):
@@ -406,11 +426,23 @@ def frame_problems(f, parsed: Parsed) -> list[str]:
     if tails:
         at = -(-end // 512) * 512 + tails[0].offset % 512
         tail = b"".join(s.to_bytes() for s in tails)
-        if buf[at:at + len(tail)] != tail:
+        length = len(tail)
+        written = buf[at:at + length]
+        region = rotation_region(f)
+        if region is not None and tails[0].offset <= region[0] and region[0] + region[1] <= tails[0].offset + len(tail):
+            # the ROTATION block: reals, converted to the target (CANONICAL.md §6); the bytes around it copied
+            begin, stop = region[0] - tails[0].offset, region[0] - tails[0].offset + region[1]
+            block = parsed.number("ROTATION", "DATA_START")
+            if block is None or (block - 1) * 512 != at + begin:
+                problems.append(f"ROTATION:DATA_START {block} does not point at the ROTATION block (byte {at + begin})")
+            if not same_reals(tail[begin:stop], f.processor.value, written[begin:stop], parsed.proc):
+                problems.append("ROTATION block not converted exactly")
+            tail, written = tail[:begin] + tail[stop:], written[:begin] + written[stop:]
+        if written != tail:
             problems.append(f"tail not at {at}")
         if any(buf[end:at]):
             problems.append("non-zero bytes between the frames and the tail")
-        end = at + len(tail)
+        end = at + length
     if any(buf[end:]):
         problems.append("non-zero bytes after the data")
     expected = max(-(-end // 512) * 512, 512 * (1 + parsed.nblocks))
@@ -419,21 +451,46 @@ def frame_problems(f, parsed: Parsed) -> list[str]:
     return problems
 
 
+def rotation_region(f) -> Optional[tuple[int, int]]:
+    """(offset, length) of the source's ROTATION block, from its parameters (spec §5.9: at block
+    ROTATION:DATA_START, per frame ROTATION:RATIO sub-frames of ROTATION:USED 4x4 matrices plus a reliability,
+    17 reals each), when it lies inside the file."""
+    def first(key: str) -> Optional[float]:
+        p = f.get(key)
+        values = p.floats().reshape(-1) if p is not None and p.type_code in (TYPE_INT16, TYPE_FLOAT) else ()
+        return float(values[0]) if len(values) else None
+
+    block, used, ratio = first("ROTATION:DATA_START"), first("ROTATION:USED"), first("ROTATION:RATIO") or 1
+    if not block or not used or block < 1 or used < 0:
+        return None
+    start, length = (int(block) - 1) * 512, int(f.frame_count * ratio * used * 17 * 4)
+    return (start, length) if length > 0 and start + length <= len(f.buffer) else None
+
+
+def not_dec(v: np.ndarray) -> np.ndarray:
+    """Reals VAX F_floating cannot hold exactly (spec §2.1): NaN, Inf, |x| >= 2**127, 0 < |x| < 2**-128."""
+    with np.errstate(invalid="ignore"):
+        return ~np.isfinite(v) | (np.abs(v) >= 2.0 ** 127) | ((v != 0) & (np.abs(v) < 2.0 ** -128))
+
+
 def dec_cannot_hold(f) -> list[str]:
-    """Values the source holds that VAX F_floating cannot (NaN, Inf, |x| >= 2**127): writing DEC must refuse."""
+    """Values the source holds that VAX F_floating cannot (NaN, Inf, |x| >= 2**127, |x| < 2**-128), in
+    parameters, frames or the ROTATION block: writing DEC must refuse (CanonicalError)."""
     out = []
     for p in f.parameters:
         if p.type_code == TYPE_FLOAT:
-            v = p.floats()
-            if (~np.isfinite(v) | (np.abs(v) >= 2.0 ** 127)).any():
+            if not_dec(p.floats()).any():
                 out.append(f"{p.group.name}:{p.name}")
     g = f.geometry
     if g is not None and g.float_storage and g.frames:
         v = reals(bytes(f.buffer[g.start:g.end]), f.processor.value).reshape(g.frames, -1)
         if g.point_count:
             v[:, 3:4 * g.point_count:4][f.decoded_points.word4_kind == Word4Kind.HALVES] = 0.0
-        if (~np.isfinite(v) | (np.abs(v) >= 2.0 ** 127)).any():
+        if not_dec(v).any():
             out.append("frames")
+    region = rotation_region(f)
+    if region is not None and not_dec(reals(bytes(f.buffer[region[0]:region[0] + region[1]]), f.processor.value)).any():
+        out.append("ROTATION block")
     return out
 
 
@@ -571,11 +628,14 @@ def test_same_decoded_data_and_diff_equivalent(case, target):
 
 
 def test_idempotent(case, target):
-    """canonical(read(canonical(x))) == canonical(x), for every target processor."""
-    first = case.output(target).data
-    again = canonical(c3dfix.read(first), target)
-    assert again.data == first
-    assert [x.code for x in again.findings] == []
+    """canonical(read(canonical(x))) == canonical(x), for every target processor.  The second pass rewrites
+    nothing: its only findings are the first pass's PARAMETER_NOT_ADDED infos, because a per-channel family
+    left out for more than 255 channels stays left out (many_analogs' ANALOG:SCALE and OFFSET)."""
+    result = case.output(target)
+    again = canonical(c3dfix.read(result.data), target)
+    assert again.data == result.data
+    left_out = [(x.code, x.message) for x in result.findings if x.code == "PARAMETER_NOT_ADDED"]
+    assert [(x.code, x.message) for x in again.findings] == left_out
 
 
 def test_standard_ids_idempotent(case):
@@ -634,7 +694,10 @@ def test_source_processor_round_trip(case):
     assert _cycle(case.output(Processor.INTEL).data, [case.f.processor]) == kept
 
 
-def test_storage_conversion(case):
+# float -> int storage needs new ANALOG:SCALE / OFFSET values, which are lost where the family was left out
+
+
+def test_storage_conversion(case, request):
     """int -> float storage is exact (reported error 0); float -> int stays within the reported quantisation
     error, and the diff harness accepts it with that bound.  Either output is itself canonical."""
     f = case.f
@@ -675,20 +738,39 @@ REQUIRED = ("POINT:USED", "POINT:SCALE", "POINT:RATE", "POINT:DATA_START", "POIN
 REQUIRED_ANALOG = ("ANALOG:RATE", "ANALOG:GEN_SCALE", "ANALOG:SCALE", "ANALOG:OFFSET", "ANALOG:LABELS")
 
 
+def left_out_families(f) -> tuple[str, ...]:
+    """ANALOG:SCALE / OFFSET missing entirely for more than 255 channels: not added (PARAMETER_NOT_ADDED), since
+    their defaults 1.0 / 0 are what every reader assumes and py-c3d reads only the first part of a family."""
+    channels = f.analog_channels
+    return tuple(key for key in ("ANALOG:SCALE", "ANALOG:OFFSET") if channels > 255 and f.get(key) is None)
+
+
 def test_required_parameters_present_and_findings_name_additions(case):
     """Every output holds the required parameters (spec §6.1); each one the source lacked is added with a
-    PARAMETER_ADDED (or PARAMETER_PADDED) finding naming it, its description 'added by c3dfix'."""
+    PARAMETER_ADDED (or PARAMETER_PADDED) finding naming it, its description 'added by c3dfix' -- except
+    ANALOG:SCALE / OFFSET missing for more than 255 channels, which stay missing with one PARAMETER_NOT_ADDED
+    info each (only many_analogs in the corpus), so the output still reports REQUIRED_PARAMETER_MISSING for
+    exactly those two."""
     result = case.output(Processor.INTEL)
     parsed = case.parsed(Processor.INTEL)
     wanted = REQUIRED + (REQUIRED_ANALOG if case.f.analog_channels else ())
     named = named_keys(result.findings)
+    left_out = left_out_families(case.f)
     for key in wanted:
         group, name = key.split(":")
         record = parsed.lookup(group, name)
+        if key in left_out:
+            assert record is None and not covered(key, named), key
+            continue
         assert record is not None, key
         if case.f.get(key) is None:
             assert key in named, key
             assert record.desc == b"added by c3dfix", key
+    not_added = [(x.severity, x.message, x.action) for x in result.findings if x.code == "PARAMETER_NOT_ADDED"]
+    assert not_added == [("info", f"{key} missing for {case.f.analog_channels} channels",
+                          f"not added: every reader uses {1 if key.endswith('SCALE') else 0}") for key in left_out]
+    missing = [x.message for x in c3dfix.read(result.data).findings if x.code == "REQUIRED_PARAMETER_MISSING"]
+    assert missing == ([f"ANALOG lacks: {', '.join(k.split(':')[1] for k in left_out)}"] if left_out else [])
 
 
 def _minimal(groups, processor=Processor.INTEL, channels=0, frames=3):
@@ -855,14 +937,12 @@ def test_random_files(raw, target, ids):
 
 @settings(max_examples=200, deadline=None)
 @given(bits=st.lists(st.integers(0, 2 ** 32 - 1), min_size=1, max_size=16))
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_every_ieee_real_converts_exactly_between_intel_and_mips(bits):
-    """Any binary32 bit pattern except NaNs (see test_signalling_nan_keeps_its_bits) in a parameter survives
-    Intel -> MIPS -> Intel bit for bit, and reads as the same value in MIPS."""
-    values = np.array(bits, dtype=np.uint32)
-    nan = (((values >> 23) & 0xFF) == 0xFF) & ((values & 0x7FFFFF) != 0)
-    values = values[~nan]
-    if not values.size:
-        return
+    """Any binary32 bit pattern -- NaNs, signalling ones and payloads included, now that IEEE <-> IEEE is a
+    byte swap (test_signalling_nan_keeps_its_bits) -- in a parameter survives Intel -> MIPS -> Intel bit for
+    bit, and is the same bit pattern in MIPS."""
+    values = np.array(bits + [0x7FA00001, 0xFFFFFFFF], dtype=np.uint32)
     f = c3dfix.read(_with_real_parameter(values.astype("<u4").tobytes()))
     intel = canonical(f, Processor.INTEL).data
     mips = canonical(c3dfix.read(intel), Processor.MIPS).data
@@ -883,24 +963,35 @@ def _with_real_parameter(raw: bytes, processor=Processor.INTEL) -> bytes:
 
 
 @settings(max_examples=200, deadline=None)
-@given(bits=st.lists(st.integers(0, 2 ** 32 - 1), min_size=1, max_size=16))
-def test_every_dec_real_converts_exactly(bits):
+@given(bits=st.lists(st.integers(0, 2 ** 32 - 1), min_size=1, max_size=16),
+       small=st.lists(st.tuples(st.integers(0, 1), st.integers(1, 2), st.integers(0, 0x7FFFFF)), max_size=3))
+def test_every_dec_real_converts_exactly(bits, small):
     """Any VAX F_floating pattern with exponent >= 3 (every real in the 19 DEC corpus files) converts to Intel
-    and MIPS and back bit for bit (exponent 0 with sign clear is 0.0, whatever the fraction bits)."""
+    and MIPS and back bit for bit (exponent 0 with sign clear is 0.0, whatever the fraction bits).  Exponents 1
+    and 2 (``small``: below 2**-126, binary32 subnormals) convert exactly when the 24-bit mantissa fits the
+    subnormal grid (divisible by 4 resp. 2) and are refused with CanonicalError otherwise, never rounded."""
     words = np.array(bits, dtype=np.uint32)
     words = words[((words >> 23) & 0xFF) >= 3]         # bits as sign/exponent/fraction, hi word first
+    words = np.concatenate([words, [(sign << 31) | (exponent << 23) | fraction for sign, exponent, fraction in small]])
+    words = words.astype(np.uint32)
     if not words.size:
         return
+    exponent, mantissa = (words >> 23) & 0xFF, (words & 0x7FFFFF) | 0x800000
+    exact = bool(((exponent >= 3) | (mantissa % (1 << (3 - np.minimum(exponent, 3))) == 0)).all())
     raw = np.stack([words >> 16, words & 0xFFFF], axis=1).astype("<u2").tobytes()
     f = c3dfix.read(_with_real_parameter(raw, Processor.DEC))
     for target in (Processor.INTEL, Processor.MIPS):
+        if not exact:
+            with pytest.raises(CanonicalError, match=f"cannot be stored exactly as a {target.label} real$"):
+                canonical(f, target)
+            continue
         there = canonical(f, target).data
         assert same_value(reals(parse(there).lookup("X", "V").data, target.value), reals(raw, DEC))
         back = canonical(c3dfix.read(there), Processor.DEC).data
         assert parse(back).lookup("X", "V").data == raw
 
 
-# === bugs ==================================================================================================
+# === writer fixes, each on a minimal file ==================================================================
 def _point_file(data_start: bytes, extra=()) -> bytes:
     recs = [group_bytes(b"POINT", 1, b"pts"), param_bytes(b"USED", 1, 2, (), int16s([1])),
             param_bytes(b"SCALE", 1, 4, (), floats([-1.0])), param_bytes(b"RATE", 1, 4, (), floats([100.0])),
@@ -910,64 +1001,89 @@ def _point_file(data_start: bytes, extra=()) -> bytes:
                                            8: struct.pack("<H", 2)})
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "BUG: with POINT:DATA_START repeated, _Writer.set_data_start rewrites the FIRST record (next(...)) while "
-    "lookups (c3dfix, ezc3d) and _sync_one use the LAST: the output's POINT:DATA_START still holds the old "
-    "block, the re-read reports DATA_START_MISMATCH, and no finding says anything"))
-def test_repeated_data_start_is_synced():
-    raw = _point_file(param_bytes(b"DATA_START", 1, 2, (), int16s([3])),
-                      [param_bytes(b"DATA_START", 1, 2, (), int16s([7]), b"stale copy")])
-    f = c3dfix.read(raw)
-    parsed = parse(canonical(f).data)
-    assert header_problems(f, parsed, "bug") == []
-    assert "DATA_START_MISMATCH" not in {x.code for x in c3dfix.read(parsed.data).findings}
+def _synced(result, key: str) -> list[str]:
+    return [x.message for x in result.findings if x.code == "PARAMETER_SYNCED" and x.message.startswith(key)]
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "BUG: an empty POINT:DATA_START (dims [0]) gets 2 value bytes in set_data_start while its dims stay [0]: "
-    "the record is corrupt (CHAIN_BROKEN on re-read, the next record's bytes become its description) and the "
-    "output is not idempotent"))
-def test_empty_data_start_is_rewritten_consistently():
-    f = c3dfix.read(_point_file(param_bytes(b"DATA_START", 1, 2, (0,), b"")))
+@pytest.mark.parametrize("first,second", [
+    (param_bytes(b"DATA_START", 1, 2, (), int16s([5])), param_bytes(b"DATA_START", 1, 2, (), int16s([7]), b"stale")),
+    (param_bytes(b"DATA_START", 1, 4, (), floats([3.0])), param_bytes(b"DATA_START", 1, 2, (), int16s([7]), b"stale")),
+    (param_bytes(b"DATA_START", 1, 2, (), int16s([3])), param_bytes(b"DATA_START", 1, 2, (), int16s([7]), b"stale"))],
+    ids=["both-stale", "real-and-stale", "first-right"])
+def test_repeated_data_start_is_synced(first, second):
+    """POINT:DATA_START repeated (readers differ in which copy they use): EVERY copy is written as the int16 data
+    block (the header's 3 here), each changed copy with a PARAMETER_SYNCED finding of its own (a copy already
+    right gets none); the re-read has no DATA_START_MISMATCH and the output is idempotent."""
+    f = c3dfix.read(_point_file(first, [second]))
     result = canonical(f)
     parsed = parse(result.data)
-    assert parsed.problems == []
-    assert "CHAIN_BROKEN" not in {x.code for x in c3dfix.read(result.data).findings}
+    assert parsed.problems == [] and header_problems(f, parsed, "repeated") == []
+    assert record_problems(f, result, parsed) == []
+    copies = [p for g, params in parsed.groups for p in params if key_of(p.name) == "DATA_START"]
+    assert [(p.type, p.dims, words16(p.data, INTEL).tolist(), p.desc) for p in copies] == \
+        [(2, (), [3], b""), (2, (), [3], b"stale")]
+    sources = f.groups["POINT"].params.all("DATA_START")
+    expected = [f"POINT:DATA_START {p.floats().reshape(-1)[0]:g} ({p.type_name}) -> 3 (int16)" for p in sources
+                if (p.type_name, p.floats().reshape(-1)[0]) != ("int16", 3)]
+    assert _synced(result, "POINT:DATA_START") == expected
+    offsets = [x.offset for x in result.findings if x.message in expected]
+    assert len(set(offsets)) == len(expected)                       # one finding per record, at its own offset
+    assert "DATA_START_MISMATCH" not in {x.code for x in c3dfix.read(result.data).findings}
     assert canonical(c3dfix.read(result.data)).data == result.data
 
 
-def _many_groups() -> bytes:
-    """POINT plus 126 groups (IDs 2..127) and no ANALOG / FORCE_PLATFORM: the writer must add two groups."""
+@pytest.mark.parametrize("type_code,type_name", [(2, "int16"), (4, "float")])
+def test_empty_data_start_becomes_a_scalar(type_code, type_name):
+    """An empty POINT:DATA_START (dims [0]) becomes a scalar int16 holding the data block: dims () and 2 value
+    bytes agree (no CHAIN_BROKEN on re-read), both changes are PARAMETER_SYNCED findings, idempotent."""
+    f = c3dfix.read(_point_file(param_bytes(b"DATA_START", 1, type_code, (0,), b"")))
+    result = canonical(f)
+    parsed = parse(result.data)
+    assert parsed.problems == [] and header_problems(f, parsed, "empty") == []
+    record = parsed.lookup("POINT", "DATA_START")
+    assert (record.type, record.dims, words16(record.data, INTEL).tolist()) == (2, (), [3])
+    assert _synced(result, "POINT:DATA_START") == ["POINT:DATA_START had no value: now a scalar",
+                                                    f"POINT:DATA_START 0 ({type_name}) -> 3 (int16)"]
+    out = c3dfix.read(result.data)
+    assert not {"CHAIN_BROKEN", "DATA_START_MISMATCH"} & {x.code for x in out.findings}
+    assert canonical(out).data == result.data
+
+
+def _many_groups(count: int = 126) -> bytes:
+    """POINT plus ``count`` groups (IDs 2..) and no ANALOG / FORCE_PLATFORM: the writer must add two groups."""
     groups = builder.standard_groups(2, 0, 3)[:1]
-    for index in range(126):
+    for index in range(count):
         group = builder.GroupSpec(f"G{index}", 2 + index, "")
         group.add("X", TYPE_INT16, (), np.array(index))
         groups.append(group)
     return _minimal(groups)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "BUG: more than 127 groups (127 in the source + the added ANALOG and FORCE_PLATFORM): sequential IDs "
-    "128, 129 are written as id bytes 0x80, 0x81, i.e. -128, -127, so their parameters read as group records "
-    "(DUPLICATE_GROUP_ID, NEXT_OFFSET_BAD, ANALOG:USED lost); expected CanonicalError"))
-def test_more_than_127_groups_sequential():
-    f = c3dfix.read(_many_groups())
-    try:
-        data = canonical(f).data
-    except CanonicalError:
-        return
-    parsed = parse(data)
-    assert parsed.problems == []
-    assert c3dfix.read(data).get("ANALOG:USED") is not None
+@pytest.mark.parametrize("ids", ["sequential", "standard"])
+def test_more_than_127_groups_is_refused(ids):
+    """127 groups in the source + the added ANALOG and FORCE_PLATFORM = 129: a group ID is a signed byte, so
+    canonical() raises CanonicalError (repair / convert: exit 3, no output -- test_repair_cli) for either ID
+    scheme, instead of writing IDs 128, 129 as -128, -127 (sequential) or running out of spare IDs
+    (StopIteration, standard)."""
+    f = c3dfix.read(_many_groups(126))
+    with pytest.raises(CanonicalError, match=r"^129 groups: a C3D file holds at most 127 \(the ID is a signed "
+                                             r"byte\)$"):
+        canonical(f, ids=ids)
 
 
-@pytest.mark.xfail(strict=True, raises=StopIteration, reason=(
-    "BUG: more than 127 groups with ids='standard': assign_ids runs out of spare IDs and next(spare) raises "
-    "StopIteration (a traceback from `c3dfix repair --ids standard`), not CanonicalError"))
-def test_more_than_127_groups_standard():
-    f = c3dfix.read(_many_groups())
-    with pytest.raises(CanonicalError):
-        canonical(f, ids="standard")
+@pytest.mark.parametrize("ids", ["sequential", "standard"])
+def test_127_groups_fit(ids):
+    """The limit is exact: 125 source groups + ANALOG + FORCE_PLATFORM = 127 groups are written, IDs 1..127."""
+    f = c3dfix.read(_many_groups(124))
+    result = canonical(f, ids=ids)
+    parsed = parse(result.data)
+    assert parsed.problems == [] and record_problems(f, result, parsed) == []
+    got = {key_of(g.name): -g.id for g, _ in parsed.groups}
+    assert sorted(got.values()) == list(range(1, 128))
+    if ids == "standard":
+        assert (got["POINT"], got["ANALOG"], got["FORCE_PLATFORM"], got["G0"], got["G123"]) == (1, 2, 3, 4, 127)
+    out = c3dfix.read(result.data)
+    assert out.get("ANALOG:USED").int_value() == 0 and out.get("FORCE_PLATFORM:USED").int_value() == 0
 
 
 def _negative_zero_file() -> bytes:
@@ -996,61 +1112,351 @@ def test_dec_turns_negative_zero_into_zero():
     assert _cycle(canonical(f).data, [Processor.DEC, Processor.INTEL]) == _without_negative_zero(canonical(f).data)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "BUG: reals DEC cannot hold exactly are changed silently by canonical(): IEEE |x| < 2**-128 becomes 0.0 "
-    "(spec §2.1 says 'underflows to 0 (flag)'), and a DEC real with exponent 1 or 2 is rounded to a float32 "
-    "subnormal when writing Intel/MIPS; no CanonicalError, no finding (the CLI's diff refuses them afterwards)"))
+# Reals are converted exactly or refused (codecs.transcode_reals): IEEE <-> IEEE reorders bytes, to / from DEC the
+# value must come back unchanged (only the sign of a zero may go).  hi/lo: a VAX F_floating as its two words.
+def _vax(exponent: int, fraction: int, sign: int = 0) -> bytes:
+    return struct.pack("<HH", (sign << 15) | (exponent << 7) | (fraction >> 16), fraction & 0xFFFF)
+
+
 @pytest.mark.parametrize("raw,processor,target", [
     (struct.pack("<f", 1e-39), Processor.INTEL, Processor.DEC),
-    (struct.pack("<HH", (1 << 7) | 0x7F, 0xFFFF), Processor.DEC, Processor.INTEL)],
-    ids=["intel-1e-39-to-dec", "dec-exponent-1-to-intel"])
-def test_inexact_real_conversion_is_reported(raw, processor, target):
+    (struct.pack("<f", 2.0 ** -129), Processor.INTEL, Processor.DEC),
+    (struct.pack("<I", 1), Processor.INTEL, Processor.DEC),
+    (_vax(1, 0x7FFFFF), Processor.DEC, Processor.INTEL),
+    (_vax(1, 0x7FFFFF), Processor.DEC, Processor.MIPS),
+    (_vax(2, 0x7FFFFF), Processor.DEC, Processor.INTEL)],
+    ids=["intel-1e-39-to-dec", "intel-2**-129-to-dec", "intel-smallest-subnormal-to-dec",
+         "dec-exponent-1-to-intel", "dec-exponent-1-to-mips", "dec-exponent-2-odd-to-intel"])
+def test_inexact_real_conversion_is_refused(raw, processor, target):
+    """A real the target cannot hold exactly -- IEEE below 2**-128 (DEC's smallest), a DEC exponent-1/2 value
+    that needs more bits than a binary32 subnormal has -- raises CanonicalError naming the value (repair /
+    convert: exit 3), instead of being flushed to 0 or rounded silently."""
     f = c3dfix.read(_with_real_parameter(raw, processor))
-    try:
-        result = canonical(f, target)
-    except CanonicalError:
-        return
-    before = f["X:V"].floats()
-    after = c3dfix.read(result.data)["X:V"].floats()
-    assert np.array_equal(before, after) or result.findings, f"{before} -> {after} silently"
+    value = f["X:V"].floats()[0]
+    with pytest.raises(CanonicalError) as error:
+        canonical(f, target)
+    assert str(error.value) == (f"cannot store a value as {target.label}: {np.float64(value)!r} cannot be stored "
+                                f"exactly as a {target.label} real")
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "BUG: Intel <-> MIPS conversion goes through float64 (convert_values, frames()), which quiets signalling "
-    "NaNs (0x7FA00001 -> 0x7FE00001 in parameters, 0x7F800001 -> 0x7FC00001 in frames): IEEE-to-IEEE should be "
-    "a byte swap; the diff harness treats all NaNs as equal, so the CLI does not notice"))
+@pytest.mark.parametrize("raw,processor,target", [
+    (struct.pack("<f", 2.0 ** -128), Processor.INTEL, Processor.DEC),
+    (struct.pack("<f", 2.0 ** -127 * 1.5), Processor.INTEL, Processor.DEC),
+    (_vax(1, 0), Processor.DEC, Processor.INTEL),
+    (_vax(2, 0x7FFFFE), Processor.DEC, Processor.MIPS),
+    (_vax(255, 0x7FFFFF, 1), Processor.DEC, Processor.INTEL)],
+    ids=["intel-2**-128-to-dec", "intel-subnormal-to-dec", "dec-exponent-1-to-intel-subnormal",
+         "dec-exponent-2-even-to-mips-subnormal", "dec-largest-to-intel"])
+def test_exact_boundary_reals_convert(raw, processor, target):
+    """Values at the edges that both formats hold (DEC's 2**-128 is an IEEE subnormal, DEC's largest is an IEEE
+    normal) convert without a finding and come back bit for bit."""
+    f = c3dfix.read(_with_real_parameter(raw, processor))
+    result = canonical(f, target)
+    there = parse(result.data).lookup("X", "V").data
+    assert same_value(reals(there, target.value), reals(raw, processor.value))
+    assert not [x for x in result.findings if "X:V" in x.message]
+    assert parse(canonical(c3dfix.read(result.data), processor).data).lookup("X", "V").data == raw
+
+
+def _float_frames(values, processor=Processor.INTEL) -> bytes:
+    """A float-storage file (2 points, 3 frames) whose first reals (frame 0: x, y, z of point 0, ...) are the raw
+    32-bit patterns ``values`` (in ``processor``'s byte order)."""
+    data = bytearray(_minimal(builder.standard_groups(2, 0, 3), processor))
+    start = c3dfix.read(bytes(data)).geometry.start
+    order = ">I" if processor is Processor.MIPS else "<I"
+    for index, bits in enumerate(values):
+        data[start + 4 * index:start + 4 * index + 4] = struct.pack(order, bits)
+    return bytes(data)
+
+
+def test_inexact_frame_value_is_refused():
+    """The same rule in the frames: a 1e-39 coordinate cannot be DEC (CanonicalError), 2**-128 can."""
+    tiny = struct.unpack("<I", struct.pack("<f", 1e-39))[0]
+    with pytest.raises(CanonicalError, match=r"^frame data cannot be stored as dec: .* cannot be stored exactly as "
+                                             r"a dec real$"):
+        canonical(c3dfix.read(_float_frames([tiny])), Processor.DEC)
+    f = c3dfix.read(_float_frames([struct.unpack("<I", struct.pack("<f", 2.0 ** -128))[0]]))
+    back = c3dfix.read(_cycle(canonical(f).data, [Processor.DEC, Processor.INTEL]))
+    assert back.points[0, 0, 0] == 2.0 ** -128 and np.array_equal(back.points, f.points)
+
+
+SIGNALLING = (0x7FA00001, 0xFFC12345, 0x7F800001, 0xFF800000)   # sNaN, NaN with payload, sNaN, -Inf
+
+
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_signalling_nan_keeps_its_bits():
-    raw = struct.pack("<II", 0x7FA00001, 0xFFC12345)
+    """Intel <-> MIPS only reorders bytes: signalling NaNs and NaN payloads keep every bit, in parameters and in
+    the frames, both ways; DEC, which has no NaN, refuses them."""
+    raw = struct.pack("<4I", *SIGNALLING)
     f = c3dfix.read(_with_real_parameter(raw))
     mips = canonical(f, Processor.MIPS).data
-    assert parse(mips).lookup("X", "V").data == struct.pack(">II", 0x7FA00001, 0xFFC12345)
+    assert parse(mips).lookup("X", "V").data == struct.pack(">4I", *SIGNALLING)
+    assert parse(canonical(c3dfix.read(mips), Processor.INTEL).data).lookup("X", "V").data == raw
+    frames = c3dfix.read(_float_frames(SIGNALLING[:3]))
+    mips = c3dfix.read(canonical(frames, Processor.MIPS).data)
+    g = mips.geometry
+    assert struct.unpack(">3I", bytes(mips.buffer[g.start:g.start + 12])) == SIGNALLING[:3]
+    intel = c3dfix.read(canonical(mips, Processor.INTEL).data)
+    assert bytes(intel.buffer[intel.geometry.start:intel.geometry.end]) == \
+        bytes(frames.buffer[frames.geometry.start:frames.geometry.end])
+    for source in (f, frames):
+        with pytest.raises(CanonicalError):
+            canonical(source, Processor.DEC)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "BUG: canonical(..., processor=DEC/MIPS) re-encodes the frames but copies the ROTATION block (a tail span, "
-    "C11) verbatim in the source's number format: the DEC output of C3DRotationExample.c3d holds Intel reals "
-    "where ROTATION:DATA_START points (ezc3d then decodes identity matrices as 2.3e-41); the diff harness "
-    "counts tail bytes as kept, so `repair --processor dec` exits 0"))
-def test_rotation_block_is_converted():
-    groups = builder.standard_groups(2, 0, 2)
+ROTATION_TRAILER = b"not a rotation: copied as it is"
+
+
+def _rotation_file(values: np.ndarray, processor=Processor.INTEL, frames: int = 2, used: int = 1,
+                   spare_block: bool = False) -> bytes:
+    """A file whose ROTATION block (spec §5.9: per frame USED x (4x4 matrix + reliability) reals) holds
+    ``values`` (float64, converted exactly to ``processor``) at the block after the frames, followed by
+    ROTATION_TRAILER in the same tail.  ``spare_block``: the parameter section declares one empty block more,
+    so the canonical form (exact block count) moves the data, the tail and ROTATION:DATA_START back a block."""
+    groups = builder.standard_groups(2, 0, frames)
     rotation = builder.GroupSpec("ROTATION", 4, "rotations")
-    rotation.add("USED", TYPE_INT16, (), np.array(1))
+    rotation.add("USED", TYPE_INT16, (), np.array(used))
     rotation.add("DATA_START", TYPE_INT16, (), np.array(0))
     rotation.add("RATIO", TYPE_INT16, (), np.array(1))
     groups.append(rotation)
-    raw = bytearray(_minimal(groups, frames=2))
-    f = c3dfix.read(bytes(raw))
+    raw = bytearray(_minimal(groups, processor, frames=frames))
+    order = ">H" if processor is Processor.MIPS else "<H"
+    if spare_block:
+        plain = c3dfix.read(bytes(raw))
+        at = plain["POINT:DATA_START"].record.data_offset
+        raw[plain.geometry.start:plain.geometry.start] = bytes(512)
+        raw[514] += 1
+        raw[16:18] = struct.pack(order, struct.unpack(order, raw[16:18])[0] + 1)
+        raw[at:at + 2] = struct.pack(order, struct.unpack(order, raw[at:at + 2])[0] + 1)
     block = len(raw) // 512 + 1
-    matrices = np.tile(np.eye(4, dtype="<f4").reshape(-1), 2).astype("<f4")   # 2 frames x 1 rotation
-    raw += matrices.tobytes() + bytes(512 - len(matrices.tobytes()) % 512)
-    at = f["ROTATION:DATA_START"].record.data_offset
-    raw[at:at + 2] = struct.pack("<H", block)
+    assert values.size == frames * used * 17
+    encoded = canonical(c3dfix.read(_with_real_parameter(struct.pack(f"<{values.size}f", *values))), processor)
+    raw += parse(encoded.data).lookup("X", "V").data + ROTATION_TRAILER
+    raw += bytes(-len(raw) % 512)
+    at = c3dfix.read(bytes(raw))["ROTATION:DATA_START"].record.data_offset
+    raw[at:at + 2] = struct.pack(order, block)
+    return bytes(raw)
+
+
+def _rotation_values(frames: int = 2) -> np.ndarray:
+    """Rotation matrices with a translation and a reliability: values no two formats store alike."""
+    out = []
+    for frame in range(frames):
+        matrix = np.eye(4)
+        matrix[:3, 3] = [10.25 * (frame + 1), -3.5, 1e-3]
+        matrix[0, 1], matrix[1, 0] = 0.1, -0.1
+        out += list(matrix.reshape(-1, order="F")) + [0.75]
+    return np.array(out, dtype=np.float32).astype(np.float64)
+
+
+
+
+@pytest.mark.parametrize("spare_block", [False, True], ids=["in-place", "moved"])
+@pytest.mark.parametrize("target", list(Processor), ids=lambda p: f"to-{p.label}")
+@pytest.mark.parametrize("source", list(Processor), ids=lambda p: p.label)
+def test_rotation_block_is_converted(request, source, target, spare_block):
+    """The ROTATION block after the frames (C3DRotationExample) is written in the target's real format, exactly,
+    where the target's ROTATION:DATA_START points (moved by whole blocks with the tail when the parameter
+    section shrinks: 'moved'); the other tail bytes are copied; PARAMETER_SYNCED says so; the output is
+    idempotent and a round trip through every processor gives the source's own canonical bytes back; the diff
+    harness counts the tail as re-encoded and the output equivalent, also when the block both moves and is
+    converted."""
+    values = _rotation_values()
+    f = c3dfix.read(_rotation_file(values, source, spare_block=spare_block))
+    assert f["ROTATION:DATA_START"].int_value() == 5 + spare_block
+    region = rotation_region(f)
+    assert region == f.rotation_region and region[1] == values.size * 4
+    tail = next(s for s in f.spans if s.kind == "tail")
+    assert tail.offset <= region[0] and region[0] + region[1] + len(ROTATION_TRAILER) <= tail.end
+    result = canonical(f, target)
+    parsed = parse(result.data)
+    assert parsed.problems == [] and frame_problems(f, parsed) == [] and record_problems(f, result, parsed) == []
+    assert parsed.number("ROTATION", "DATA_START") == 5
+    start = 4 * 512
+    assert np.array_equal(reals(result.data[start:start + region[1]], target.value), values)
+    assert result.data[start + region[1]:start + region[1] + len(ROTATION_TRAILER)] == ROTATION_TRAILER
+    rotation = [x.message for x in result.findings if x.message.startswith("ROTATION")]
+    assert rotation == (["ROTATION:DATA_START moved by -1 blocks"] if spare_block else []) + \
+        ([] if target is source else [f"ROTATION block of {region[1]} bytes converted"])
+    out = c3dfix.read(result.data)
+    assert canonical(out, target).data == result.data
+    assert _cycle(result.data, [*(p for p in Processor if p is not target), source]) == \
+        canonical(f, source).data
+    report = diff(f, out)
+    assert report.equivalent, report.summary()
+    assert [r.klass for r in report.ranges if r.offset == tail.offset] == \
+        ["kept" if target is source else "re-encoded"]
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_rotation_block_dec_cannot_hold_is_refused():
+    """A NaN in the ROTATION block (C3DRotationExample has 936: invalid segments) cannot be DEC: CanonicalError;
+    MIPS keeps the NaN's bits; a -0.0 becomes +0.0 in DEC (DEC has no -0) and the diff accepts that."""
+    values = _rotation_values()
+    nan = values.copy()
+    nan[5] = np.nan
+    raw = bytearray(_rotation_file(nan))
     f = c3dfix.read(bytes(raw))
-    assert [s.kind for s in f.spans].count("tail") >= 1
-    for target in (Processor.DEC, Processor.MIPS):
-        result = canonical(f, target)
-        parsed = parse(result.data)
-        start = (parsed.number("ROTATION", "DATA_START") - 1) * 512
-        written = reals(result.data[start:start + matrices.nbytes], target.value)
-        assert np.array_equal(written, matrices.astype(np.float64)), target
+    region = rotation_region(f)
+    raw[region[0] + 20:region[0] + 24] = struct.pack("<I", 0x7FA00001)    # a signalling NaN
+    f = c3dfix.read(bytes(raw))
+    assert dec_cannot_hold(f) == ["ROTATION block"]
+    with pytest.raises(CanonicalError, match=r"^ROTATION data cannot be stored as dec: "):
+        canonical(f, Processor.DEC)
+    mips = canonical(f, Processor.MIPS)
+    assert frame_problems(f, parse(mips.data)) == []
+    start = (parse(mips.data).number("ROTATION", "DATA_START") - 1) * 512
+    assert struct.unpack_from(">I", mips.data, start + 20)[0] == 0x7FA00001
+    negative = values.copy()
+    negative[6] = -0.0
+    f = c3dfix.read(_rotation_file(negative))
+    dec = canonical(f, Processor.DEC)
+    start = (parse(dec.data).number("ROTATION", "DATA_START") - 1) * 512
+    assert dec.data[start + 24:start + 28] == bytes(4)
+    assert frame_problems(f, parse(dec.data)) == [] and diff(f, c3dfix.read(dec.data)).equivalent
+
+
+def _no_analog_file(analog_rate: Optional[float], word10: int = 1, point_rate: float = 100.0) -> bytes:
+    groups = builder.standard_groups(2, 0, 3, point_rate=point_rate)
+    rate = next(p for p in groups[1].params if p.name == "RATE")
+    if analog_rate is None:
+        groups[1].params.remove(rate)
+    else:
+        rate.value = np.array([analog_rate])
+    return bytes(builder.compose(groups, point_rate=point_rate, samples_per_frame=word10,
+                                 coordinates=np.ones((3, 2, 3)), word4=np.zeros((3, 2))))
+
+
+@pytest.mark.parametrize("analog_rate,word10,expected", [
+    (500.0, 1, 5), (500.0, 7, 5), (100.0, 7, 1), (6553500.0, 1, 65535),
+    (250.0, 1, 1), (250.0, 7, 7), (50.0, 7, 7), (6553600.0, 3, 3), (0.0, 4, 4), (None, 4, 4), (np.inf, 2, 2)])
+def test_word10_without_analog_is_the_rate_ratio(analog_rate, word10, expected):
+    """Without analog channels header word 10 is ANALOG:RATE / POINT:RATE when that is a whole number in
+    1..65535 (py-c3d asserts it even then, 01_01.c3d), else the source's word (2.5, 0.5, 65536, 0, no
+    ANALOG:RATE, Inf); a changed word is a HEADER_SYNCED finding.  The reader uses 1 sample per frame whenever
+    there are no channels, whatever word 10 says, and reports no SAMPLES_PER_FRAME_MISMATCH for it."""
+    f = c3dfix.read(_no_analog_file(analog_rate, word10))
+    assert f.samples_per_frame == 1 and f.header.analog_samples_per_frame == word10
+    result = canonical(f)
+    out = c3dfix.read(result.data)
+    assert parse(result.data).header["samples_per_frame"] == expected
+    synced = [x.message for x in result.findings if x.code == "HEADER_SYNCED" and "samples_per_frame" in x.message]
+    assert synced == ([] if expected == word10 else [f"header analog_samples_per_frame {word10} -> {expected}"])
+    assert out.samples_per_frame == 1 and out.analog_channels == 0
+    assert not {"SAMPLES_PER_FRAME_MISMATCH", "ANALOG_COUNT_MISMATCH"} & {x.code for x in [*f.findings, *out.findings]}
+    assert canonical(out).data == result.data and diff(f, out).equivalent
+
+
+def _many_channels(channels: int, keep=()) -> bytes:
+    """``channels`` analog channels (float storage) without ANALOG:SCALE / OFFSET / LABELS / DESCRIPTIONS / UNITS
+    (the builder cannot write more than 255 labels), except the names in ``keep``."""
+    groups = builder.standard_groups(1, channels, 2)
+    drop = {"SCALE", "OFFSET", "LABELS", "DESCRIPTIONS", "UNITS"} - set(keep)
+    groups[1].params = [p for p in groups[1].params if p.name not in drop]
+    return bytes(builder.compose(groups, coordinates=np.ones((2, 1, 3)), word4=np.zeros((2, 1)),
+                                 analog=np.arange(2 * channels, dtype=np.float64).reshape(2, channels) * 0.37))
+
+
+@pytest.mark.parametrize("channels", [255, 256, 922])
+def test_scale_offset_not_added_for_more_than_255_channels(channels):
+    """ANALOG:SCALE / OFFSET missing entirely: added (255 entries, PARAMETER_ADDED) up to 255 channels; above,
+    left out with one PARAMETER_NOT_ADDED info each (their defaults 1.0 / 0 are what every reader assumes and
+    py-c3d reads only the first part of a SCALE, SCALE2, ... family), so REQUIRED_PARAMETER_MISSING stays."""
+    f = c3dfix.read(_many_channels(channels))
+    result = canonical(f)
+    parsed = parse(result.data)
+    assert parsed.problems == [] and record_problems(f, result, parsed) == []
+    out = c3dfix.read(result.data)
+    rows = [(x.code, x.severity, x.message, x.action) for x in result.findings
+            if x.message.startswith(("ANALOG:SCALE", "ANALOG:OFFSET"))]
+    if channels <= 255:
+        assert rows == [("PARAMETER_ADDED", "warning", f"ANALOG:{name} 0 -> {channels} entries", f"filled with {fill}")
+                        for name, fill in (("SCALE", 1), ("OFFSET", 0))]
+        assert out["ANALOG:SCALE"].dimensions == (channels,) and out.get("ANALOG:SCALE2") is None
+        assert "REQUIRED_PARAMETER_MISSING" not in {x.code for x in out.findings}
+    else:
+        assert rows == [("PARAMETER_NOT_ADDED", "info", f"ANALOG:{name} missing for {channels} channels",
+                         f"not added: every reader uses {fill}") for name, fill in (("SCALE", 1), ("OFFSET", 0))]
+        assert not [p for p in out.groups["ANALOG"].params if key_of(p.record.name).startswith(("SCALE", "OFFSET"))]
+        assert [x.message for x in out.findings if x.code == "REQUIRED_PARAMETER_MISSING"] == \
+            ["ANALOG lacks: SCALE, OFFSET"]
+    assert np.array_equal(out.analog, f.analog) and diff(f, out).equivalent
+    again = canonical(out)
+    assert again.data == result.data
+    assert [x.code for x in again.findings] == ["PARAMETER_NOT_ADDED"] * 2 * (channels > 255)
+
+
+def test_partial_scale_family_is_still_padded_above_255_channels():
+    """Only a family missing ENTIRELY is left out: an ANALOG:SCALE with fewer entries than 300 channels is still
+    padded (SCALE [255] + SCALE2 [45], PARAMETER_PADDED), while the missing OFFSET is not added."""
+    groups = builder.standard_groups(1, 300, 2)
+    groups[1].params = [p for p in groups[1].params if p.name not in ("SCALE", "OFFSET", "LABELS", "DESCRIPTIONS",
+                                                                      "UNITS")]
+    groups[1].add("SCALE", TYPE_FLOAT, (10,), np.full(10, 0.5))
+    f = c3dfix.read(bytes(builder.compose(groups, coordinates=np.ones((2, 1, 3)), word4=np.zeros((2, 1)),
+                                          analog=np.ones((2, 300)))))
+    result = canonical(f)
+    out = c3dfix.read(result.data)
+    assert [(x.code, x.message.split()[0]) for x in result.findings
+            if x.message.startswith(("ANALOG:SCALE", "ANALOG:OFFSET"))] == \
+        [("PARAMETER_PADDED", "ANALOG:SCALE"), ("PARAMETER_NOT_ADDED", "ANALOG:OFFSET")]
+    assert [x.message for x in result.findings if x.code == "PARAMETER_NOT_ADDED"] == \
+        ["ANALOG:OFFSET missing for 300 channels"]
+    assert [p.dimensions for p in out.groups["ANALOG"].params.all("SCALE")] == [(255,)]
+    assert [p.dimensions for p in out.groups["ANALOG"].params.all("SCALE2")] == [(45,)]
+    assert list(out["ANALOG:SCALE"].floats()[:11]) == [0.5] * 10 + [1.0]
+    assert out.get("ANALOG:OFFSET") is None and np.array_equal(out.analog, f.analog)
+
+
+# === bugs still open ==========================================================================================
+def test_unconverted_rotation_block_is_lost_in_the_diff():
+    """The diff harness must not count a ROTATION block left in the source's format as kept: with the DEC
+    output's block replaced by the Intel bytes (what the writer used to do) the tail is lost."""
+    values = _rotation_values()
+    f = c3dfix.read(_rotation_file(values))
+    region = rotation_region(f)
+    data = bytearray(canonical(f, Processor.DEC).data)
+    start = (parse(bytes(data)).number("ROTATION", "DATA_START") - 1) * 512
+    data[start:start + region[1]] = f.buffer[region[0]:region[0] + region[1]]
+    report = diff(f, c3dfix.read(bytes(data)))
+    tail = next(s for s in f.spans if s.kind == "tail")
+    assert not report.equivalent
+    assert [r.klass for r in report.ranges if r.offset == tail.offset] == ["lost"]
+
+
+def test_moved_and_converted_rotation_block_is_equivalent():
+    """Minimal: an Intel file with one spare parameter block and a ROTATION block, written as MIPS."""
+    f = c3dfix.read(_rotation_file(_rotation_values(), spare_block=True))
+    out = c3dfix.read(canonical(f, Processor.MIPS).data)
+    assert out["ROTATION:DATA_START"].int_value() == 5 and f["ROTATION:DATA_START"].int_value() == 6
+    report = diff(f, out)
+    assert [(d.where, d.a, d.b) for d in report.differences] == [] and report.equivalent
+
+
+
+@pytest.mark.parametrize("channels", [20, 300])
+def test_padded_message_names_the_old_size(channels):
+    groups = builder.standard_groups(1, channels, 2)
+    groups[1].params = [p for p in groups[1].params if p.name not in ("SCALE", "OFFSET", "LABELS", "DESCRIPTIONS",
+                                                                      "UNITS")]
+    groups[1].add("SCALE", TYPE_FLOAT, (10,), np.full(10, 0.5))
+    f = c3dfix.read(bytes(builder.compose(groups, coordinates=np.ones((2, 1, 3)), word4=np.zeros((2, 1)),
+                                          analog=np.ones((2, channels)))))
+    assert sorted(x.message for x in f.findings if x.code == "ANALOG_CALIBRATION_SHORT") == \
+        [f"ANALOG:OFFSET has 0 entries for {channels} channels", f"ANALOG:SCALE has 10 entries for {channels} channels"]
+    padded = [x.message for x in canonical(f).findings if x.code == "PARAMETER_PADDED"]
+    assert len(padded) == 1 and padded[0].startswith("ANALOG:SCALE ")
+    assert padded == [f"ANALOG:SCALE 10 -> {channels} entries"]
+
+
+def test_storage_int_keeps_new_scales_for_more_than_255_channels():
+    """float -> int storage with 300 channels and no ANALOG:SCALE / OFFSET: the new per-channel SCALE / OFFSET
+    the conversion computes must be in the output (the family added after all, since its values are no longer
+    the defaults), so the analog values stay within the reported error."""
+    channels = 300
+    f = c3dfix.read(_many_channels(channels))
+    f_analog = f.analog.copy()
+    result = canonical(f, storage="int")
+    out = c3dfix.read(result.data)
+    assert out.geometry.float_storage is False
+    assert np.nanmax(np.abs(out.analog - f_analog)) <= result.analog_error * (1 + 1e-9)

@@ -60,6 +60,7 @@ c3d = pytest.importorskip("c3d")
 import c3dfix  # noqa: E402
 from c3dfix import builder  # noqa: E402
 from c3dfix.canonical import canonical  # noqa: E402
+from c3dfix.codecs import Processor  # noqa: E402
 from c3dfix.datasection import Word4Kind  # noqa: E402
 from c3dfix.records import TYPE_FLOAT, TYPE_INT16  # noqa: E402
 from conftest import CORPUS_DIR, CORPUS_PRESENT, SKIP_NO_CORPUS, corpus_files, corpus_id  # noqa: E402
@@ -111,20 +112,16 @@ R_PY_EVART = ("header word 10 = 17 (the data has 17 samples per frame) but ANALO
               "16.67: c3dfix keeps ANALOG:RATE (spec D-08 'keep ANALOG:RATE, repair may set it to POINT:RATE x S'); "
               "py-c3d asserts word 10 == ANALOG:RATE / POINT:RATE.  Owner option: repair sets ANALOG:RATE = 1020 "
               "(PARAMETER_SYNCED) -- test_pyc3d_asserts_word10_equals_rate_ratio.")
-R_PY_01_01 = ("ANALOG:USED 0, ANALOG:RATE 600, POINT:RATE 120, header word 10 = 1: with no analog channels "
-              "_Writer.header() copies word 10 from the source (h.analog_samples_per_frame) instead of deriving it "
-              "from the parameters (spec C9), so the output keeps 1 where ANALOG:RATE / POINT:RATE = 5; py-c3d "
-              "asserts equality even without channels.  Owner fix: with 0 channels write word 10 = "
-              "ANALOG:RATE / POINT:RATE when that is integral -- test_pyc3d_asserts_word10_equals_rate_ratio.")
 R_PY_RATE_ZERO = ("POINT:RATE 0 (and header rate 0) with no ANALOG:RATE: py-c3d computes analog_per_frame = "
                   "int(0 / 0) in read_frames even without analog channels.  Only an invented rate would help; the "
                   "raw file failed earlier (processor byte 0).")
-R_PY_FAMILY = ("922 analog channels without ANALOG:SCALE / OFFSET in the source; c3dfix ADDS them as 255-entry "
-               "families SCALE, SCALE2..4 and OFFSET, OFFSET2..4 (PARAMETER_ADDED, V-08); py-c3d reads only "
-               "ANALOG:OFFSET (255 values) into its 922-entry array -> ValueError.  The raw file read fine (py-c3d's "
-               "defaults 1 / 0 are exactly the values c3dfix adds), so this is a regression caused by the repair.  "
-               "Owner fix: do not add SCALE / OFFSET families for more than 255 channels (or not at all: 1 / 0 is "
-               "every reader's default) -- test_pyc3d_added_scale_offset_families.")
+# Fixed by the owner's writer changes and now read by py-c3d (no longer in PYC3D_FAILS):
+# * surenkum__c3d_to_xyz/01_01.c3d -- "inconsistent analog rate! 1 header != 600.0 analog-fps": with no analog
+#   channels header word 10 is now ANALOG:RATE / POINT:RATE = 600 / 120 = 5 (test_pyc3d_word10_is_the_rate_ratio);
+# * kineticstoolkit__kineticstoolkit/many_analogs.c3d -- "could not broadcast input array from shape (255,) into
+#   shape (922,)": ANALOG:SCALE / OFFSET missing for 922 channels are no longer added as 255-entry families
+#   (PARAMETER_NOT_ADDED), so py-c3d uses its defaults 1 / 0, as c3dfix does
+#   (test_pyc3d_reads_more_than_255_channels_without_scale_offset).
 PYC3D_FAILS: dict[str, tuple[str, str, str]] = {
     **{BTK + name: ("KeyError", "'Parameter already exists with key BODYMASS'", R_PY_DUPLICATE)
        for name in ("PiG_Calibration-FlatFoot-Full.c3d", "PiG_Calibration-FlatFoot-Hole.c3d",
@@ -144,11 +141,7 @@ PYC3D_FAILS: dict[str, tuple[str, str, str]] = {
     BTK + "golfswing.c3d": ("ValueError", "cannot reshape array of size 16 into shape (8,)", R_PY_REAL_OFFSET),
     C3DIO + "evart.c3d": ("AssertionError", "inconsistent analog rate! 17 header != 1000.0 analog-fps / 60.0",
                           R_PY_EVART),
-    "surenkum__c3d_to_xyz/01_01.c3d": ("AssertionError", "inconsistent analog rate! 1 header != 600.0 analog-fps",
-                                       R_PY_01_01),
     C3DIO + "simple.c3d": ("ValueError", "cannot convert float NaN to integer", R_PY_RATE_ZERO),
-    KTK + "many_analogs.c3d": ("ValueError", "could not broadcast input array from shape (255,) into shape (922,)",
-                               R_PY_FAMILY),
 }
 
 # Documented peer bugs seen on the repaired corpus, compared around (see the module docstring).
@@ -804,22 +797,75 @@ def test_pyc3d_two_dimensional_actual_start_field(tmp_path, dims):
     assert results[(2,)]["ok"] and results[(2,)]["points"].shape[0] == 3
 
 
-def test_pyc3d_asserts_word10_equals_rate_ratio(tmp_path):
-    """py-c3d asserts header word 10 == ANALOG:RATE / POINT:RATE even without analog channels.  With no channels
-    the canonical writer copies word 10 from the source instead of deriving it (01_01: 1 vs 600/120)."""
+def _no_analog(tmp_path, name: str, analog_rate: float) -> tuple[Path, Path]:
+    """A file without analog channels (header word 10 = 1) whose ANALOG:RATE is ``analog_rate`` (POINT:RATE 100):
+    (raw path, repaired path)."""
     groups = builder.standard_groups(2, 0, 3)
-    rate = next(p for p in groups[1].params if p.name == "RATE")
-    rate.value = np.array([500.0])   # 5 samples per frame, but no channels
-    data = bytearray(bytes(builder.compose(groups, coordinates=np.ones((3, 2, 3)), word4=np.zeros((3, 2)))))
-    source = c3dfix.read(bytes(data))
-    assert source.header.analog_samples_per_frame == 1
-    path = tmp_path / "word10.c3d"
-    path.write_bytes(canonical(source).data)
+    next(p for p in groups[1].params if p.name == "RATE").value = np.array([analog_rate])
+    data = bytes(builder.compose(groups, coordinates=np.ones((3, 2, 3)), word4=np.zeros((3, 2))))
+    raw, repaired = tmp_path / f"{name}_raw.c3d", tmp_path / f"{name}.c3d"
+    raw.write_bytes(data)
+    repaired.write_bytes(canonical(c3dfix.read(data)).data)
+    return raw, repaired
+
+
+def test_pyc3d_word10_is_the_rate_ratio(tmp_path):
+    """py-c3d asserts header word 10 == ANALOG:RATE / POINT:RATE even without analog channels.  The canonical
+    writer now writes that ratio into word 10 when it is a whole number (01_01: 600 / 120 = 5, the raw word was
+    1): py-c3d reads the repaired file, which it refused raw, and c3dfix still reads 1 sample per frame with no
+    SAMPLES_PER_FRAME_MISMATCH.  A ratio that is not a whole number (250 / 100) keeps the old word 1, and py-c3d
+    still refuses that file -- only an invented ANALOG:RATE would satisfy it."""
+    raw, path = _no_analog(tmp_path, "word10", 500.0)
+    assert c3dfix.read(raw).header.analog_samples_per_frame == 1
+    assert read_pyc3d(raw)["message"].startswith("inconsistent analog rate! 1 header != 500.0")
     out = c3dfix.read(path)
-    assert out.header.analog_samples_per_frame == 1      # not derived from ANALOG:RATE / POINT:RATE = 5
+    assert (out.header.analog_samples_per_frame, out.samples_per_frame, out.analog_channels) == (5, 1, 0)
+    assert "SAMPLES_PER_FRAME_MISMATCH" not in {x.code for x in out.findings}
+    result = read_pyc3d(path)
+    assert result["ok"] and result["points"].shape[:2] == (3, 2) and result["analog"].size == 0
+    raw, path = _no_analog(tmp_path, "word10_fraction", 250.0)
+    assert c3dfix.read(path).header.analog_samples_per_frame == 1
     result = read_pyc3d(path)
     assert (result["ok"], result.get("type")) == (False, "AssertionError")
-    assert "inconsistent analog rate! 1 header != 500.0" in result["message"]
+    assert result["message"].startswith("inconsistent analog rate! 1 header != 250.0")
+
+
+@needs_corpus
+def test_pyc3d_reads_01_01_after_repair():
+    """01_01.c3d (ANALOG:USED 0, ANALOG:RATE 600, POINT:RATE 120, header word 10 = 1): py-c3d refused the raw file
+    and reads the repaired one, whose word 10 is 5 (HEADER_SYNCED)."""
+    rel = "surenkum__c3d_to_xyz/01_01.c3d"
+    if not (CORPUS_DIR / rel).is_file():
+        pytest.skip(f"{rel} not in the corpus")
+    raw = read_pyc3d(CORPUS_DIR / rel)
+    assert raw["ok"] is False and raw["message"].startswith("inconsistent analog rate! 1 header != 600.0 analog-fps")
+    source = c3dfix.read(CORPUS_DIR / rel)
+    result = canonical(source)
+    assert [x.message for x in result.findings if x.code == "HEADER_SYNCED" and "samples_per_frame" in x.message] \
+        == ["header analog_samples_per_frame 1 -> 5"]
+    path, _ = canonical_files()[rel]
+    assert path.read_bytes() == result.data
+    out = c3dfix.read(path)
+    assert (out.header.analog_samples_per_frame, out.samples_per_frame) == (5, 1)
+    assert "SAMPLES_PER_FRAME_MISMATCH" not in {x.code for x in out.findings}
+    assert outcome(rel)["pyc3d"].error is None
+
+
+def test_pyc3d_asserts_word10_equals_rate_ratio(tmp_path):
+    """With analog channels the data decide word 10: 17 samples per frame with ANALOG:RATE 1000 / POINT:RATE 60
+    (evart, D-08) keep word 10 = 17 and ANALOG:RATE 1000 in the canonical form, and py-c3d asserts
+    17 == 1000 / 60 (the with-channels trigger of evart.c3d; without channels see
+    test_pyc3d_word10_is_the_rate_ratio)."""
+    groups = builder.standard_groups(2, 2, 3, point_rate=60.0, samples_per_frame=17)
+    next(p for p in groups[1].params if p.name == "RATE").value = np.array([1000.0])
+    data = bytes(builder.compose(groups, point_rate=60.0, samples_per_frame=17, coordinates=np.ones((3, 2, 3)),
+                                 word4=np.zeros((3, 2)), analog=np.ones((51, 2))))
+    path = tmp_path / "evart_like.c3d"
+    path.write_bytes(canonical(c3dfix.read(data)).data)
+    assert c3dfix.read(path).header.analog_samples_per_frame == 17
+    result = read_pyc3d(path)
+    assert (result["ok"], result.get("type")) == (False, "AssertionError")
+    assert result["message"].startswith("inconsistent analog rate! 17 header != 1000.0 analog-fps / 60.0")
 
 
 def test_ezc3d_truncates_the_rate_ratio(tmp_path):
@@ -840,27 +886,32 @@ def test_ezc3d_truncates_the_rate_ratio(tmp_path):
     assert ez["ok"] and ez["analog"].shape == (3 * 16, 2)
 
 
-def test_pyc3d_added_scale_offset_families(tmp_path):
-    """More than 255 channels without ANALOG:SCALE / OFFSET: py-c3d reads the raw file with its defaults; the
-    canonical writer adds SCALE..SCALE2 and OFFSET..OFFSET2 (255 per part) and py-c3d then fails to broadcast
-    the first part into its per-channel array (many_analogs, 922 channels)."""
+def test_pyc3d_reads_more_than_255_channels_without_scale_offset(tmp_path):
+    """More than 255 channels without ANALOG:SCALE / OFFSET (many_analogs, 922 channels): the canonical writer no
+    longer adds SCALE..SCALE2 / OFFSET..OFFSET2 (255 per part), whose first part py-c3d failed to broadcast into
+    its per-channel array; it leaves them out (PARAMETER_NOT_ADDED, info) and py-c3d reads the repaired file with
+    its defaults 1 / 0 -- the same analog values as c3dfix."""
     channels = 300
     groups = builder.standard_groups(1, channels, 2)
     groups[1].params = [p for p in groups[1].params if p.name not in ("SCALE", "OFFSET", "LABELS", "DESCRIPTIONS",
                                                                       "UNITS")]
-    data = bytes(builder.compose(groups, coordinates=np.ones((2, 1, 3)), word4=np.zeros((2, 1)),
-                                 analog=np.ones((2, channels))))
+    analog = np.arange(2 * channels, dtype=np.float64).reshape(2, channels)
+    data = bytes(builder.compose(groups, coordinates=np.ones((2, 1, 3)), word4=np.zeros((2, 1)), analog=analog))
     raw = tmp_path / "raw.c3d"
     raw.write_bytes(data)
     assert read_pyc3d(raw)["ok"]
     result = canonical(c3dfix.read(data))
-    assert {"ANALOG:SCALE", "ANALOG:OFFSET"} <= {x.message.split()[0] for x in result.findings}
+    assert [(x.code, x.severity, x.message) for x in result.findings if x.code == "PARAMETER_NOT_ADDED"] == \
+        [("PARAMETER_NOT_ADDED", "info", f"ANALOG:{name} missing for {channels} channels")
+         for name in ("SCALE", "OFFSET")]
     path = tmp_path / "repaired.c3d"
     path.write_bytes(result.data)
-    assert [p.dimensions for p in c3dfix.read(path).groups["ANALOG"].params.all("SCALE2")] == [(45,)]
+    out = c3dfix.read(path)
+    assert not [p for p in out.groups["ANALOG"].params if p.name.startswith(("SCALE", "OFFSET"))]
     py = read_pyc3d(path)
-    assert (py["ok"], py.get("type")) == (False, "ValueError")
-    assert "could not broadcast input array from shape (255,) into shape (300,)" in py["message"]
+    assert py["ok"], py
+    assert py["analog"].shape == (2, channels) and np.array_equal(py["analog"], out.analog)
+    assert np.array_equal(out.analog, analog)
 
 
 def test_pyc3d_rejects_real_offset(tmp_path):
@@ -891,3 +942,36 @@ def test_ezc3d_rotations_survive_repair():
     assert original["ok"] and repaired["ok"]
     assert original["rotations"].shape == repaired["rotations"].shape and original["rotations"].size > 0
     assert np.array_equal(original["rotations"], repaired["rotations"], equal_nan=True)
+
+
+def test_ezc3d_reads_the_converted_rotation_block(tmp_path):
+    """The ROTATION block is now converted with the frames: ezc3d (which reads Intel and DEC, not MIPS) decodes
+    the same rotation matrices from an Intel file and from its canonical DEC form.  Before, the DEC file kept the
+    Intel reals and ezc3d read identity matrices as 0 / 2.3e-41."""
+    groups = builder.standard_groups(2, 0, 2)
+    rotation = builder.GroupSpec("ROTATION", 4, "rotations")
+    rotation.add("USED", TYPE_INT16, (), np.array(1))
+    rotation.add("DATA_START", TYPE_INT16, (), np.array(0))
+    rotation.add("RATIO", TYPE_INT16, (), np.array(1))
+    groups.append(rotation)
+    raw = bytearray(bytes(builder.compose(groups, coordinates=np.ones((2, 2, 3)), word4=np.zeros((2, 2)))))
+    block = len(raw) // 512 + 1
+    values = []
+    for frame in range(2):
+        matrix = np.eye(4)
+        matrix[:3, 3] = [10.25 * (frame + 1), -3.5, 1e-3]
+        matrix[0, 1], matrix[1, 0] = 0.1, -0.1
+        values += list(matrix.reshape(-1, order="F")) + [0.75]
+    raw += np.array(values, dtype="<f4").tobytes()
+    raw += bytes(-len(raw) % 512)
+    at = c3dfix.read(bytes(raw))["ROTATION:DATA_START"].record.data_offset
+    raw[at:at + 2] = np.array([block], dtype="<u2").tobytes()
+    intel, dec = tmp_path / "rotation_intel.c3d", tmp_path / "rotation_dec.c3d"
+    intel.write_bytes(bytes(raw))
+    dec.write_bytes(canonical(c3dfix.read(bytes(raw)), Processor.DEC).data)
+    assert c3dfix.read(dec).processor is Processor.DEC
+    a, b = ezc3d_subprocess(intel), ezc3d_subprocess(dec)
+    assert a["ok"] and b["ok"], (a, b)
+    assert a["rotations"].shape == (4, 4, 1, 2)
+    assert np.array_equal(a["rotations"], b["rotations"], equal_nan=True)
+    assert a["rotations"][0, 3, 0, 1] == 20.5

@@ -8,7 +8,8 @@ Every test checks that no temporary file (``.c3dfix-*.tmp``) is left beside the 
 The commands run in-process through ``c3dfix.cli.main`` and, where the process boundary matters (exit
 status, no traceback), as ``python -m c3dfix`` subprocesses.  Every real and synthetic corpus file is
 repaired; ``c3dfix check`` of each output may only report the warnings in ``PRESERVED``: they describe
-content the repair keeps on purpose.
+content the repair keeps on purpose -- and, where the repair left ANALOG:SCALE / OFFSET out for more than 255
+channels (PARAMETER_NOT_ADDED, many_analogs), exactly the warnings in ``NOT_ADDED_KEPT`` about them.
 """
 
 from __future__ import annotations
@@ -49,16 +50,38 @@ PRESERVED = {
     "ANALOG_OFFSET_UNSIGNED": "ANALOG:OFFSET bits are kept; 0x8000 offsets are read unsigned from the data (D-11)",
     "ANALOG_GEN_SCALE_UNUSUAL": "ANALOG:GEN_SCALE -1 is a value, kept",
     "ANALOG_RATE_NOT_MULTIPLE": "ANALOG:RATE is kept when it is not S x POINT:RATE (D-08)",
-    "SAMPLES_PER_FRAME_MISMATCH": "ANALOG:RATE is kept; header word 10 holds the samples per frame the data have",
+    "SAMPLES_PER_FRAME_MISMATCH": "ANALOG:RATE is kept; header word 10 holds the samples per frame the data have "
+                                  "(only with analog channels: without any, word 10 is ANALOG:RATE / POINT:RATE "
+                                  "when that is whole and the reader no longer reports a mismatch)",
     "WORD4_AS_HALVES": "frames are copied verbatim (C10): word 4 written as two int16 halves (D-06)",
     "WORD4_NOT_A_WORD": "frames are copied verbatim (C10): a non-integral word 4 (D-05)",
     "TRAILING_BYTES": "bytes after the data (partial frame, ROTATION block, undeclared data) are kept after the "
-                      "frames at the same offset modulo 512 (CANONICAL.md §6)",
+                      "frames at the same offset modulo 512 (CANONICAL.md §6); a ROTATION block is converted to "
+                      "the target processor's reals, the rest copied",
     "EVENT_COUNT_INVALID": "the header event area is copied verbatim (C9)",
     "NAME_NON_ASCII": "names are copied verbatim (C5)",
     "NAME_TRAILING_BLANKS": "names are copied verbatim (C5)",
     "SCALE_ZERO": "a point scale of 0 is kept (the coordinates it gives are 0 either way)",
 }
+# ...and, only where the repair reported PARAMETER_NOT_ADDED (ANALOG:SCALE / OFFSET missing entirely for more than
+# 255 channels: many_analogs' 922), the warnings about the families it deliberately did not add, with these
+# messages exactly (GROUP:NAME and channels filled in from the PARAMETER_NOT_ADDED findings).
+NOT_ADDED_KEPT = {
+    "REQUIRED_PARAMETER_MISSING": "ANALOG lacks: {names}",
+    "ANALOG_CALIBRATION_SHORT": "{key} has 0 entries for {channels} channels",
+}
+
+
+def not_added_warnings(findings) -> set[tuple[str, str]]:
+    """(code, message) of the warnings a repaired file keeps because of the repair's PARAMETER_NOT_ADDED."""
+    left_out = [x.message.split() for x in findings if x.code == "PARAMETER_NOT_ADDED"]   # KEY missing for N channels
+    if not left_out:
+        return set()
+    out = {("REQUIRED_PARAMETER_MISSING",
+            NOT_ADDED_KEPT["REQUIRED_PARAMETER_MISSING"].format(names=", ".join(w[0].split(":")[1] for w in left_out)))}
+    out |= {("ANALOG_CALIBRATION_SHORT", NOT_ADDED_KEPT["ANALOG_CALIBRATION_SHORT"].format(key=w[0], channels=w[3]))
+            for w in left_out}
+    return out
 
 
 def leftovers(directory: Path) -> list[str]:
@@ -130,6 +153,20 @@ def test_convert_storage(tmp_path, capsys, source, storage):
     converted = c3dfix.read(out)
     assert converted.geometry.float_storage == (storage == "float")
     assert converted.processor is c3dfix.read(source).processor
+
+
+def test_convert_storage_int_more_than_255_channels(tmp_path, capsys):
+    channels = 300
+    groups = builder.standard_groups(1, channels, 2)
+    groups[1].params = [p for p in groups[1].params if p.name not in ("SCALE", "OFFSET", "LABELS", "DESCRIPTIONS",
+                                                                      "UNITS")]
+    source = tmp_path / "channels.c3d"
+    source.write_bytes(bytes(builder.compose(groups, coordinates=np.ones((2, 1, 3)), word4=np.zeros((2, 1)),
+                                             analog=np.full((2, channels), 0.25))))
+    out = tmp_path / "out.c3d"
+    code, _, err = run(["convert", source, "-o", out, "--storage", "int"], capsys)
+    assert code == EXIT_OK, err
+    assert c3dfix.read(out).geometry.float_storage is False
 
 
 def test_ids_standard(tmp_path, capsys):
@@ -251,48 +288,115 @@ def test_dec_negative_zero_alike_in_parameters_and_frames(tmp_path, capsys):
     assert leftovers(tmp_path) == []
 
 
-def _rotation_file(tmp_path: Path) -> Path:
+def _rotation_file(tmp_path: Path, nan: bool = False, spare_block: bool = False) -> tuple[Path, np.ndarray]:
+    """An Intel file with a ROTATION block (2 frames x 1 rotation x (4x4 matrix + reliability)) in the block
+    after the frames; ``nan``: one matrix entry NaN (an invalid segment, as in C3DRotationExample);
+    ``spare_block``: one empty parameter block more, so the repair moves the tail back a block."""
     groups = builder.standard_groups(2, 0, 2)
     rotation = builder.GroupSpec("ROTATION", 4, "rotations")
     rotation.add("USED", TYPE_INT16, (), np.array(1))
     rotation.add("DATA_START", TYPE_INT16, (), np.array(0))
+    rotation.add("RATIO", TYPE_INT16, (), np.array(1))
     groups.append(rotation)
     raw = bytearray(bytes(builder.compose(groups, coordinates=np.ones((2, 2, 3)), word4=np.zeros((2, 2)))))
+    if spare_block:
+        plain = c3dfix.read(bytes(raw))
+        at = plain["POINT:DATA_START"].record.data_offset
+        raw[plain.geometry.start:plain.geometry.start] = bytes(512)
+        raw[514] += 1
+        raw[16:18] = struct.pack("<H", struct.unpack("<H", raw[16:18])[0] + 1)
+        raw[at:at + 2] = struct.pack("<H", struct.unpack("<H", raw[at:at + 2])[0] + 1)
     block = len(raw) // 512 + 1
-    matrices = np.tile(np.eye(4, dtype="<f4").reshape(-1), 2).astype("<f4").tobytes()
-    raw += matrices + bytes(512 - len(matrices) % 512)
+    values = np.concatenate([np.append(np.eye(4).reshape(-1) * (frame + 1) + 0.5, 0.25) for frame in range(2)])
+    if nan:
+        values[3] = np.nan
+    raw += values.astype("<f4").tobytes()
+    raw += bytes(-len(raw) % 512)
     at = c3dfix.read(bytes(raw))["ROTATION:DATA_START"].record.data_offset
     raw[at:at + 2] = struct.pack("<H", block)
-    path = tmp_path / "rotation.c3d"
+    path = tmp_path / f"rotation{'_nan' * nan}{'_spare' * spare_block}.c3d"
     path.write_bytes(bytes(raw))
-    return path
+    return path, values
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "BUG: `repair --processor dec` (or mips) of a file with a ROTATION block after the frames exits 0, but the "
-    "block is copied in the source's number format (tail span, not converted) and the diff harness counts tail "
-    "bytes as kept: the DEC file's rotation matrices read as 0 / 2.3e-41 (C3DRotationExample.c3d)"))
-def test_rotation_block_converted_or_refused(tmp_path, capsys):
-    source = _rotation_file(tmp_path)
+def _dec_reals(raw: bytes) -> np.ndarray:
+    """VAX F_floating (spec §2.1) decoded by hand: hi word sign / exponent (excess 128) / 7 fraction bits."""
+    words = np.frombuffer(raw, "<u2").reshape(-1, 2).astype(np.int64)
+    exponent, fraction = (words[:, 0] >> 7) & 0xFF, ((words[:, 0] & 0x7F) << 16) | words[:, 1]
+    out = np.ldexp((fraction | 0x800000).astype(np.float64), (exponent - 152).astype(np.int32))
+    out[(words[:, 0] & 0x8000) != 0] *= -1
+    out[exponent == 0] = 0.0
+    return out
+
+
+@pytest.mark.parametrize("processor", ["dec", "mips"])
+def test_rotation_block_converted(tmp_path, capsys, processor):
+    """`repair --processor dec` / `mips` of a file with a ROTATION block after the frames exits 0 and writes the
+    block in the target's reals, exactly, where the output's ROTATION:DATA_START points; the diff says
+    EQUIVALENT (the block counts as re-encoded)."""
+    source, values = _rotation_file(tmp_path)
     out = tmp_path / "out.c3d"
-    code, _, _ = run(["repair", source, "-o", out, "--processor", "dec"], capsys)
-    if code == EXIT_REFUSED:
-        return
-    assert code == EXIT_OK
+    code, stdout, err = run(["repair", source, "-o", out, "--processor", processor], capsys)
+    assert (code, err) == (EXIT_OK, "") and "EQUIVALENT" in stdout
     repaired = c3dfix.read(out)
     start = (repaired["ROTATION:DATA_START"].int_value() - 1) * 512
-    words = np.frombuffer(out.read_bytes()[start:start + 128], "<u2").reshape(-1, 2).astype(np.uint32)
-    exponent = (words[:, 0] >> 7) & 0xFF                  # VAX F: 1.0 is 80 40 00 00 (exponent 129)
-    assert list(exponent[:5]) == [129, 0, 0, 0, 0], "rotation block not converted to DEC"
+    block = out.read_bytes()[start:start + 4 * values.size]
+    written = _dec_reals(block) if processor == "dec" else np.frombuffer(block, ">f4").astype(np.float64)
+    assert np.array_equal(written, values.astype(np.float32).astype(np.float64))
+    code, stdout, _ = run(["diff", source, out, "--json"], capsys)
+    report = json.loads(stdout)
+    assert code == 0 and report["equivalent"] and report["counts"]["lost"] == 0
+    assert [r["klass"] for r in report["ranges"] if r["span"].startswith("tail")] == ["re-encoded"]
+    assert leftovers(tmp_path) == []
 
 
-def _many_groups(tmp_path: Path) -> Path:
+@pytest.mark.parametrize("processor", ["dec", "mips"])
+def test_moved_rotation_block_converted(tmp_path, capsys, processor):
+    source, _ = _rotation_file(tmp_path, spare_block=True)
+    assert c3dfix.read(source)["ROTATION:DATA_START"].int_value() == 6
+    out = tmp_path / "out.c3d"
+    assert run(["repair", source, "-o", out, "--processor", "intel"], capsys)[0] == EXIT_OK  # same processor: fine
+    code, _, err = run(["repair", source, "-o", out, "--processor", processor], capsys)
+    assert code == EXIT_OK, err
+    assert c3dfix.read(out)["ROTATION:DATA_START"].int_value() == 5
+
+
+def test_rotation_block_dec_cannot_hold_is_refused(tmp_path):
+    """A NaN in the ROTATION block (DEC has no NaN): `repair --processor dec` exits 3 with one line and writes
+    nothing; `--processor mips` writes it."""
+    source, _ = _rotation_file(tmp_path, nan=True)
+    out = tmp_path / "out.c3d"
+    result = run_process(["repair", source, "-o", out, "--processor", "dec"])
+    assert result.returncode == EXIT_REFUSED and not out.exists() and result.stdout == ""
+    assert result.stderr.splitlines() == [f"c3dfix: {source}: not written: ROTATION data cannot be stored as dec: Inf "
+                                          f"or NaN cannot be stored as a VAX F_floating value"]
+    assert run_process(["repair", source, "-o", out, "--processor", "mips"]).returncode == EXIT_OK
+    assert leftovers(tmp_path) == []
+
+
+def test_inexact_real_is_refused(tmp_path):
+    """A real DEC cannot hold exactly (1e-39, below DEC's 2**-128) is refused with exit 3 and one line, not
+    flushed to 0."""
+    groups = builder.standard_groups(2, 0, 3)
+    groups[2].add("TINY", TYPE_FLOAT, (), np.array(1e-39))
+    source = tmp_path / "tiny.c3d"
+    source.write_bytes(bytes(builder.compose(groups, coordinates=np.ones((3, 2, 3)), word4=np.zeros((3, 2)))))
+    value = c3dfix.read(source)["FORCE_PLATFORM:TINY"].floats()[0]
+    out = tmp_path / "out.c3d"
+    result = run_process(["convert", source, "-o", out, "--processor", "dec"])
+    assert result.returncode == EXIT_REFUSED and not out.exists()
+    assert result.stderr.splitlines() == [f"c3dfix: {source}: not written: cannot store a value as dec: "
+                                          f"{np.float64(value)!r} cannot be stored exactly as a dec real"]
+    assert leftovers(tmp_path) == []
+
+
+def _many_groups(tmp_path: Path, count: int = 126) -> Path:
     groups = builder.standard_groups(2, 0, 3)[:1]
-    for index in range(126):
+    for index in range(count):
         group = builder.GroupSpec(f"G{index}", 2 + index, "")
         group.add("X", TYPE_INT16, (), np.array(index))
         groups.append(group)
-    path = tmp_path / "groups.c3d"
+    path = tmp_path / f"groups{count}.c3d"
     path.write_bytes(bytes(builder.compose(groups, coordinates=np.ones((3, 2, 3)), word4=np.zeros((3, 2)))))
     return path
 
@@ -301,29 +405,28 @@ def _warning_codes(path: Path) -> set[str]:
     return {f.code for f in c3dfix.read(path).findings if f.severity != "info"}
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "BUG: 127 groups without ANALOG / FORCE_PLATFORM: repair adds both as groups 128 and 129, whose IDs do not "
-    "fit the signed id byte; it exits 0 and writes a file where ANALOG:USED and FORCE_PLATFORM:USED read as "
-    "group records (new DUPLICATE_GROUP_ID, NEXT_OFFSET_BAD) -- the diff harness does not notice because the "
-    "broken records were additions"))
-def test_too_many_groups_refused_or_clean(tmp_path, capsys):
+@pytest.mark.parametrize("command,ids", [("repair", "sequential"), ("repair", "standard"), ("convert", "standard")])
+def test_too_many_groups_refused(tmp_path, command, ids):
+    """127 groups without ANALOG / FORCE_PLATFORM: adding both would make 129 and a group ID is a signed byte.
+    repair / convert refuse with exit 3, one line, no traceback and no output, for either ID scheme (before:
+    exit 0 with IDs 128, 129 written as -128, -127, or a StopIteration traceback with --ids standard)."""
     source = _many_groups(tmp_path)
     out = tmp_path / "out.c3d"
-    code, _, _ = run(["repair", source, "-o", out], capsys)
-    if code == EXIT_REFUSED:
-        assert not out.exists()
-        return
-    assert code == EXIT_OK
+    result = run_process([command, source, "-o", out, "--ids", ids])
+    assert result.returncode == EXIT_REFUSED and not out.exists() and result.stdout == ""
+    assert result.stderr.splitlines() == [f"c3dfix: {source}: not written: 129 groups: a C3D file holds at most 127 "
+                                          f"(the ID is a signed byte)"]
+    assert leftovers(tmp_path) == []
+
+
+def test_127_groups_repaired(tmp_path, capsys):
+    """One group fewer fits: 125 + ANALOG + FORCE_PLATFORM = 127 groups, exit 0, a clean output."""
+    source = _many_groups(tmp_path, 124)
+    out = tmp_path / "out.c3d"
+    assert run(["repair", source, "-o", out, "--ids", "standard"], capsys)[0] == EXIT_OK
     assert _warning_codes(out) <= set(PRESERVED), _warning_codes(out)
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "BUG: the same file with --ids standard: assign_ids raises StopIteration (no spare ID), which the CLI does "
-    "not catch: a traceback and exit 1 instead of one line and exit 3"))
-def test_too_many_groups_standard_ids_no_traceback(tmp_path):
-    result = run_process(["repair", _many_groups(tmp_path), "-o", tmp_path / "out.c3d", "--ids", "standard"])
-    assert result.returncode in (EXIT_OK, EXIT_REFUSED), result.stderr[-300:]
-    assert "Traceback" not in result.stderr
+    repaired = c3dfix.read(out)
+    assert len(list(repaired.groups)) == 127 and repaired.get("FORCE_PLATFORM:USED") is not None
 
 
 # === unreadable input, bad usage: exit 2 ====================================================================
@@ -354,16 +457,21 @@ def test_bad_usage(tmp_path, monkeypatch, args):
     assert not (tmp_path / "x.c3d").exists()
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "BUG: an output path in a missing directory (or an existing directory) makes write_atomic raise "
-    "FileNotFoundError / IsADirectoryError, which the CLI does not catch: a traceback and exit 1, where the CLI "
-    "promises one line on stderr and exit 2"))
-@pytest.mark.parametrize("where", ["missing-directory", "directory"])
-def test_unwritable_output_is_one_line(tmp_path, where):
+@pytest.mark.parametrize("where,reason", [("missing-directory", "No such file or directory"),
+                                          ("directory", "Is a directory")])
+def test_unwritable_output_is_one_line(tmp_path, capsys, where, reason):
+    """An output path in a missing directory, or an existing directory: exit 2 and exactly one line on stderr
+    naming the output, nothing on stdout, no traceback, no temporary file; a directory is left as it was."""
     out = tmp_path / "nowhere" / "out.c3d" if where == "missing-directory" else tmp_path
-    result = run_process(["repair", CLEAN, "-o", out])
+    before = sorted(p.name for p in tmp_path.iterdir())
+    for command in ("repair", "convert"):
+        result = run_process([command, CLEAN, "-o", out])
+        assert result.returncode == EXIT_UNREADABLE and result.stdout == ""
+        assert result.stderr.splitlines() == [f"c3dfix: {out}: cannot write: {reason}"], result.stderr[-300:]
+        code, stdout, err = run([command, CLEAN, "-o", out], capsys)
+        assert (code, stdout, err.splitlines()) == (EXIT_UNREADABLE, "", [f"c3dfix: {out}: cannot write: {reason}"])
     assert leftovers(tmp_path) == [] and leftovers(tmp_path.parent) == []
-    assert "Traceback" not in result.stderr and result.returncode == EXIT_UNREADABLE, result.stderr[-200:]
+    assert sorted(p.name for p in tmp_path.iterdir()) == before and not (tmp_path / "nowhere").exists()
 
 
 # === atomic writes ==========================================================================================
@@ -422,18 +530,23 @@ def _check_json(path: Path, capsys) -> dict:
 @pytest.mark.parametrize("source", _corpus_cases())
 def test_repair_every_file(tmp_path, capsys, source):
     """Repair succeeds (exit 0) and writes the canonical bytes; `c3dfix check` of the output reports no warning
-    except those in PRESERVED (content kept on purpose), and no warning the source did not have except
-    TRAILING_BYTES for bytes the source had after (or instead of) its frames."""
+    except those in PRESERVED (content kept on purpose) and, exactly, the NOT_ADDED_KEPT warnings for the
+    families the repair reported as not added (many_analogs: REQUIRED_PARAMETER_MISSING 'ANALOG lacks: SCALE,
+    OFFSET' and two ANALOG_CALIBRATION_SHORT, all three in the source too), and no warning the source did not
+    have except TRAILING_BYTES for bytes the source had after (or instead of) its frames."""
     out = tmp_path / "out.c3d"
     code, stdout, err = run(["repair", source, "-o", out], capsys)
     assert code == EXIT_OK, err
     assert leftovers(tmp_path) == []
     f = c3dfix.read(source)
-    assert out.read_bytes() == canonical(f).data
+    result = canonical(f)
+    assert out.read_bytes() == result.data
     report = _check_json(out, capsys)
     assert report["status"] in ("clean", "recovered")
-    warnings = {x["code"] for x in report["findings"] if x["severity"] != "info"}
-    assert warnings <= set(PRESERVED), warnings - set(PRESERVED)
+    kept = {(x["code"], x["message"]) for x in report["findings"] if x["severity"] != "info"}
+    warnings = {code for code, _ in kept}
+    not_added = not_added_warnings(result.findings)
+    assert {w for w in kept if w[0] not in PRESERVED} == not_added, warnings - set(PRESERVED)
     before = {x.code for x in f.findings if x.severity != "info"}
     new = warnings - before
     assert new <= {"TRAILING_BYTES"}, new
