@@ -57,6 +57,7 @@ import pytest
 ezc3d = pytest.importorskip("ezc3d")
 c3d = pytest.importorskip("c3d")
 
+import peer_readers  # noqa: E402
 import c3dfix  # noqa: E402
 from c3dfix import builder  # noqa: E402
 from c3dfix.canonical import canonical  # noqa: E402
@@ -348,27 +349,8 @@ def read_pyc3d(path: Path) -> dict:
 
 
 def pyc3d_parameters(reader) -> dict[str, tuple[int, object]]:
-    """GROUP:NAME (upper case) -> (bytes per element, value): numbers shaped by the C3D dims (py-c3d's arrays
-    are dims[::-1], hence .T; scalars through its *_value getters), chars as raw fixed-width byte strings."""
-    out = {}
-    for gname, group in reader.group_items():
-        if isinstance(gname, int):
-            continue
-        for pname, p in group.param_items():
-            dims, size = tuple(p.dimensions), p.bytes_per_element
-            if size == -1:
-                raw = bytes(p.bytes)
-                width = dims[0] if len(dims) > 1 else len(raw)
-                count = int(np.prod(dims[1:])) if len(dims) > 1 else 1
-                value: object = [raw[i * width:(i + 1) * width] for i in range(count)]
-            elif not dims:
-                value = np.array([getattr(p, {1: "int8_value", 2: "int16_value", 4: "float_value"}[size])])
-            elif 0 in dims:
-                value = np.zeros(dims)
-            else:
-                value = getattr(p, {1: "int8_array", 2: "int16_array", 4: "float_array"}[size]).T
-            out[f"{gname}:{pname}"] = (size, value)
-    return out
+    """GROUP:NAME -> (bytes per element, value), as tests/peer_readers.py reads them."""
+    return {key: entry[:2] for key, entry in peer_readers.pyc3d_parameters(reader).items()}
 
 
 # === comparisons =======================================================================================

@@ -52,6 +52,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from peer_readers import pyc3d_parameters  # noqa: E402
 import c3dfix  # noqa: E402
 
 CORPUS = Path(__file__).resolve().parents[1].parent / "shared" / "corpus" / "real"
@@ -290,31 +291,6 @@ class PyData:
     @property
     def frame_count(self) -> int:
         return self.points.shape[0]
-
-
-def pyc3d_parameters(reader) -> dict[str, tuple[int, object]]:
-    """GROUP:NAME (py-c3d upper-cases names) -> (bytes per element, value, raw bytes): numbers shaped by the C3D
-    dims (py-c3d's arrays are C-ordered dims[::-1], hence .T; scalars through its *_value getters),
-    chars as the raw fixed-width byte strings."""
-    out = {}
-    for gname, group in reader.group_items():
-        if isinstance(gname, int):
-            continue
-        for pname, p in group.param_items():
-            dims, size = tuple(p.dimensions), p.bytes_per_element
-            if size == -1:
-                raw = bytes(p.bytes)
-                width = dims[0] if len(dims) > 1 else len(raw)
-                count = int(np.prod(dims[1:])) if len(dims) > 1 else 1
-                value: object = [raw[i * width:(i + 1) * width] for i in range(count)]
-            elif not dims:
-                value = np.array([getattr(p, {1: "int8_value", 2: "int16_value", 4: "float_value"}[size])])
-            elif 0 in dims:
-                value = np.zeros(dims)
-            else:
-                value = getattr(p, {1: "int8_array", 2: "int16_array", 4: "float_array"}[size]).T
-            out[f"{gname}:{pname}"] = (size, value, bytes(p.bytes))
-    return out
 
 
 PROBE_MEMORY = 2 << 30
