@@ -146,7 +146,7 @@ def _same_numbers(a: np.ndarray, b: np.ndarray, dec: bool) -> np.ndarray:
 
 def _same_values(a, b, dec: bool) -> bool:
     if isinstance(a, bytes) or isinstance(b, bytes):
-        return a == b
+        return isinstance(a, bytes) and isinstance(b, bytes) and a == b
     return a.shape == b.shape and bool(_same_numbers(np.asarray(a, float), np.asarray(b, float), dec).all())
 
 
@@ -388,7 +388,8 @@ class _Diff:
         a, b = self.a, self.b
         ga, gb = a.geometry, b.geometry
         if ga is None or gb is None or a.frame_count != b.frame_count or a.point_count != b.point_count or \
-                a.analog_channels != b.analog_channels:
+                a.analog_channels != b.analog_channels or ga.point_words + ga.analog_words != \
+                gb.point_words + gb.analog_words:
             self.data_lost = ga is not None and ga.frames > 0
             return  # reported as a structural difference
         if ga.float_storage == gb.float_storage:
