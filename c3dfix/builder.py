@@ -141,10 +141,10 @@ def frame_bytes(number_codec: Codec, float_storage: bool, scale: float, coordina
     if coordinates is not None and coordinates.shape[1]:
         frames = coordinates.shape[0]
         xyz = coordinates if float_storage else np.rint(coordinates / scale)
-        parts.append(np.concatenate([xyz, word4[..., None]], axis=2).reshape(frames, -1))
+        parts.append(np.concatenate([xyz, word4[..., None]], axis=2).reshape(frames, 4 * coordinates.shape[1]))
     if analog is not None and analog.shape[1]:
         frames = analog.shape[0] // samples_per_frame
-        parts.append(analog.reshape(frames, -1))
+        parts.append(analog.reshape(frames, samples_per_frame * analog.shape[1]))
     if frames is None:
         return b""
     words = np.concatenate([p.astype(np.float64) for p in parts], axis=1)

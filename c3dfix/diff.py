@@ -251,7 +251,8 @@ class _Diff:
             "analog_per_frame": b.analog_channels * b.samples_per_frame,
             "analog_samples_per_frame": b.samples_per_frame if b.analog_channels else None,
             "first_frame": 1 if frames > 65535 and first + frames - 1 > 65535 else first,
-            "last_frame": 65535 if frames > 65535 and first + frames - 1 > 65535 else min(first + frames - 1, 65535),
+            "last_frame": 65535 if frames > 65535 and first + frames - 1 > 65535 else
+            (min(first + frames - 1, 65535) if frames else 0),
         }
         if name in derived:
             return "header sync" if derived[name] is None or hb[name] == derived[name] else None

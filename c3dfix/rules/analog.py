@@ -53,6 +53,8 @@ def _offset_evidence(ctx: ReadContext, groups: GroupTable, geometry: DataGeometr
         return ""
     as_unsigned = decode_analog_raw(ctx.buffer, geometry, ctx.codec, unsigned=True)[:, negative].astype(float)
     as_signed = decode_analog_raw(ctx.buffer, geometry, ctx.codec, unsigned=False)[:, negative].astype(float)
+    if not np.all((as_unsigned >= 0) & (as_unsigned <= 65535)):
+        return ""  # not 16-bit offset-binary counts (e.g. pre-scaled floats): nothing to say
     distance_unsigned = np.abs(as_unsigned - unsigned[negative]).mean(axis=0)
     distance_signed = np.abs(as_signed - signed[negative]).mean(axis=0)
     if not (distance_unsigned < distance_signed).all():

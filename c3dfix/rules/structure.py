@@ -248,8 +248,8 @@ class Structure:
         channels, samples = layout.value
         if fit in (FIT_NO_DATA, FIT_TAIL) and frames.value == 0:
             frame_size = (4 * points.value + channels * samples) * (4 if scale.value < 0 else 2)
-            if frame_size:
-                available = max(0, self.ctx.size - block_offset(block.value)) // frame_size
+            available = max(0, self.ctx.size - block_offset(block.value)) // frame_size if frame_size else 0
+            if available:
                 frames = chosen[4] = Candidate(available, "data size")
         geometry = DataGeometry(start=block_offset(block.value), point_count=points.value, analog_channels=channels,
                                 samples_per_frame=samples, float_storage=scale.value < 0, scale=scale.value,
@@ -287,9 +287,10 @@ def _report_choice(ctx: ReadContext, structure: Structure, chosen: dict[str, Can
                                                            f"{how}")
     analog_rate = _first_number(parameter(structure.groups, "ANALOG:RATE"))
     point_rate = _first_number(parameter(structure.groups, "POINT:RATE")) or ctx.header.frame_rate
-    if channels and _samples_per_frame(analog_rate, point_rate) and not float(analog_rate / point_rate).is_integer():
+    ratio = analog_rate / point_rate if _samples_per_frame(analog_rate, point_rate) else None
+    if channels and ratio is not None and abs(ratio - round(ratio)) > 1e-5 * ratio:  # not float32 rounding
         ctx.report(ANALOG_RATE_NOT_MULTIPLE, 18, f"ANALOG:RATE {analog_rate:g} / POINT:RATE {point_rate:g} = "
-                                                 f"{analog_rate / point_rate:.4g}", f"used {samples} samples per "
+                                                 f"{ratio:.4g}", f"used {samples} samples per "
                                                                                     f"frame: the data {how}")
     if chosen["frames"].source == "data size":
         ctx.report(FRAMES_ZERO_WITH_DATA, 8, f"declared frame count 0, the data holds {chosen['frames'].value} "
