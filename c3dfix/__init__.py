@@ -8,11 +8,13 @@
 """
 
 from .codecs import Processor
-from .errors import C3DError, ParameterTypeError
+from .diff import DiffReport, diff
+from .errors import C3DError, ParameterTypeError, StrictModeError
 from .findings import Finding, Severity
 from .model import C3DFile
 from .reader import read
 from .writer import write
 
-__all__ = ["read", "write", "C3DFile", "C3DError", "ParameterTypeError", "Finding", "Severity", "Processor"]
+__all__ = ["read", "write", "diff", "DiffReport", "C3DFile", "C3DError", "StrictModeError", "ParameterTypeError",
+           "Finding", "Severity", "Processor"]
 __version__ = "0.1.0"

@@ -498,7 +498,7 @@ class _Writer:
     def rate_ratio(self) -> int:
         """Header word 10 of a file without analog channels: ANALOG:RATE / POINT:RATE when that
         is a whole number (readers check it, C9), else the word as it was."""
-        analog_rate = self.c3d._first_float("ANALOG:RATE")
+        analog_rate = self.c3d.first_value("ANALOG:RATE")
         point_rate = self.c3d.point_rate
         if analog_rate and point_rate and np.isfinite(analog_rate / point_rate):
             ratio = analog_rate / point_rate

@@ -99,7 +99,7 @@ class C3DFile:
     def samples_per_frame(self) -> int:
         return self.geometry.samples_per_frame if self.geometry else 0
 
-    def _first_float(self, key: str) -> Optional[float]:
+    def first_value(self, key: str) -> Optional[float]:
         """The first value of a numeric parameter, or None when it is missing, text or empty."""
         parameter = self.get(key)
         if parameter is None or parameter.is_char:
@@ -112,21 +112,21 @@ class C3DFile:
         """(offset, length) of the ROTATION extension block (spec §5.9: per frame, RATIO
         sub-frames of USED 4x4 transforms plus a reliability value, all reals), if the file has
         one that lies inside it."""
-        block, used = self._first_float("ROTATION:DATA_START"), self._first_float("ROTATION:USED")
+        block, used = self.first_value("ROTATION:DATA_START"), self.first_value("ROTATION:USED")
         if not block or not used or block < 1 or used < 0:
             return None
-        ratio = self._first_float("ROTATION:RATIO") or 1
+        ratio = self.first_value("ROTATION:RATIO") or 1
         start, length = (int(block) - 1) * 512, int(self.frame_count * ratio * used * 17 * 4)
         return (start, length) if 0 < length and start + length <= self.size else None
 
     @property
     def point_rate(self) -> float:
-        rate = self._first_float("POINT:RATE")
+        rate = self.first_value("POINT:RATE")
         return self.header.frame_rate if rate is None else rate
 
     @property
     def analog_rate(self) -> float:
-        rate = self._first_float("ANALOG:RATE")
+        rate = self.first_value("ANALOG:RATE")
         return self.point_rate * self.samples_per_frame if rate is None else rate
 
     # findings -----------------------------------------------------------------
