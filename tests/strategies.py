@@ -190,19 +190,12 @@ class FileModel:
         if self.points or self.channels:
             coordinates = (self.coordinates.astype(np.float64) if self.float_storage
                            else self.ints.astype(np.float64) * self.scale)
-        # compose() cannot encode zero frames of a non-empty frame layout (see
-        # test_compose_zero_frames in test_properties.py): compose without frames, then
-        # write the point and analog counts into header words 2 and 3 by hand
-        empty = self.frames == 0
         result = compose(groups, self.processor, float_storage=self.float_storage, scale=self.scale,
                          point_rate=self.point_rate, samples_per_frame=self.samples,
-                         coordinates=coordinates if self.points and not empty else None,
-                         word4=self.word4 if self.points and not empty else None,
-                         analog=self.analog.astype(np.float64) if self.channels and not empty else None,
+                         coordinates=coordinates if self.points else None,
+                         word4=self.word4 if self.points else None,
+                         analog=self.analog.astype(np.float64) if self.channels else None,
                          first_frame=self.first_frame, events=self.events, order=self.order)
-        if empty:
-            _u16(result.data, 2, self.points, self.processor)
-            _u16(result.data, 4, self.channels * self.samples, self.processor)
         self.composed_groups = groups
         return result
 

@@ -24,7 +24,7 @@ Property: ``repair(read(damaged))`` writes a file, that file decodes to the orig
 
 Bugs found on the way are kept as strict xfails with their shrunk reproducers (at the end);
 the properties skip exactly the inputs that hit one of them (``known_false_positive``,
-``known_repair_bug``, ``zero_frames_late_start``), so they keep looking for new ones.
+``known_repair_bug``), so they keep looking for new ones.
 ``--hypothesis-show-statistics`` shows how often each quirk was drawn and excluded.
 The default run takes well under a minute; ``-m slow`` runs the same properties with many
 more examples.
@@ -223,7 +223,6 @@ def check_idempotent(model: FileModel, target: Processor, ids: str) -> None:
 
 
 def check_diff_accounts(model: FileModel, target, ids: str) -> None:
-    assume(not zero_frames_late_start(model))
     data = bytes(model.compose().data)
     out = canonical(c3dfix.read(data), target, ids=ids).data
     report = diff(data, out)
@@ -237,12 +236,6 @@ def check_diff_accounts(model: FileModel, target, ids: str) -> None:
         assert r.offset == position
         position += r.length
     assert position == len(data)
-
-
-def zero_frames_late_start(model: FileModel) -> bool:
-    """No frames and header first frame > 1: canonical and diff disagree on header word 5
-    (test_canonical_of_zero_frames_from_frame_2)."""
-    return model.frames == 0 and model.first_frame > 1
 
 
 def _target_fits(model: FileModel, target) -> bool:
@@ -358,8 +351,6 @@ def known_repair_bug(case: QuirkCase) -> str:
         # not a bug: once the file is truncated, both data starts leave a truncated file, and the spec
         # makes POINT:DATA_START the master copy; only the content of the skipped block could tell
         return "ambiguous: truncated, and a plausible wrong POINT:DATA_START"
-    if case.frames_left == 0 and case.model.first_frame > 1:  # no frames (left), as zero_frames_late_start
-        return "no frames, first frame > 1: test_canonical_of_zero_frames_from_frame_2"
     return ""
 
 
