@@ -78,10 +78,6 @@ class DataGeometry:
         return self.start + self.frames * self.frame_size
 
     @property
-    def expected_end(self) -> int:
-        return self.start + self.declared_frames * self.frame_size
-
-    @property
     def truncated(self) -> bool:
         return self.frame_size > 0 and self.declared_frames > self.available_frames
 

@@ -52,7 +52,6 @@ FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("event_labels", 396, 72, "char[18][4]"),
     FieldSpec("reserved_words_235_256", 468, 44, "raw"),
 )
-FIELD_BY_NAME = {spec.name: spec for spec in FIELDS}
 
 
 def _decode(spec: FieldSpec, raw: memoryview, codec: Codec) -> Any:
@@ -121,6 +120,3 @@ class Header:
         count = max(0, min(self.values["event_count"], MAX_EVENTS))
         return [(self.values["event_labels"][i], float(self.values["event_times"][i]),
                  int(self.values["event_status"][i])) for i in range(count)]
-
-    def field_offsets(self) -> list[tuple[str, int, int]]:
-        return [(spec.name, spec.offset, spec.size) for spec in FIELDS]

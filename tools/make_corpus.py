@@ -118,10 +118,6 @@ def param(groups: list[GroupSpec], group: str, name: str) -> ParamSpec:
     return next(p for g in groups if g.name == group for p in g.params if p.name == name)
 
 
-def group_spec(groups: list[GroupSpec], name: str) -> GroupSpec:
-    return next(g for g in groups if g.name == name)
-
-
 def u16(file: Composed, offset: int, value: int, processor: Processor = Processor.INTEL) -> None:
     file.data[offset:offset + 2] = codec(processor).encode_int16(value)
 
