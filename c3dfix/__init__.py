@@ -1,10 +1,10 @@
 """c3dfix: read, repair and rewrite C3D motion-capture files without losing a byte.
 
-    >>> import c3dfix
-    >>> f = c3dfix.read("walk.c3d")
-    >>> f["POINT:RATE"].float_value(), f.points.shape, f.analog.shape
-    >>> f.to_bytes() == open("walk.c3d", "rb").read()
-    True
+>>> import c3dfix
+>>> f = c3dfix.read("walk.c3d")
+>>> f["POINT:RATE"].float_value(), f.points.shape, f.analog.shape
+>>> f.to_bytes() == open("walk.c3d", "rb").read()
+True
 """
 
 from .codecs import Processor
@@ -15,6 +15,17 @@ from .model import C3DFile
 from .reader import read
 from .writer import write
 
-__all__ = ["read", "write", "diff", "DiffReport", "C3DFile", "C3DError", "StrictModeError", "ParameterTypeError",
-           "Finding", "Severity", "Processor"]
+__all__ = [
+    "C3DError",
+    "C3DFile",
+    "DiffReport",
+    "Finding",
+    "ParameterTypeError",
+    "Processor",
+    "Severity",
+    "StrictModeError",
+    "diff",
+    "read",
+    "write",
+]
 __version__ = "0.1.0"

@@ -11,6 +11,7 @@ exactly one line per file.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import json
@@ -19,41 +20,41 @@ import signal
 import sys
 import time
 from collections import Counter
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Iterator, Optional
 
 from tqdm import tqdm
 
 from .codecs import Processor
 from .errors import C3DError
 from .reader import read
-from .repair import CLEAN, REFUSED, REPAIRED, UNREADABLE, repair
+from .repair import repair
+from .status import Status
 from .writer import write_atomic
 
 REPORT_NAME = "c3dfix-report.jsonl"
 TEMPORARY_GLOB = ".c3dfix-*.tmp"
-WRITTEN = (CLEAN, REPAIRED)
-STATUSES = (CLEAN, REPAIRED, REFUSED, UNREADABLE)
+STATUSES = tuple(Status)
 
 
 @dataclass(frozen=True)
 class Options:
-    processor: Optional[str] = "intel"
+    processor: str | None = "intel"
     ids: str = "sequential"
     dry_run: bool = False
 
 
 @dataclass(frozen=True)
 class Task:
-    source: str        # absolute path of the input
-    target: str        # absolute path of the output
-    relative: str      # path under SRC, with forward slashes
+    source: str  # absolute path of the input
+    target: str  # absolute path of the output
+    relative: str  # path under SRC, with forward slashes
     options: Options
 
 
-def find_inputs(source: Path, exclude: Optional[Path] = None) -> list[Path]:
+def find_inputs(source: Path, exclude: Path | None = None) -> list[Path]:
     """Every ``*.c3d`` file under ``source`` (extension in any case), sorted, skipping
     ``exclude`` (the destination, when it lies inside the source) and anything that is not a
     regular file or a link (a FIFO would block the batch); a dangling link is kept, so that it
@@ -81,10 +82,8 @@ def _ignore_interrupts_and_die_with_parent() -> None:
     """Pool workers: Ctrl-C is the main process's to handle (it cancels what is queued and
     lets running files finish, atomically); and a worker must not outlive a killed batch."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
+    with contextlib.suppress(AttributeError, OSError):
         ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG (Linux)
-    except (AttributeError, OSError):
-        pass
 
 
 def _sha256(data) -> str:
@@ -94,8 +93,17 @@ def _sha256(data) -> str:
 def process(task: Task) -> dict:
     """Repair one file; never raises for a bad input (the report line says what happened)."""
     started = time.perf_counter()
-    line = {"path": task.relative, "size": None, "sha256": None, "output_sha256": None, "status": None,
-            "findings": {}, "verdict": None, "seconds": None, "error": None}
+    line = {
+        "path": task.relative,
+        "size": None,
+        "sha256": None,
+        "output_sha256": None,
+        "status": None,
+        "findings": {},
+        "verdict": None,
+        "seconds": None,
+        "error": None,
+    }
     try:
         source = read(task.source)
         line["size"], line["sha256"] = source.size, _sha256(source.buffer)
@@ -113,17 +121,18 @@ def process(task: Task) -> dict:
                 os.makedirs(os.path.dirname(task.target), exist_ok=True)
                 write_atomic(task.target, outcome.output)
     except C3DError as error:
-        line["status"], line["error"] = UNREADABLE, str(error)
+        line["status"], line["error"] = Status.UNREADABLE, str(error)
     except OSError as error:
-        line["status"], line["error"] = UNREADABLE, f"{type(error).__name__}: {error}"
+        line["status"], line["error"] = Status.UNREADABLE, f"{type(error).__name__}: {error}"
     except Exception as error:  # a c3dfix bug on one file must not stop an archive
-        line["status"], line["error"] = UNREADABLE, f"internal error {type(error).__name__}: {error}"
+        line["status"], line["error"] = Status.UNREADABLE, f"internal error {type(error).__name__}: {error}"
     line["seconds"] = round(time.perf_counter() - started, 6)
     line["done"] = True
     return line
 
 
 # --- report --------------------------------------------------------------------------------
+
 
 def read_report(path: Path) -> dict[str, dict]:
     """The last complete line per file of an existing report (a line cut by a kill is skipped)."""
@@ -144,13 +153,14 @@ def still_done(line: dict, destination: Path, dry_run: bool) -> bool:
     """A report line counts as done when its output (if any) still has the recorded hash."""
     if line.get("status") not in STATUSES:
         return False
-    if line["status"] not in WRITTEN or dry_run:
+    if not Status(line["status"]).written or dry_run:
         return True
     target = destination / line["path"]
     return target.is_file() and _sha256(target.read_bytes()) == line.get("output_sha256")
 
 
 # --- executors -----------------------------------------------------------------------------
+
 
 def run_local(tasks: list[Task], jobs: int) -> Iterator[dict]:
     if jobs <= 1:
@@ -189,10 +199,11 @@ def run_dask(tasks: list[Task], scheduler: str) -> Iterator[dict]:
 
 # --- the batch -----------------------------------------------------------------------------
 
+
 @dataclass
 class Summary:
-    lines: list[dict] = field(default_factory=list)     # files processed by this run
-    earlier: list[dict] = field(default_factory=list)   # files a resumed run found done already
+    lines: list[dict] = field(default_factory=list)  # files processed by this run
+    earlier: list[dict] = field(default_factory=list)  # files a resumed run found done already
     seconds: float = 0.0
 
     @property
@@ -206,7 +217,7 @@ class Summary:
 
     @property
     def failed(self) -> bool:
-        return any(line["status"] in (REFUSED, UNREADABLE) for line in [*self.earlier, *self.lines])
+        return any(Status(line["status"]).failed for line in [*self.earlier, *self.lines])
 
     def table(self) -> str:
         statuses = self.statuses
@@ -215,23 +226,35 @@ class Summary:
             codes.update(line["findings"])
         size = sum(line["size"] or 0 for line in self.lines)
         rate = len(self.lines) / self.seconds if self.seconds else 0.0
-        out = [f"{len(self.lines)} files processed, {self.skipped} skipped as already done, "
-               f"{size / 1e6:.1f} MB in {self.seconds:.1f} s ({rate:.1f} files/s, "
-               f"{size / 1e6 / self.seconds if self.seconds else 0.0:.1f} MB/s)",
-               "  whole batch: " + "  ".join(f"{status} {statuses.get(status, 0)}" for status in STATUSES)]
+        out = [
+            f"{len(self.lines)} files processed, {self.skipped} skipped as already done, "
+            f"{size / 1e6:.1f} MB in {self.seconds:.1f} s ({rate:.1f} files/s, "
+            f"{size / 1e6 / self.seconds if self.seconds else 0.0:.1f} MB/s)",
+            "  whole batch: " + "  ".join(f"{status} {statuses.get(status, 0)}" for status in STATUSES),
+        ]
         if codes:
             out.append("  findings:")
             width = max(len(code) for code in codes)
             out += [f"    {code:{width}}  {count}" for code, count in sorted(codes.items())]
-        failures = [line for line in [*self.earlier, *self.lines] if line["status"] in (REFUSED, UNREADABLE)]
+        failures = [line for line in [*self.earlier, *self.lines] if Status(line["status"]).failed]
         out += [f"  {line['status'].upper()} {line['path']}: {line['error']}" for line in failures]
         return "\n".join(out)
 
 
-def run_batch(source: Path, destination: Path, *, jobs: int = 0, options: Options = Options(),
-              report: Optional[Path] = None, resume: bool = False, fail_fast: bool = False,
-              executor: str = "local", scheduler: Optional[str] = None,
-              progress: Optional[bool] = None, on_line: Optional[Callable[[dict], None]] = None) -> Summary:
+def run_batch(
+    source: Path,
+    destination: Path,
+    *,
+    jobs: int = 0,
+    options: Options = Options(),
+    report: Path | None = None,
+    resume: bool = False,
+    fail_fast: bool = False,
+    executor: str = "local",
+    scheduler: str | None = None,
+    progress: bool | None = None,
+    on_line: Callable[[dict], None] | None = None,
+) -> Summary:
     source, destination = source.resolve(), destination.resolve()
     if not source.is_dir():
         raise NotADirectoryError(f"{source} is not a directory")
@@ -246,8 +269,9 @@ def run_batch(source: Path, destination: Path, *, jobs: int = 0, options: Option
     inputs = find_inputs(source, exclude=destination)
     done = {}
     if resume:
-        done = {path: line for path, line in read_report(report).items()
-                if still_done(line, destination, options.dry_run)}
+        done = {
+            path: line for path, line in read_report(report).items() if still_done(line, destination, options.dry_run)
+        }
     report.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(report, "".join(json.dumps(line) + "\n" for line in done.values()).encode())
     tasks = []
@@ -260,8 +284,14 @@ def run_batch(source: Path, destination: Path, *, jobs: int = 0, options: Option
     jobs = jobs or os.cpu_count() or 1
     results: Iterable[dict] = run_dask(tasks, scheduler) if executor == "dask" else run_local(tasks, jobs)
     started = time.perf_counter()
-    bar = tqdm(total=total, unit="B", unit_scale=True, desc="c3dfix batch", file=sys.stderr,
-               disable=not (sys.stderr.isatty() if progress is None else progress))
+    bar = tqdm(
+        total=total,
+        unit="B",
+        unit_scale=True,
+        desc="c3dfix batch",
+        file=sys.stderr,
+        disable=not (sys.stderr.isatty() if progress is None else progress),
+    )
     with open(report, "a", encoding="utf-8") as out, bar:
         for line in results:
             out.write(json.dumps(line) + "\n")
@@ -271,7 +301,7 @@ def run_batch(source: Path, destination: Path, *, jobs: int = 0, options: Option
             bar.set_postfix(files=f"{len(summary.lines)}/{len(tasks)}", refresh=False)
             if on_line is not None:
                 on_line(line)
-            if fail_fast and line["status"] in (REFUSED, UNREADABLE):
+            if fail_fast and Status(line["status"]).failed:
                 break
     summary.seconds = time.perf_counter() - started
     return summary

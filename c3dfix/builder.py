@@ -8,8 +8,8 @@ The records are compiled by :mod:`c3dfix.records`, the same code the canonical w
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Optional, Sequence, Union
 
 import numpy as np
 
@@ -18,7 +18,7 @@ from .datasection import BLOCK, round_up_to_block
 from .header import FIELDS, HEADER_SIZE, Header
 from .records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, GroupRecord, ParameterRecord
 
-Value = Union[np.ndarray, Sequence[str], str, float, int, Sequence[float]]
+Value = np.ndarray | Sequence[str] | str | float | int | Sequence[float]
 
 
 @dataclass
@@ -55,40 +55,67 @@ class GroupSpec:
     locked: bool = False
     params: list[ParamSpec] = field(default_factory=list)
 
-    def add(self, name: str, type_code: int, dimensions: Sequence[int], value: Value,
-            description: str = "", locked: bool = False) -> "GroupSpec":
+    def add(
+        self,
+        name: str,
+        type_code: int,
+        dimensions: Sequence[int],
+        value: Value,
+        description: str = "",
+        locked: bool = False,
+    ) -> GroupSpec:
         self.params.append(ParamSpec(name, type_code, tuple(dimensions), value, description, locked))
         return self
 
 
-def scalar(group: GroupSpec, name: str, value: Union[int, float], type_code: int, description: str = "",
-           locked: bool = False) -> None:
+def scalar(
+    group: GroupSpec, name: str, value: int | float, type_code: int, description: str = "", locked: bool = False
+) -> None:
     group.add(name, type_code, (), np.array([value]), description, locked)
 
 
-def strings(group: GroupSpec, name: str, values: Sequence[str], description: str = "",
-            width: Optional[int] = None) -> None:
+def strings(
+    group: GroupSpec, name: str, values: Sequence[str], description: str = "", width: int | None = None
+) -> None:
     width = width or max([len(v) for v in values] + [1])
     group.add(name, TYPE_CHAR, (width, len(values)), list(values), description)
 
 
 def _group_record(spec: GroupSpec) -> GroupRecord:
     name = spec.name.encode("latin-1")
-    return GroupRecord(offset=0, raw=memoryview(b""), name_length=-len(name) if spec.locked else len(name),
-                       group_id=-spec.group_id, name=name, next_field_offset=0, next_offset=0,
-                       description_length=None, description=spec.description.encode("latin-1"))
+    return GroupRecord(
+        offset=0,
+        raw=memoryview(b""),
+        name_length=-len(name) if spec.locked else len(name),
+        group_id=-spec.group_id,
+        name=name,
+        next_field_offset=0,
+        next_offset=0,
+        description_length=None,
+        description=spec.description.encode("latin-1"),
+    )
 
 
 def _param_record(spec: ParamSpec, group_id: int, data: bytes) -> ParameterRecord:
     name = spec.name.encode("latin-1")
-    return ParameterRecord(offset=0, raw=memoryview(b""), name_length=-len(name) if spec.locked else len(name),
-                           group_id=group_id, name=name, next_field_offset=0, next_offset=0,
-                           description_length=None, description=spec.description.encode("latin-1"),
-                           type_code=spec.type_code, dimensions=spec.dimensions, data_offset=0,
-                           data=memoryview(data))
+    return ParameterRecord(
+        offset=0,
+        raw=memoryview(b""),
+        name_length=-len(name) if spec.locked else len(name),
+        group_id=group_id,
+        name=name,
+        next_field_offset=0,
+        next_offset=0,
+        description_length=None,
+        description=spec.description.encode("latin-1"),
+        type_code=spec.type_code,
+        dimensions=spec.dimensions,
+        data_offset=0,
+        data=memoryview(data),
+    )
 
 
-RecordKey = tuple[str, Optional[str]]  # (group name, parameter name or None for the group record)
+RecordKey = tuple[str, str | None]  # (group name, parameter name or None for the group record)
 
 
 @dataclass
@@ -96,7 +123,7 @@ class Composed:
     """A composed file and where its pieces went, so tests can damage them on purpose."""
 
     data: bytearray
-    records: dict[RecordKey, int]    # absolute offset of every record
+    records: dict[RecordKey, int]  # absolute offset of every record
     parameter_offset: int
     data_offset: int
     frame_size: int
@@ -106,14 +133,17 @@ class Composed:
         return bytes(self.data)
 
 
-def grouped_order(groups: Sequence[GroupSpec]) -> list[tuple[int, Optional[int]]]:
+def grouped_order(groups: Sequence[GroupSpec]) -> list[tuple[int, int | None]]:
     """Each group record followed by its parameters: the conventional record order."""
     return [item for g, group in enumerate(groups) for item in [(g, None)] + [(g, p) for p in range(len(group.params))]]
 
 
-def compile_parameter_section(groups: Sequence[GroupSpec], number_codec: Codec,
-                              order: Optional[Sequence[tuple[int, Optional[int]]]] = None,
-                              base: int = BLOCK) -> tuple[bytes, dict[RecordKey, int]]:
+def compile_parameter_section(
+    groups: Sequence[GroupSpec],
+    number_codec: Codec,
+    order: Sequence[tuple[int, int | None]] | None = None,
+    base: int = BLOCK,
+) -> tuple[bytes, dict[RecordKey, int]]:
     """Records in ``order`` (default :func:`grouped_order`), zero-terminated and zero-padded
     to whole blocks, behind the 4-byte parameter header; with the offset of every record
     for a section that starts at byte ``base``."""
@@ -132,8 +162,15 @@ def compile_parameter_section(groups: Sequence[GroupSpec], number_codec: Codec,
     return section.ljust(blocks * BLOCK, b"\0"), offsets
 
 
-def frame_bytes(number_codec: Codec, float_storage: bool, scale: float, coordinates: Optional[np.ndarray],
-                word4: Optional[np.ndarray], analog: Optional[np.ndarray], samples_per_frame: int) -> bytes:
+def frame_bytes(
+    number_codec: Codec,
+    float_storage: bool,
+    scale: float,
+    coordinates: np.ndarray | None,
+    word4: np.ndarray | None,
+    analog: np.ndarray | None,
+    samples_per_frame: int,
+) -> bytes:
     """Encode frames: ``coordinates`` (N, P, 3) in file units, ``word4`` (N, P) integers,
     ``analog`` (N * S, A) raw values.  Integer storage divides coordinates by ``scale``."""
     parts = []
@@ -153,12 +190,21 @@ def frame_bytes(number_codec: Codec, float_storage: bool, scale: float, coordina
     return number_codec.encode_int16(words.astype(np.int64))
 
 
-def compose(groups: Sequence[GroupSpec], processor: Processor = Processor.INTEL, *, float_storage: bool = True,
-            scale: float = 0.1, point_rate: float = 100.0, samples_per_frame: int = 1,
-            coordinates: Optional[np.ndarray] = None, word4: Optional[np.ndarray] = None,
-            analog: Optional[np.ndarray] = None, first_frame: int = 1,
-            events: Sequence[tuple[str, float]] = (),
-            order: Optional[Sequence[tuple[int, Optional[int]]]] = None) -> Composed:
+def compose(
+    groups: Sequence[GroupSpec],
+    processor: Processor = Processor.INTEL,
+    *,
+    float_storage: bool = True,
+    scale: float = 0.1,
+    point_rate: float = 100.0,
+    samples_per_frame: int = 1,
+    coordinates: np.ndarray | None = None,
+    word4: np.ndarray | None = None,
+    analog: np.ndarray | None = None,
+    first_frame: int = 1,
+    events: Sequence[tuple[str, float]] = (),
+    order: Sequence[tuple[int, int | None]] | None = None,
+) -> Composed:
     """A whole file.  The header is derived from the frames; ``groups`` must already hold
     the matching POINT/ANALOG parameters (see :func:`standard_groups`).  ``bytes(result)``
     is the file."""
@@ -174,12 +220,26 @@ def compose(groups: Sequence[GroupSpec], processor: Processor = Processor.INTEL,
     frames = coordinates.shape[0] if points else (analog.shape[0] // samples_per_frame if channels else 0)
     stored_scale = -abs(scale) if float_storage else abs(scale)
     values = {spec.name: (b"\0" * spec.size if spec.kind == "raw" else None) for spec in FIELDS}
-    values.update(parameter_block=2, key=0x50, point_count=points, analog_per_frame=channels * samples_per_frame,
-                  first_frame=first_frame, last_frame=min(first_frame + frames - 1, 65535), max_gap=0,
-                  scale=stored_scale, data_start=data_block, analog_samples_per_frame=samples_per_frame,
-                  frame_rate=point_rate, label_range_key=0, label_range_block=0, event_label_key=12345,
-                  event_count=len(events), event_times=np.zeros(18), event_status=np.zeros(18, np.uint8),
-                  event_labels=[b"    "] * 18)
+    values.update(
+        parameter_block=2,
+        key=0x50,
+        point_count=points,
+        analog_per_frame=channels * samples_per_frame,
+        first_frame=first_frame,
+        last_frame=min(first_frame + frames - 1, 65535),
+        max_gap=0,
+        scale=stored_scale,
+        data_start=data_block,
+        analog_samples_per_frame=samples_per_frame,
+        frame_rate=point_rate,
+        label_range_key=0,
+        label_range_block=0,
+        event_label_key=12345,
+        event_count=len(events),
+        event_times=np.zeros(18),
+        event_status=np.zeros(18, np.uint8),
+        event_labels=[b"    "] * 18,
+    )
     for i, (label, time) in enumerate(events):
         values["event_times"][i] = time
         values["event_status"][i] = 1
@@ -189,19 +249,34 @@ def compose(groups: Sequence[GroupSpec], processor: Processor = Processor.INTEL,
     data = frame_bytes(number_codec, float_storage, abs(scale), coordinates, word4, analog, samples_per_frame)
     body = header + parameters + data
     frame_size = len(data) // frames if frames else 0
-    return Composed(bytearray(body.ljust(round_up_to_block(len(body)), b"\0")), offsets, BLOCK,
-                    HEADER_SIZE + len(parameters), frame_size, frames)
+    return Composed(
+        bytearray(body.ljust(round_up_to_block(len(body)), b"\0")),
+        offsets,
+        BLOCK,
+        HEADER_SIZE + len(parameters),
+        frame_size,
+        frames,
+    )
 
 
-def standard_groups(points: int, channels: int, frames: int, *, point_rate: float = 100.0,
-                    samples_per_frame: int = 1, float_storage: bool = True, scale: float = 0.1,
-                    analog_scale: float = 1.0, analog_offset: int = 0, data_start: int = 0) -> list[GroupSpec]:
+def standard_groups(
+    points: int,
+    channels: int,
+    frames: int,
+    *,
+    point_rate: float = 100.0,
+    samples_per_frame: int = 1,
+    float_storage: bool = True,
+    scale: float = 0.1,
+    analog_scale: float = 1.0,
+    analog_offset: int = 0,
+    data_start: int = 0,
+) -> list[GroupSpec]:
     """POINT, ANALOG and FORCE_PLATFORM groups with the required parameters (spec §6.1).
     ``data_start`` 0 lets :func:`compose` fill in the block where it puts the data."""
     point = GroupSpec("POINT", 1, "3-D point parameters")
     scalar(point, "USED", points, TYPE_INT16, "Number of points", locked=True)
-    scalar(point, "SCALE", -abs(scale) if float_storage else abs(scale), TYPE_FLOAT, "Point scale factor",
-           locked=True)
+    scalar(point, "SCALE", -abs(scale) if float_storage else abs(scale), TYPE_FLOAT, "Point scale factor", locked=True)
     scalar(point, "RATE", point_rate, TYPE_FLOAT, "Point frame rate", locked=True)
     scalar(point, "DATA_START", data_start, TYPE_INT16, "First block of the data", locked=True)
     scalar(point, "FRAMES", min(frames, 65535), TYPE_INT16, "Number of frames", locked=True)

@@ -7,8 +7,6 @@ evidence (ANALOG:FORMAT, or the values themselves, see :mod:`c3dfix.rules.analog
 
 from __future__ import annotations
 
-from typing import Optional
-
 import numpy as np
 
 from .datasection import AnalogCalibration, pad
@@ -33,7 +31,7 @@ def overflow_family(groups: GroupTable, group: str, base: str) -> list[Parameter
     return family
 
 
-def trial_frame(parameter: Optional[Parameter]) -> Optional[int]:
+def trial_frame(parameter: Parameter | None) -> int | None:
     """TRIAL:ACTUAL_START/END_FIELD: two unsigned 16-bit words, low word first, high x 65536."""
     if parameter is None or parameter.is_char:
         return None
@@ -46,7 +44,7 @@ def trial_frame(parameter: Optional[Parameter]) -> Optional[int]:
     return int(words[0]) + int(words[1]) * 65536
 
 
-def family_values(family: list[Parameter], unsigned: bool) -> Optional[np.ndarray]:
+def family_values(family: list[Parameter], unsigned: bool) -> np.ndarray | None:
     """The numeric members of a family concatenated as float64 (FORTRAN order)."""
     parts = []
     for parameter in family:
@@ -59,7 +57,7 @@ def family_values(family: list[Parameter], unsigned: bool) -> Optional[np.ndarra
     return np.concatenate(parts) if parts else None
 
 
-def analog_format(groups: GroupTable) -> Optional[str]:
+def analog_format(groups: GroupTable) -> str | None:
     """ANALOG:FORMAT upper-cased and stripped, or None when absent or not text."""
     group = groups.get("ANALOG")
     parameter = group.get("FORMAT") if group is not None else None
@@ -69,13 +67,17 @@ def analog_format(groups: GroupTable) -> Optional[str]:
     return strings[0].strip().upper() if strings else ""
 
 
-def calibration(groups: GroupTable, channels: int, float_storage: bool, offsets_unsigned: bool,
-                samples_unsigned: bool) -> AnalogCalibration:
+def calibration(
+    groups: GroupTable, channels: int, float_storage: bool, offsets_unsigned: bool, samples_unsigned: bool
+) -> AnalogCalibration:
     group = groups.get("ANALOG")
     gen_scale = group.get("GEN_SCALE") if group is not None else None
     gen = gen_scale.floats() if gen_scale is not None and not gen_scale.is_char else np.array([])
     offsets = family_values(overflow_family(groups, "ANALOG", "OFFSET"), offsets_unsigned)
     scales = family_values(overflow_family(groups, "ANALOG", "SCALE"), unsigned=False)
-    return AnalogCalibration(offsets=pad(offsets, channels, 0.0), scales=pad(scales, channels, 1.0),
-                             gen_scale=float(gen.reshape(-1)[0]) if gen.size else 1.0,
-                             unsigned=samples_unsigned and not float_storage)
+    return AnalogCalibration(
+        offsets=pad(offsets, channels, 0.0),
+        scales=pad(scales, channels, 1.0),
+        gen_scale=float(gen.reshape(-1)[0]) if gen.size else 1.0,
+        unsigned=samples_unsigned and not float_storage,
+    )

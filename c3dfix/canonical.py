@@ -23,8 +23,8 @@ same bytes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
-from typing import Optional, Sequence
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -41,37 +41,114 @@ from .storage import ConvertedFrames, StorageError, convert_frames
 
 IDS_SEQUENTIAL, IDS_STANDARD = "sequential", "standard"
 STORAGE_FLOAT, STORAGE_INT = "float", "int"
-STANDARD_IDS = {"POINT": 1, "ANALOG": 2, "FORCE_PLATFORM": 3, "TRIAL": 4, "EVENT": 5, "EVENT_CONTEXT": 6,
-                "SUBJECTS": 7, "MANUFACTURER": 8, "PROCESSING": 9, "ANALYSIS": 10, "ROTATION": 11, "SEG": 12,
-                "FPLOC": 13, "SUBJECT": 14}
+STANDARD_IDS = {
+    "POINT": 1,
+    "ANALOG": 2,
+    "FORCE_PLATFORM": 3,
+    "TRIAL": 4,
+    "EVENT": 5,
+    "EVENT_CONTEXT": 6,
+    "SUBJECTS": 7,
+    "MANUFACTURER": 8,
+    "PROCESSING": 9,
+    "ANALYSIS": 10,
+    "ROTATION": 11,
+    "SEG": 12,
+    "FPLOC": 13,
+    "SUBJECT": 14,
+}
 SALVAGE_GROUP = "C3DFIX_SALVAGE"
 
-ID_RENUMBERED = Rule("ID_RENUMBERED", Severity.INFO, "group IDs were renumbered", "canonical ID order",
-                     "every parameter carries its group's new ID")
-GROUP_RECORD_ADDED = Rule("GROUP_RECORD_ADDED", Severity.WARNING, "a group record was written for orphan "
-                          "parameters", "parameters without a group record", "group ORPHANS_ID<n> added")
-HEADER_SYNCED = Rule("HEADER_SYNCED", Severity.INFO, "a header word was rewritten from the reconciled model",
-                     "header and model disagree", "header word rewritten")
-PARAMETER_SYNCED = Rule("PARAMETER_SYNCED", Severity.WARNING, "a structural parameter was rewritten to match "
-                        "the data", "the parameter disagrees with the reconciled model", "value rewritten")
-PARAMETER_ADDED = Rule("PARAMETER_ADDED", Severity.WARNING, "a required parameter was added (seed notes 12, 17)",
-                       "the required parameter is missing", "added with a derived or null value")
-PARAMETER_NOT_ADDED = Rule("PARAMETER_NOT_ADDED", Severity.INFO, "a missing per-channel array was not added "
-                           "for more than 255 channels", "ANALOG:SCALE or OFFSET missing, ANALOG:USED > 255",
-                           "left out: its default is what every reader assumes, and readers disagree on "
-                           "overflow parts (SCALE2, ...)")
-PARAMETER_PADDED = Rule("PARAMETER_PADDED", Severity.WARNING, "ANALOG:SCALE or OFFSET padded to ANALOG:USED "
-                        "entries (V-08)", "fewer entries than channels", "padded with 1.0 / 0")
-GAP_SALVAGED = Rule("GAP_SALVAGED", Severity.WARNING, "bytes no record could claim were kept in a parameter",
-                    "an unparsed gap in the parameter section", f"stored in {SALVAGE_GROUP}:BYTES_<offset>")
-GAP_DROPPED = Rule("GAP_DROPPED", Severity.INFO, "padding, slack or spare blocks were not copied",
-                   "gap bytes that carry no information", "dropped; the diff lists them")
-LABEL_RANGE_ZEROED = Rule("LABEL_RANGE_ZEROED", Severity.INFO, "header words 148-149 zeroed (the legacy "
-                          "label/range section is not carried along, spec C9)", "words 148-149 non-zero", "zeroed")
-STORAGE_CONVERTED = Rule("STORAGE_CONVERTED", Severity.INFO, "frames converted between integer and float storage",
-                         "convert --storage", "coordinates and analog re-quantised; the largest error is reported")
-RULES = (STORAGE_CONVERTED, ID_RENUMBERED, GROUP_RECORD_ADDED, HEADER_SYNCED, PARAMETER_SYNCED, PARAMETER_ADDED,
-         PARAMETER_NOT_ADDED, PARAMETER_PADDED, GAP_SALVAGED, GAP_DROPPED, LABEL_RANGE_ZEROED)
+ID_RENUMBERED = Rule(
+    "ID_RENUMBERED",
+    Severity.INFO,
+    "group IDs were renumbered",
+    "canonical ID order",
+    "every parameter carries its group's new ID",
+)
+GROUP_RECORD_ADDED = Rule(
+    "GROUP_RECORD_ADDED",
+    Severity.WARNING,
+    "a group record was written for orphan parameters",
+    "parameters without a group record",
+    "group ORPHANS_ID<n> added",
+)
+HEADER_SYNCED = Rule(
+    "HEADER_SYNCED",
+    Severity.INFO,
+    "a header word was rewritten from the reconciled model",
+    "header and model disagree",
+    "header word rewritten",
+)
+PARAMETER_SYNCED = Rule(
+    "PARAMETER_SYNCED",
+    Severity.WARNING,
+    "a structural parameter was rewritten to match the data",
+    "the parameter disagrees with the reconciled model",
+    "value rewritten",
+)
+PARAMETER_ADDED = Rule(
+    "PARAMETER_ADDED",
+    Severity.WARNING,
+    "a required parameter was added (seed notes 12, 17)",
+    "the required parameter is missing",
+    "added with a derived or null value",
+)
+PARAMETER_NOT_ADDED = Rule(
+    "PARAMETER_NOT_ADDED",
+    Severity.INFO,
+    "a missing per-channel array was not added for more than 255 channels",
+    "ANALOG:SCALE or OFFSET missing, ANALOG:USED > 255",
+    "left out: its default is what every reader assumes, and readers disagree on overflow parts (SCALE2, ...)",
+)
+PARAMETER_PADDED = Rule(
+    "PARAMETER_PADDED",
+    Severity.WARNING,
+    "ANALOG:SCALE or OFFSET padded to ANALOG:USED entries (V-08)",
+    "fewer entries than channels",
+    "padded with 1.0 / 0",
+)
+GAP_SALVAGED = Rule(
+    "GAP_SALVAGED",
+    Severity.WARNING,
+    "bytes no record could claim were kept in a parameter",
+    "an unparsed gap in the parameter section",
+    f"stored in {SALVAGE_GROUP}:BYTES_<offset>",
+)
+GAP_DROPPED = Rule(
+    "GAP_DROPPED",
+    Severity.INFO,
+    "padding, slack or spare blocks were not copied",
+    "gap bytes that carry no information",
+    "dropped; the diff lists them",
+)
+LABEL_RANGE_ZEROED = Rule(
+    "LABEL_RANGE_ZEROED",
+    Severity.INFO,
+    "header words 148-149 zeroed (the legacy label/range section is not carried along, spec C9)",
+    "words 148-149 non-zero",
+    "zeroed",
+)
+STORAGE_CONVERTED = Rule(
+    "STORAGE_CONVERTED",
+    Severity.INFO,
+    "frames converted between integer and float storage",
+    "convert --storage",
+    "coordinates and analog re-quantised; the largest error is reported",
+)
+RULES = (
+    STORAGE_CONVERTED,
+    ID_RENUMBERED,
+    GROUP_RECORD_ADDED,
+    HEADER_SYNCED,
+    PARAMETER_SYNCED,
+    PARAMETER_ADDED,
+    PARAMETER_NOT_ADDED,
+    PARAMETER_PADDED,
+    GAP_SALVAGED,
+    GAP_DROPPED,
+    LABEL_RANGE_ZEROED,
+)
 
 
 class CanonicalError(ValueError):
@@ -82,11 +159,12 @@ class CanonicalError(ValueError):
 class CanonicalResult:
     data: bytes
     findings: list[Finding] = field(default_factory=list)
-    coordinate_error: float = 0.0   # largest quantisation error of a storage conversion
+    coordinate_error: float = 0.0  # largest quantisation error of a storage conversion
     analog_error: float = 0.0
 
 
 # --- values ---------------------------------------------------------------------------------
+
 
 def convert_values(data: bytes, type_code: int, source: Codec, target: Codec) -> bytes:
     """Parameter value bytes re-encoded for another processor (chars and bytes unchanged)."""
@@ -117,44 +195,78 @@ class _Record:
     group: str
     name: bytes
     name_length: int
-    type_code: Optional[int]         # None for a group record
+    type_code: int | None  # None for a group record
     dimensions: tuple[int, ...]
     data: bytes
     description: bytes
-    source_offset: int = 0           # where the value came from in the source (0 for added records)
+    source_offset: int = 0  # where the value came from in the source (0 for added records)
 
     def compile(self, group_id: int, target: Codec, last: bool) -> bytes:
         if self.type_code is None:
-            record = GroupRecord(offset=0, raw=memoryview(b""), name_length=self.name_length, group_id=-group_id,
-                                 name=self.name, next_field_offset=0, next_offset=0, description_length=None,
-                                 description=self.description)
+            record = GroupRecord(
+                offset=0,
+                raw=memoryview(b""),
+                name_length=self.name_length,
+                group_id=-group_id,
+                name=self.name,
+                next_field_offset=0,
+                next_offset=0,
+                description_length=None,
+                description=self.description,
+            )
         else:
-            record = ParameterRecord(offset=0, raw=memoryview(b""), name_length=self.name_length,
-                                     group_id=group_id, name=self.name, next_field_offset=0, next_offset=0,
-                                     description_length=None, description=self.description,
-                                     type_code=self.type_code, dimensions=self.dimensions, data_offset=0,
-                                     data=memoryview(self.data))
+            record = ParameterRecord(
+                offset=0,
+                raw=memoryview(b""),
+                name_length=self.name_length,
+                group_id=group_id,
+                name=self.name,
+                next_field_offset=0,
+                next_offset=0,
+                description_length=None,
+                description=self.description,
+                type_code=self.type_code,
+                dimensions=self.dimensions,
+                data_offset=0,
+                data=memoryview(self.data),
+            )
         return record.compile(target, next_offset=0 if last else None)
 
 
 def _from_parameter(parameter: Parameter, group: str, target: Codec) -> _Record:
     record = parameter.record
-    return _Record(group, record.name, record.name_length, record.type_code, record.dimensions,
-                   convert_values(record.data, record.type_code, parameter.codec, target), record.description,
-                   record.data_offset)
+    return _Record(
+        group,
+        record.name,
+        record.name_length,
+        record.type_code,
+        record.dimensions,
+        convert_values(record.data, record.type_code, parameter.codec, target),
+        record.description,
+        record.data_offset,
+    )
 
 
-def _new_parameter(group: str, name: str, type_code: int, dimensions: tuple[int, ...], data: bytes,
-                   description: str, locked: bool = False) -> _Record:
+def _new_parameter(
+    group: str,
+    name: str,
+    type_code: int,
+    dimensions: tuple[int, ...],
+    data: bytes,
+    description: str,
+    locked: bool = False,
+) -> _Record:
     raw = name.encode("ascii")
-    return _Record(group, raw, -len(raw) if locked else len(raw), type_code, dimensions, data,
-                   description.encode("ascii"))
+    return _Record(
+        group, raw, -len(raw) if locked else len(raw), type_code, dimensions, data, description.encode("ascii")
+    )
 
 
 # --- the writer -------------------------------------------------------------------------------
 
+
 class _Writer:
-    def __init__(self, c3d: C3DFile, processor: Optional[Processor], ids: str, storage: Optional[str]):
+    def __init__(self, c3d: C3DFile, processor: Processor | None, ids: str, storage: str | None):
         if ids not in (IDS_SEQUENTIAL, IDS_STANDARD):
             raise ValueError(f"ids must be {IDS_SEQUENTIAL!r} or {IDS_STANDARD!r}")
         if storage not in (None, STORAGE_FLOAT, STORAGE_INT):
@@ -163,17 +275,20 @@ class _Writer:
         self.target = codec(processor if processor is not None else c3d.processor)
         self.ids = ids
         self.findings: list[Finding] = []
-        self.converted: Optional[ConvertedFrames] = None
+        self.converted: ConvertedFrames | None = None
         source_float = bool(c3d.geometry and c3d.geometry.float_storage)
         if storage is not None and c3d.geometry is not None and (storage == STORAGE_FLOAT) != source_float:
             try:
                 self.converted = convert_frames(c3d, self.target, storage == STORAGE_FLOAT)
             except (StorageError, NotRepresentable) as error:
                 raise CanonicalError(str(error)) from error
-            self.note(STORAGE_CONVERTED, c3d.geometry.start,
-                      f"{'integer' if source_float else 'float'} -> {storage} storage, scale "
-                      f"{self.converted.scale:g}; largest error: coordinates {self.converted.coordinate_error:g}, "
-                      f"analog {self.converted.analog_error:g}")
+            self.note(
+                STORAGE_CONVERTED,
+                c3d.geometry.start,
+                f"{'integer' if source_float else 'float'} -> {storage} storage, scale "
+                f"{self.converted.scale:g}; largest error: coordinates {self.converted.coordinate_error:g}, "
+                f"analog {self.converted.analog_error:g}",
+            )
 
     @property
     def scale(self) -> float:
@@ -220,10 +335,20 @@ class _Writer:
         for group in self.ordered_groups():
             if group.record is None:
                 name = f"ORPHANS_ID{group.id}"
-                head = _Record(name, name.encode("ascii"), len(name), None, (), b"",
-                               f"c3dfix: parameters whose group record (id {group.id}) was missing".encode())
-                self.note(GROUP_RECORD_ADDED, min(p.record.offset for p in group.params),
-                          f"{len(group.params)} parameters with id {group.id} had no group record")
+                head = _Record(
+                    name,
+                    name.encode("ascii"),
+                    len(name),
+                    None,
+                    (),
+                    b"",
+                    f"c3dfix: parameters whose group record (id {group.id}) was missing".encode(),
+                )
+                self.note(
+                    GROUP_RECORD_ADDED,
+                    min(p.record.offset for p in group.params),
+                    f"{len(group.params)} parameters with id {group.id} had no group record",
+                )
             else:
                 record = group.record
                 head = _Record(group.name, record.name, record.name_length, None, (), b"", record.description)
@@ -240,13 +365,18 @@ class _Writer:
         samples = g.samples_per_frame if g else 1
         rate = self.c3d.point_rate
         wanted = {
-            ("POINT", "USED"): (TYPE_INT16, points), ("POINT", "SCALE"): (TYPE_FLOAT, self.scale),
-            ("POINT", "RATE"): (TYPE_FLOAT, rate), ("POINT", "DATA_START"): (TYPE_INT16, 0),
+            ("POINT", "USED"): (TYPE_INT16, points),
+            ("POINT", "SCALE"): (TYPE_FLOAT, self.scale),
+            ("POINT", "RATE"): (TYPE_FLOAT, rate),
+            ("POINT", "DATA_START"): (TYPE_INT16, 0),
             ("POINT", "FRAMES"): (TYPE_INT16, min(frames, 65535)),
-            ("ANALOG", "USED"): (TYPE_INT16, channels), ("FORCE_PLATFORM", "USED"): (TYPE_INT16, 0),
+            ("ANALOG", "USED"): (TYPE_INT16, channels),
+            ("FORCE_PLATFORM", "USED"): (TYPE_INT16, 0),
         }
         if channels:
-            wanted.update({("ANALOG", "RATE"): (TYPE_FLOAT, rate * samples), ("ANALOG", "GEN_SCALE"): (TYPE_FLOAT, 1.0)})
+            wanted.update(
+                {("ANALOG", "RATE"): (TYPE_FLOAT, rate * samples), ("ANALOG", "GEN_SCALE"): (TYPE_FLOAT, 1.0)}
+            )
         for (group_name, name), (type_code, value) in wanted.items():
             records = self._group(groups, group_name)
             found = [r for r in records[1:] if name_key(r.name) == name]
@@ -254,8 +384,17 @@ class _Writer:
                 for record in found:  # every copy of a repeated one: readers differ in which they use
                     self._sync_one(record, f"{group_name}:{name}", value)
                 continue
-            records.append(_new_parameter(records[0].group, name, type_code, (), _encode([value], type_code, self.target),
-                                          "added by c3dfix", locked=name != "USED" or group_name != "FORCE_PLATFORM"))
+            records.append(
+                _new_parameter(
+                    records[0].group,
+                    name,
+                    type_code,
+                    (),
+                    _encode([value], type_code, self.target),
+                    "added by c3dfix",
+                    locked=name != "USED" or group_name != "FORCE_PLATFORM",
+                )
+            )
             self.note(PARAMETER_ADDED, 0, f"{group_name}:{name} was missing", f"added = {value:g}")
         if channels:
             rescaled = self.converted is not None and self.converted.analog_scales is not None
@@ -277,8 +416,9 @@ class _Writer:
             family.append(parts[f"{base}{suffix}"])
         return family
 
-    def _ensure_array(self, groups, group_name: str, base: str, type_code: int, count: int, fill: float,
-                      needed: bool = False) -> None:
+    def _ensure_array(
+        self, groups, group_name: str, base: str, type_code: int, count: int, fill: float, needed: bool = False
+    ) -> None:
         """Pad (or create) a per-channel array family to ``count`` entries, 255 per part (V-08).
         ``needed``: the values will be rewritten (storage conversion), so create it whatever the count."""
         records = self._group(groups, group_name)
@@ -291,31 +431,50 @@ class _Writer:
         if not family and count > 255 and not needed:
             # the defaults (1.0, 0) are what every reader assumes anyway, and readers disagree on
             # overflow families (py-c3d reads only the first part): adding them would only hurt
-            self.note(PARAMETER_NOT_ADDED, 0, f"{group_name}:{base} missing for {count} channels",
-                      f"not added: every reader uses {fill:g}")
+            self.note(
+                PARAMETER_NOT_ADDED,
+                0,
+                f"{group_name}:{base} missing for {count} channels",
+                f"not added: every reader uses {fill:g}",
+            )
             return
         present = values.size
         values = np.concatenate([values, np.full(count - values.size, float(fill))])
         stored = family[0].type_code if family else type_code
         for index, start in enumerate(range(0, count, 255)):
-            part = values[start:start + 255]
+            part = values[start : start + 255]
             data = _encode(part.astype(np.int64) if stored != TYPE_FLOAT else part, stored, self.target)
             if index < len(family):
                 family[index].data, family[index].dimensions = data, (part.size,)
             else:
-                records.append(_new_parameter(records[0].group, base + (str(index + 1) if index else ""), stored,
-                                              (part.size,), data, "added by c3dfix"))
-        self.note(PARAMETER_PADDED if family else PARAMETER_ADDED, 0,
-                  f"{group_name}:{base} {present} -> {count} entries", f"filled with {fill:g}")
+                records.append(
+                    _new_parameter(
+                        records[0].group,
+                        base + (str(index + 1) if index else ""),
+                        stored,
+                        (part.size,),
+                        data,
+                        "added by c3dfix",
+                    )
+                )
+        self.note(
+            PARAMETER_PADDED if family else PARAMETER_ADDED,
+            0,
+            f"{group_name}:{base} {present} -> {count} entries",
+            f"filled with {fill:g}",
+        )
 
     def _set_array(self, groups, group_name: str, base: str, values: np.ndarray) -> None:
         """Overwrite a 1-D per-channel family (already padded to ``values.size``) in place."""
         start = 0
         for record in self._family(self._group(groups, group_name), base):
             count = record.dimensions[0] if record.dimensions else 1
-            part = values[start:start + count]
-            record.data = _encode(part if record.type_code == TYPE_FLOAT else np.rint(part).astype(np.int64),
-                                  record.type_code, self.target)
+            part = values[start : start + count]
+            record.data = _encode(
+                part if record.type_code == TYPE_FLOAT else np.rint(part).astype(np.int64),
+                record.type_code,
+                self.target,
+            )
             start += count
         self.note(PARAMETER_SYNCED, 0, f"{group_name}:{base} rewritten for integer storage")
 
@@ -326,8 +485,16 @@ class _Writer:
             return
         for index, start in enumerate(range(0, max(count, 1), 255)):
             part = min(255, count - start) if count else 0
-            records.append(_new_parameter(records[0].group, "LABELS" + (str(index + 1) if index else ""), TYPE_CHAR,
-                                          (4, part), b" " * (4 * part), "added by c3dfix"))
+            records.append(
+                _new_parameter(
+                    records[0].group,
+                    "LABELS" + (str(index + 1) if index else ""),
+                    TYPE_CHAR,
+                    (4, part),
+                    b" " * (4 * part),
+                    "added by c3dfix",
+                )
+            )
         self.note(PARAMETER_ADDED, 0, f"{group_name}:LABELS was missing", f"added {count} blank labels")
 
     def _group(self, groups: list[tuple[str, list[_Record]]], name: str) -> list[_Record]:
@@ -352,8 +519,9 @@ class _Writer:
         new[0] = want
         if record.type_code == TYPE_BYTE:
             record.type_code = TYPE_INT16  # the header copy is an integer that may not fit a byte
-        record.data = _encode(new if record.type_code == TYPE_FLOAT else new.astype(np.int64), record.type_code,
-                              self.target)
+        record.data = _encode(
+            new if record.type_code == TYPE_FLOAT else new.astype(np.int64), record.type_code, self.target
+        )
         self.note(PARAMETER_SYNCED, record.source_offset, f"{key} {current[0]:g} -> {want:g}")
 
     def _decode(self, record: _Record) -> np.ndarray:
@@ -372,12 +540,19 @@ class _Writer:
                 chunk = span.to_bytes()
                 records = self._group(groups, SALVAGE_GROUP)
                 for start in range(0, len(chunk), 255 * 255):
-                    piece = chunk[start:start + 255 * 255]
+                    piece = chunk[start : start + 255 * 255]
                     rows = -(-len(piece) // 255)
                     dims = (255, rows) if rows > 1 else (len(piece),)
-                    records.append(_new_parameter(SALVAGE_GROUP, f"BYTES_{span.offset + start}", TYPE_BYTE, dims,
-                                                  piece.ljust(int(np.prod(dims)), b"\0"),
-                                                  f"{len(piece)} unparsed bytes from offset {span.offset + start}"))
+                    records.append(
+                        _new_parameter(
+                            SALVAGE_GROUP,
+                            f"BYTES_{span.offset + start}",
+                            TYPE_BYTE,
+                            dims,
+                            piece.ljust(int(np.prod(dims)), b"\0"),
+                            f"{len(piece)} unparsed bytes from offset {span.offset + start}",
+                        )
+                    )
                 self.note(GAP_SALVAGED, span.offset, f"{span.length} unparsed bytes at {span.offset}")
             elif span.kind == SpanKind.GAP and any(span.raw):
                 self.note(GAP_DROPPED, span.offset, f"{span.length} bytes of {span.reason} (not all zero)")
@@ -402,8 +577,11 @@ class _Writer:
                 self.note(PARAMETER_SYNCED, record.source_offset, "POINT:DATA_START had no value: now a scalar")
             values = current.copy()
             if record.source_offset and (record.type_code != TYPE_INT16 or values[0] != block):
-                self.note(PARAMETER_SYNCED, record.source_offset,
-                          f"POINT:DATA_START {values[0]:g} ({TYPE_NAMES[record.type_code]}) -> {block} (int16)")
+                self.note(
+                    PARAMETER_SYNCED,
+                    record.source_offset,
+                    f"POINT:DATA_START {values[0]:g} ({TYPE_NAMES[record.type_code]}) -> {block} (int16)",
+                )
             record.type_code = TYPE_INT16
             values[0] = block
             record.data = _encode(values.astype(np.int64), TYPE_INT16, self.target)
@@ -414,7 +592,7 @@ class _Writer:
         g = self.c3d.geometry
         if g is None or g.frames == 0 or g.frame_size == 0:
             return b""
-        raw = self.c3d.buffer[g.start:g.end]
+        raw = self.c3d.buffer[g.start : g.end]
         source = self.c3d.codec
         if source.processor is self.target.processor:
             return bytes(raw)
@@ -440,18 +618,28 @@ class _Writer:
             half_values = source.strided(raw, 0, g.frames, g.frame_size, 2 * words, "uint16")
             for frame, column in zip(cells[:, 0], columns):
                 at = int(frame) * g.frame_size + int(column) * 4
-                out[at:at + 4] = self.target.encode_int16(half_values[frame, 2 * column:2 * column + 2])
+                out[at : at + 4] = self.target.encode_int16(half_values[frame, 2 * column : 2 * column + 2])
         return bytes(out)
 
     def add_long_frame_count(self, groups: list[tuple[str, list[_Record]]], frames: int) -> None:
         """Above 65535 frames POINT:FRAMES holds 65535; if nothing else holds the count, add
         POINT:LONG_FRAMES (spec C12)."""
-        if frames <= 65535 or self.c3d.get("POINT:LONG_FRAMES") is not None or \
-                self.c3d.get("TRIAL:ACTUAL_END_FIELD") is not None:
+        if (
+            frames <= 65535
+            or self.c3d.get("POINT:LONG_FRAMES") is not None
+            or self.c3d.get("TRIAL:ACTUAL_END_FIELD") is not None
+        ):
             return
-        self._group(groups, "POINT").append(_new_parameter("POINT", "LONG_FRAMES", TYPE_FLOAT, (),
-                                                           self.target.encode_float32(frames),
-                                                           "Number of frames beyond 65535"))
+        self._group(groups, "POINT").append(
+            _new_parameter(
+                "POINT",
+                "LONG_FRAMES",
+                TYPE_FLOAT,
+                (),
+                self.target.encode_float32(frames),
+                "Number of frames beyond 65535",
+            )
+        )
         self.note(PARAMETER_ADDED, 0, f"POINT:LONG_FRAMES = {frames}")
 
     def tail_spans(self) -> list:
@@ -468,8 +656,11 @@ class _Writer:
         start = tail[0].offset
         at = round_up_to_block(len(body)) + start % BLOCK
         moved_blocks = (at - start) // BLOCK
-        rotation = next((r for r in self._group(groups, "ROTATION")[1:] if name_key(r.name) == "DATA_START"), None) \
-            if any(name_key(n) == "ROTATION" for n, _ in groups) else None
+        rotation = (
+            next((r for r in self._group(groups, "ROTATION")[1:] if name_key(r.name) == "DATA_START"), None)
+            if any(name_key(n) == "ROTATION" for n, _ in groups)
+            else None
+        )
         if rotation is not None and moved_blocks and rotation.type_code == TYPE_INT16:
             block = self._decode(rotation)
             if block.size and (block[0] - 1) * BLOCK >= start:
@@ -488,12 +679,11 @@ class _Writer:
             return tail
         begin, length = region[0] - start, region[1]
         try:
-            converted = transcode_reals(tail[begin:begin + length], self.c3d.codec, self.target)
+            converted = transcode_reals(tail[begin : begin + length], self.c3d.codec, self.target)
         except NotRepresentable as error:
-            raise CanonicalError(f"ROTATION data cannot be stored as {self.target.processor.label}: {error}") \
-                from error
+            raise CanonicalError(f"ROTATION data cannot be stored as {self.target.processor.label}: {error}") from error
         self.note(PARAMETER_SYNCED, region[0], f"ROTATION block of {length} bytes converted")
-        return tail[:begin] + converted + tail[begin + length:]
+        return tail[:begin] + converted + tail[begin + length :]
 
     def rate_ratio(self) -> int:
         """Header word 10 of a file without analog channels: ANALOG:RATE / POINT:RATE when that
@@ -511,11 +701,14 @@ class _Writer:
         g = self.c3d.geometry
         first = h.first_frame if h.first_frame else 1
         changes = {
-            "parameter_block": 2, "key": 0x50,
+            "parameter_block": 2,
+            "key": 0x50,
             "point_count": g.point_count if g else 0,
             "analog_per_frame": g.analog_channels * g.samples_per_frame if g else 0,
-            "first_frame": min(first, 65535), "last_frame": min(first + frames - 1, 65535) if frames else 0,
-            "scale": self.scale, "data_start": data_block,
+            "first_frame": min(first, 65535),
+            "last_frame": min(first + frames - 1, 65535) if frames else 0,
+            "scale": self.scale,
+            "data_start": data_block,
             "analog_samples_per_frame": g.samples_per_frame if g and g.analog_channels else self.rate_ratio(),
             "frame_rate": self.c3d.point_rate,
         }
@@ -530,8 +723,9 @@ class _Writer:
         try:
             return h.compile(self.target, **changes)
         except NotRepresentable as error:
-            raise CanonicalError(f"a header value cannot be stored as {self.target.processor.label}: {error}") \
-                from error
+            raise CanonicalError(
+                f"a header value cannot be stored as {self.target.processor.label}: {error}"
+            ) from error
 
     def write(self) -> CanonicalResult:
         frames = self.c3d.frame_count
@@ -541,8 +735,8 @@ class _Writer:
         self.add_long_frame_count(groups, frames)
         ids = self.assign_ids([name for name, _ in groups])
         old = [g.id for g in self.ordered_groups()]
-        if ids[:len(old)] != old:
-            self.note(ID_RENUMBERED, self.c3d.parameter_offset, f"group IDs {old} -> {ids[:len(old)]}")
+        if ids[: len(old)] != old:
+            self.note(ID_RENUMBERED, self.c3d.parameter_offset, f"group IDs {old} -> {ids[: len(old)]}")
         data_block = 2 + len(self.parameter_section(groups, ids)) // BLOCK
         self.set_data_start(groups, data_block)  # same size: the value changes, not the record
         section = self.parameter_section(groups, ids)
@@ -554,8 +748,12 @@ class _Writer:
         return CanonicalResult(body.ljust(round_up_to_block(len(body)), b"\0"), self.findings)
 
 
-def canonical(c3d: C3DFile, processor: Optional[Processor] = Processor.INTEL, ids: str = IDS_SEQUENTIAL,
-              storage: Optional[str] = None) -> CanonicalResult:
+def canonical(
+    c3d: C3DFile,
+    processor: Processor | None = Processor.INTEL,
+    ids: str = IDS_SEQUENTIAL,
+    storage: str | None = None,
+) -> CanonicalResult:
     """The canonical bytes of ``c3d`` and the findings that say what was rewritten.
     ``processor=None`` keeps the source processor; ``storage`` ("float" or "int") converts
     the frames, otherwise they keep their storage."""

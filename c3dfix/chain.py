@@ -11,15 +11,15 @@ so a walk cannot loop.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Optional, Sequence, Union
 
 from .codecs import Codec
 from .findings import Finding
 from .layout import Span
 from .records import GroupRecord, ParameterRecord, RecordError
 
-AnyRecord = Union[GroupRecord, ParameterRecord]
+AnyRecord = GroupRecord | ParameterRecord
 
 
 class ChainEnd:
@@ -44,10 +44,10 @@ class Walk:
 
 # A bridge gets the walk, a record whose pointer misses its natural end, and the pointer's
 # target; it returns the (possibly re-read) record and where the chain continues, or None.
-Bridge = Callable[[Walk, AnyRecord, int], Optional[tuple[AnyRecord, int]]]
+Bridge = Callable[[Walk, AnyRecord, int], tuple[AnyRecord, int] | None]
 # A rescue gets the walk, the position of a record that cannot be decompiled and the error;
 # it returns a record read another way and where the chain continues, or None.
-Rescue = Callable[[Walk, int, RecordError], Optional[tuple[AnyRecord, int]]]
+Rescue = Callable[[Walk, int, RecordError], tuple[AnyRecord, int] | None]
 
 
 @dataclass
@@ -55,7 +55,7 @@ class ChainResult:
     records: list[AnyRecord] = field(default_factory=list)
     slack: list[Span] = field(default_factory=list)
     start: int = 0
-    end: int = 0          # first byte after the last record (or slack) that belongs to the chain
+    end: int = 0  # first byte after the last record (or slack) that belongs to the chain
     ended_by: str = ChainEnd.BOUND
     stop_offset: int = 0  # where the walk stopped
     stop_detail: str = ""
@@ -69,7 +69,7 @@ class ChainResult:
     def broken(self) -> bool:
         return self.ended_by in (ChainEnd.UNPARSEABLE, ChainEnd.BROKEN)
 
-    def extend(self, other: "ChainResult", skipped: Optional[Span]) -> None:
+    def extend(self, other: ChainResult, skipped: Span | None) -> None:
         """Append a chain found further on (after resynchronising), with the bytes skipped."""
         self.records.extend(other.records)
         self.slack.extend(([skipped] if skipped is not None and skipped.length else []) + other.slack)
@@ -78,8 +78,9 @@ class ChainResult:
         self.stop_offset, self.stop_detail = other.stop_offset, other.stop_detail
 
 
-def decompile_record(buf: memoryview, pos: int, bound: int, codec: Codec,
-                     description_end: Optional[int] = None) -> AnyRecord:
+def decompile_record(
+    buf: memoryview, pos: int, bound: int, codec: Codec, description_end: int | None = None
+) -> AnyRecord:
     if pos + 2 > bound:
         raise RecordError("record header runs past the end of the section", pos)
     kind = GroupRecord if buf[pos + 1] >= 0x80 else ParameterRecord
@@ -105,8 +106,14 @@ def plausible_record_at(buf: memoryview, pos: int, bound: int, codec: Codec) -> 
         return False
 
 
-def walk_chain(buf: memoryview, start: int, bound: int, codec: Codec, bridges: Sequence[Bridge] = (),
-               rescues: Sequence[Rescue] = ()) -> ChainResult:
+def walk_chain(
+    buf: memoryview,
+    start: int,
+    bound: int,
+    codec: Codec,
+    bridges: Sequence[Bridge] = (),
+    rescues: Sequence[Rescue] = (),
+) -> ChainResult:
     """Walk records from ``start`` (the first byte after the 4-byte parameter header)."""
     walk = Walk(buf, bound, codec)
     result = ChainResult(start=start, end=start)
@@ -149,8 +156,10 @@ def walk_chain(buf: memoryview, start: int, bound: int, codec: Codec, bridges: S
         else:
             pos = record.end
             result.ended_by, result.stop_offset = ChainEnd.BROKEN, record.next_field_offset
-            result.stop_detail = (f"{record.name.decode('latin-1')} points to {target}; neither there nor at "
-                                  f"its end ({record.end}) does a record follow")
+            result.stop_detail = (
+                f"{record.name.decode('latin-1')} points to {target}; neither there nor at "
+                f"its end ({record.end}) does a record follow"
+            )
             break
     result.end = pos
     result.slack, result.findings = walk.slack, walk.findings

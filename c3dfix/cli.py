@@ -12,18 +12,18 @@ import json
 import os
 import shutil
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Optional, Sequence
 
 from . import __version__
-from .describe import describe, render_text
 from .batch import REPORT_NAME, Options, run_batch
 from .canonical import IDS_SEQUENTIAL, IDS_STANDARD, STORAGE_FLOAT, STORAGE_INT
-from .corpus import BASELINE_NAME, run_corpus
 from .codecs import Processor
+from .corpus import BASELINE_NAME, run_corpus
+from .describe import describe, render_text
 from .diff import diff
 from .errors import C3DError, StrictModeError
-from .findings import Severity
+from .findings import Severity, needs_attention
 from .reader import read
 from .repair import repair
 from .writer import write_atomic
@@ -70,8 +70,9 @@ def cmd_roundtrip(args: argparse.Namespace) -> int:
         if rewritten == original:
             print(f"IDENTICAL  {path} ({len(original)} bytes, {len(c3d.spans)} spans)")
             continue
-        first = next((i for i, (a, b) in enumerate(zip(original, rewritten)) if a != b),
-                     min(len(original), len(rewritten)))
+        first = next(
+            (i for i, (a, b) in enumerate(zip(original, rewritten)) if a != b), min(len(original), len(rewritten))
+        )
         print(f"DIFFERENT  {path}: first difference at byte {first} ({len(original)} -> {len(rewritten)} bytes)")
         worst = max(worst, EXIT_DIFFERENT)
     return worst
@@ -86,15 +87,21 @@ def _check_one(path: str, strict: bool) -> dict:
     except (_Unreadable, StrictModeError) as error:
         return {"file": path, "status": "unreadable", "error": str(error), "findings": []}
     findings = c3d.findings
-    recovered = any(Severity.ORDER[f.severity] >= Severity.ORDER[Severity.WARNING] for f in findings)
-    return {"file": path, "status": "recovered" if recovered else "clean", "error": None,
-            "findings": [f.to_dict() for f in findings]}
+    recovered = needs_attention(findings)
+    return {
+        "file": path,
+        "status": "recovered" if recovered else "clean",
+        "error": None,
+        "findings": [f.to_dict() for f in findings],
+    }
 
 
 def cmd_check(args: argparse.Namespace) -> int:
     results = [_check_one(path, args.strict) for path in args.files]
-    exit_code = max(({"clean": EXIT_OK, "recovered": EXIT_DIFFERENT, "unreadable": EXIT_UNREADABLE}[r["status"]]
-                     for r in results), default=EXIT_OK)
+    exit_code = max(
+        ({"clean": EXIT_OK, "recovered": EXIT_DIFFERENT, "unreadable": EXIT_UNREADABLE}[r["status"]] for r in results),
+        default=EXIT_OK,
+    )
     if args.json:
         print(json.dumps({"files": results, "exit": exit_code}, indent=1))
         return exit_code
@@ -104,8 +111,10 @@ def cmd_check(args: argparse.Namespace) -> int:
             continue
         print(f"{result['file']}: {result['status']}, {len(result['findings'])} findings")
         for f in result["findings"]:
-            print(f"  {f['severity']:7} {f['code']:30} 0x{f['offset']:06x} {f['offset']:>9}  {f['message']}"
-                  + (f" -> {f['action']}" if f["action"] else ""))
+            print(
+                f"  {f['severity']:7} {f['code']:30} 0x{f['offset']:06x} {f['offset']:>9}  {f['message']}"
+                + (f" -> {f['action']}" if f["action"] else "")
+            )
     return exit_code
 
 
@@ -117,7 +126,9 @@ def cmd_diff(args: argparse.Namespace) -> int:
         print(report.summary())
         if args.bytes:
             for r in report.ranges:
-                extra = f" ({r.rule})" if r.rule else (" (zero)" if r.zero else " (non-zero)" if r.zero is False else "")
+                extra = (
+                    f" ({r.rule})" if r.rule else (" (zero)" if r.zero else " (non-zero)" if r.zero is False else "")
+                )
                 print(f"  {r.offset:>10} {r.length:>9}  {r.klass:10} {r.span}{extra}")
     return EXIT_OK if report.equivalent else EXIT_DIFFERENT
 
@@ -126,7 +137,7 @@ def _same_file(a: str, b: str) -> bool:
     return os.path.exists(b) and os.path.samefile(a, b)
 
 
-def _rewrite(args: argparse.Namespace, storage: Optional[str]) -> int:
+def _rewrite(args: argparse.Namespace, storage: str | None) -> int:
     """Tolerant read, canonical write, diff against the input; write only what is proven."""
     if _same_file(args.input, args.output) and not args.in_place:
         print(f"c3dfix: refusing to overwrite {args.input} (use --in-place, which keeps a .bak copy)", file=sys.stderr)
@@ -147,8 +158,10 @@ def _rewrite(args: argparse.Namespace, storage: Optional[str]) -> int:
         return EXIT_UNREADABLE
     findings = outcome.findings
     warnings = [f for f in findings if f.severity != Severity.INFO]
-    print(f"{args.input} -> {args.output}: {len(findings)} findings ({len(warnings)} warnings or errors), "
-          f"{len(outcome.result.findings)} rewrites; {outcome.report.summary().splitlines()[0]}")
+    print(
+        f"{args.input} -> {args.output}: {len(findings)} findings ({len(warnings)} warnings or errors), "
+        f"{len(outcome.result.findings)} rewrites; {outcome.report.summary().splitlines()[0]}"
+    )
     if args.verbose:
         for finding in [*findings, *outcome.result.findings]:
             print(f"  {finding.line()}")
@@ -173,9 +186,17 @@ def cmd_convert(args: argparse.Namespace) -> int:
 def cmd_batch(args: argparse.Namespace) -> int:
     options = Options(processor=args.processor, ids=args.ids, dry_run=args.dry_run)
     try:
-        summary = run_batch(Path(args.source), Path(args.destination), jobs=args.jobs, options=options,
-                            report=Path(args.report) if args.report else None, resume=args.resume,
-                            fail_fast=args.fail_fast, executor=args.executor, scheduler=args.scheduler)
+        summary = run_batch(
+            Path(args.source),
+            Path(args.destination),
+            jobs=args.jobs,
+            options=options,
+            report=Path(args.report) if args.report else None,
+            resume=args.resume,
+            fail_fast=args.fail_fast,
+            executor=args.executor,
+            scheduler=args.scheduler,
+        )
     except KeyboardInterrupt:
         print("c3dfix: batch interrupted; run again with --resume to finish it", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -191,8 +212,9 @@ def cmd_corpus(args: argparse.Namespace) -> int:
     if not directory.is_dir():
         print(f"c3dfix: {directory} is not a directory", file=sys.stderr)
         return EXIT_UNREADABLE
-    found, current = run_corpus(directory, Path(args.baseline) if args.baseline else None,
-                                update=args.update_baseline, jobs=args.jobs)
+    found, current = run_corpus(
+        directory, Path(args.baseline) if args.baseline else None, update=args.update_baseline, jobs=args.jobs
+    )
     for line in found:
         print(f"REGRESSION {line}")
     verb = "baseline written for" if args.update_baseline else "checked"
@@ -221,25 +243,42 @@ def build_parser() -> argparse.ArgumentParser:
     difference.add_argument("b")
     difference.add_argument("--json", action="store_true", help="machine-readable output")
     difference.add_argument("--bytes", action="store_true", help="list every byte range of A and its class")
-    difference.add_argument("--tolerance", type=float, default=0.0,
-                            help="largest accepted difference of coordinates and analog values (default 0: bit-exact)")
+    difference.add_argument(
+        "--tolerance",
+        type=float,
+        default=0.0,
+        help="largest accepted difference of coordinates and analog values (default 0: bit-exact)",
+    )
     difference.set_defaults(run=cmd_diff)
 
-    for name, help_text, run in (("repair", "tolerant read, canonical write, verified by the diff harness", cmd_repair),
-                                 ("convert", "migrate to another processor or storage, verified", cmd_convert)):
+    for name, help_text, run in (
+        ("repair", "tolerant read, canonical write, verified by the diff harness", cmd_repair),
+        ("convert", "migrate to another processor or storage, verified", cmd_convert),
+    ):
         sub = commands.add_parser(name, help=help_text)
         sub.add_argument("input")
         sub.add_argument("-o", "--output", required=True)
-        sub.add_argument("--processor", choices=["intel", "dec", "mips"],
-                         default="intel" if name == "repair" else None,
-                         help="number format of the output (repair: intel; convert: keep the input's)")
-        sub.add_argument("--ids", choices=[IDS_SEQUENTIAL, IDS_STANDARD], default=IDS_SEQUENTIAL,
-                         help="group IDs 1..N in order, or fixed IDs for the common groups")
+        sub.add_argument(
+            "--processor",
+            choices=["intel", "dec", "mips"],
+            default="intel" if name == "repair" else None,
+            help="number format of the output (repair: intel; convert: keep the input's)",
+        )
+        sub.add_argument(
+            "--ids",
+            choices=[IDS_SEQUENTIAL, IDS_STANDARD],
+            default=IDS_SEQUENTIAL,
+            help="group IDs 1..N in order, or fixed IDs for the common groups",
+        )
         sub.add_argument("--in-place", action="store_true", help="allow OUTPUT = INPUT; the input is kept as .bak")
         sub.add_argument("-v", "--verbose", action="store_true", help="list every finding and rewrite")
         if name == "convert":
-            sub.add_argument("--storage", choices=[STORAGE_FLOAT, STORAGE_INT], default=None,
-                             help="integer or float storage of points and analog (default: keep)")
+            sub.add_argument(
+                "--storage",
+                choices=[STORAGE_FLOAT, STORAGE_INT],
+                default=None,
+                help="integer or float storage of points and analog (default: keep)",
+            )
         sub.set_defaults(run=run)
 
     batch = commands.add_parser("batch", help="repair every C3D file under SRC into the same place under DST")
@@ -269,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -14,11 +14,10 @@ makes an exact, branch-free numpy conversion possible (spec §2.1).
 from __future__ import annotations
 
 import enum
-from typing import Union
 
 import numpy as np
 
-Buffer = Union[bytes, bytearray, memoryview, np.ndarray]
+Buffer = bytes | bytearray | memoryview | np.ndarray
 
 
 class Processor(enum.IntEnum):
@@ -33,7 +32,7 @@ class Processor(enum.IntEnum):
         return self.name.lower()
 
     @classmethod
-    def from_name(cls, name: str) -> "Processor":
+    def from_name(cls, name: str) -> Processor:
         try:
             return cls[name.upper()]
         except KeyError:
@@ -163,31 +162,38 @@ class Codec:
             return vax_to_float64(raw)
         return _as_u8(raw).view(self._f32).astype(np.float64)
 
-    def strided(self, buffer: Buffer, offset: int, rows: int, row_stride: int, columns: int,
-                kind: str) -> np.ndarray:
+    def strided(self, buffer: Buffer, offset: int, rows: int, row_stride: int, columns: int, kind: str) -> np.ndarray:
         """Decode ``rows`` x ``columns`` values of ``kind`` (int16, uint16 or float32) laid out
         as rows of ``row_stride`` bytes from ``offset``: one view over the buffer, one
         conversion, no per-row Python (the data-section fast path)."""
         if rows <= 0 or columns <= 0:
-            return np.empty((max(rows, 0), max(columns, 0)), dtype=np.float32 if kind == "float32" else
-                            self._i16.newbyteorder("=") if kind == "int16" else self._u16.newbyteorder("="))
+            return np.empty(
+                (max(rows, 0), max(columns, 0)),
+                dtype=np.float32
+                if kind == "float32"
+                else self._i16.newbyteorder("=")
+                if kind == "int16"
+                else self._u16.newbyteorder("="),
+            )
         if kind == "float32" and self._f32 is None:
-            words = np.ndarray((rows, columns, 2), dtype="<u2", buffer=buffer, offset=offset,
-                               strides=(row_stride, 4, 2))
+            words = np.ndarray(
+                (rows, columns, 2), dtype="<u2", buffer=buffer, offset=offset, strides=(row_stride, 4, 2)
+            )
             return _vax_words_to_float32(words)
         dtype = {"int16": self._i16, "uint16": self._u16, "float32": self._f32}[kind]
-        view = np.ndarray((rows, columns), dtype=dtype, buffer=buffer, offset=offset,
-                          strides=(row_stride, dtype.itemsize))
+        view = np.ndarray(
+            (rows, columns), dtype=dtype, buffer=buffer, offset=offset, strides=(row_stride, dtype.itemsize)
+        )
         return view.astype(dtype.newbyteorder("="))
 
     def uint16_at(self, raw: Buffer, offset: int) -> int:
-        return int(self.uint16(_as_u8(raw)[offset:offset + 2])[0])
+        return int(self.uint16(_as_u8(raw)[offset : offset + 2])[0])
 
     def int16_at(self, raw: Buffer, offset: int) -> int:
-        return int(self.int16(_as_u8(raw)[offset:offset + 2])[0])
+        return int(self.int16(_as_u8(raw)[offset : offset + 2])[0])
 
     def float_at(self, raw: Buffer, offset: int) -> float:
-        return float(self.float64(_as_u8(raw)[offset:offset + 4])[0])
+        return float(self.float64(_as_u8(raw)[offset : offset + 4])[0])
 
     # encoding -----------------------------------------------------------------
     def encode_int16(self, values) -> bytes:
@@ -209,7 +215,7 @@ class Codec:
         return narrow.astype(self._f32).tobytes()
 
 
-def transcode_reals(raw: Buffer, source: "Codec", target: "Codec") -> bytes:
+def transcode_reals(raw: Buffer, source: Codec, target: Codec) -> bytes:
     """Reals from one processor's format to another's, exactly.
 
     IEEE to IEEE only reorders bytes, so NaN payloads (signalling ones included) survive.  To

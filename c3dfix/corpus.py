@@ -14,12 +14,12 @@ import json
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Optional
 
 from .batch import find_inputs
 from .errors import C3DError
 from .reader import read
-from .repair import UNREADABLE, repair
+from .repair import repair
+from .status import Status
 from .writer import write_atomic
 
 BASELINE_NAME = "c3dfix-baseline.json"
@@ -30,9 +30,9 @@ def snapshot(path: str) -> dict:
     try:
         source = read(path)
     except C3DError as error:
-        return {"status": UNREADABLE, "error": str(error)}
+        return {"status": Status.UNREADABLE, "error": str(error)}
     except OSError as error:
-        return {"status": UNREADABLE, "error": f"{type(error).__name__}: {error.strerror or error}"}
+        return {"status": Status.UNREADABLE, "error": f"{type(error).__name__}: {error.strerror or error}"}
     outcome = repair(source)
     return {
         "status": outcome.status,
@@ -67,22 +67,28 @@ def regressions(baseline: dict[str, dict], current: dict[str, dict]) -> list[str
             out.append(f"{name}: in the baseline but not found")
             continue
         if old["status"] != new["status"]:
-            out.append(f"{name}: status {old['status']} -> {new['status']}" +
-                       (f" ({new['error']})" if new.get("error") else ""))
+            out.append(
+                f"{name}: status {old['status']} -> {new['status']}"
+                + (f" ({new['error']})" if new.get("error") else "")
+            )
         old_codes, new_codes = Counter(old.get("findings", {})), Counter(new.get("findings", {}))
         for code in sorted(set(old_codes) | set(new_codes)):
             if old_codes[code] != new_codes[code]:
                 change = "new" if not old_codes[code] else "lost" if not new_codes[code] else "count changed"
                 out.append(f"{name}: {change} finding {code} ({old_codes[code]} -> {new_codes[code]})")
-        for key, what in (("canonical_sha256", "canonical bytes changed"), ("data_digest", "decoded data changed"),
-                          ("verdict", "diff verdict changed")):
+        for key, what in (
+            ("canonical_sha256", "canonical bytes changed"),
+            ("data_digest", "decoded data changed"),
+            ("verdict", "diff verdict changed"),
+        ):
             if old.get(key) != new.get(key):
                 out.append(f"{name}: {what}")
     return out
 
 
-def run_corpus(directory: Path, baseline: Optional[Path] = None, update: bool = False,
-               jobs: int = 1) -> tuple[list[str], dict[str, dict]]:
+def run_corpus(
+    directory: Path, baseline: Path | None = None, update: bool = False, jobs: int = 1
+) -> tuple[list[str], dict[str, dict]]:
     """Regressions against the baseline (``DIR/c3dfix-baseline.json`` by default); with
     ``update`` the baseline is rewritten from this run instead."""
     baseline = baseline or directory / BASELINE_NAME

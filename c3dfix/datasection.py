@@ -11,7 +11,6 @@ hold (a hostile frame count costs nothing).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
@@ -33,13 +32,13 @@ def round_up_to_block(offset: int) -> int:
 class DataGeometry:
     """Where the frames are and what each holds."""
 
-    start: int                 # byte offset of frame 0
-    point_count: int           # P
-    analog_channels: int       # A
-    samples_per_frame: int     # S
-    float_storage: bool        # real32 words (scale < 0) or int16 words
-    scale: float               # POINT:SCALE as stored (sign included)
-    declared_frames: int       # N from the parameters / header
+    start: int  # byte offset of frame 0
+    point_count: int  # P
+    analog_channels: int  # A
+    samples_per_frame: int  # S
+    float_storage: bool  # real32 words (scale < 0) or int16 words
+    scale: float  # POINT:SCALE as stored (sign included)
+    declared_frames: int  # N from the parameters / header
     file_size: int
 
     @property
@@ -102,9 +101,9 @@ class PointData:
 class Word4Kind:
     """How a float word 4 was read (``PointData.word4_kind``)."""
 
-    PLAIN = 0       # a 16-bit integer value
-    UNSIGNED = 1    # 32768..65535: the unsigned reading of a negative word (the 65535.0 marker)
-    HALVES = 2      # two equal int16 halves instead of a float (D-06)
+    PLAIN = 0  # a 16-bit integer value
+    UNSIGNED = 1  # 32768..65535: the unsigned reading of a negative word (the 65535.0 marker)
+    HALVES = 2  # two equal int16 halves instead of a float (D-06)
     NOT_A_WORD = 3  # non-integral, NaN or out of range: the point is invalid
 
 
@@ -125,8 +124,9 @@ def _word4_from_float(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _word4_halves(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> np.ndarray:
     """Each point's word-4 float read as its two 16-bit halves, ``(frames, points, 2)``."""
-    words = codec.strided(buffer, geometry.start, geometry.frames, geometry.frame_size, 8 * geometry.point_count,
-                          "int16")
+    words = codec.strided(
+        buffer, geometry.start, geometry.frames, geometry.frame_size, 8 * geometry.point_count, "int16"
+    )
     return words.reshape(geometry.frames, geometry.point_count, 8)[..., 6:8]
 
 
@@ -178,16 +178,13 @@ class AnalogCalibration:
     offsets: np.ndarray
     scales: np.ndarray
     gen_scale: float
-    unsigned: bool             # samples are uint16 (ANALOG:FORMAT = UNSIGNED, integer storage)
+    unsigned: bool  # samples are uint16 (ANALOG:FORMAT = UNSIGNED, integer storage)
 
 
 def decode_analog_raw(buffer: Buffer, geometry: DataGeometry, codec: Codec, unsigned: bool) -> np.ndarray:
     """``(frames * samples_per_frame, channels)`` as stored: int16/uint16 or float32."""
     frames, channels = geometry.frames, geometry.analog_channels
-    if geometry.float_storage:
-        kind = "float32"
-    else:
-        kind = "uint16" if unsigned else "int16"
+    kind = "float32" if geometry.float_storage else "uint16" if unsigned else "int16"
     offset = geometry.start + geometry.point_words * geometry.word_size
     values = codec.strided(buffer, offset, frames, geometry.frame_size, geometry.analog_words, kind)
     return values.reshape(frames * geometry.samples_per_frame, channels)
@@ -203,7 +200,7 @@ def scale_analog(raw: np.ndarray, calibration: AnalogCalibration) -> np.ndarray:
     return out
 
 
-def pad(values: Optional[np.ndarray], count: int, fill: float) -> np.ndarray:
+def pad(values: np.ndarray | None, count: int, fill: float) -> np.ndarray:
     """``values`` cut or padded with ``fill`` to ``count`` entries (spec V-08)."""
     out = np.full(count, fill, dtype=np.float64)
     if values is not None:

@@ -37,20 +37,36 @@ def parameter_value(parameter: Parameter) -> Any:
 
 def describe_parameter(parameter: Parameter) -> dict:
     record = parameter.record
-    return {"name": parameter.name, "offset": record.offset, "length": record.length, "type": parameter.type_name,
-            "dimensions": list(parameter.dimensions), "locked": parameter.locked,
-            "description": parameter.description, "value": parameter_value(parameter)}
+    return {
+        "name": parameter.name,
+        "offset": record.offset,
+        "length": record.length,
+        "type": parameter.type_name,
+        "dimensions": list(parameter.dimensions),
+        "locked": parameter.locked,
+        "description": parameter.description,
+        "value": parameter_value(parameter),
+    }
 
 
 def describe_group(group: Group) -> dict:
-    return {"name": group.name, "id": group.id, "offset": group.record.offset if group.record else None,
-            "synthetic": group.synthetic, "locked": group.locked, "description": group.description,
-            "parameters": [describe_parameter(p) for p in group.params]}
+    return {
+        "name": group.name,
+        "id": group.id,
+        "offset": group.record.offset if group.record else None,
+        "synthetic": group.synthetic,
+        "locked": group.locked,
+        "description": group.description,
+        "parameters": [describe_parameter(p) for p in group.params],
+    }
 
 
 def describe(c3d: C3DFile) -> dict:
-    header = {spec.name: {"offset": spec.offset, "size": spec.size, "value": _plain(c3d.header.values[spec.name])}
-              for spec in FIELDS if spec.kind != "raw"}
+    header = {
+        spec.name: {"offset": spec.offset, "size": spec.size, "value": _plain(c3d.header.values[spec.name])}
+        for spec in FIELDS
+        if spec.kind != "raw"
+    }
     geometry = c3d.geometry
     return {
         "source": c3d.source,
@@ -58,8 +74,9 @@ def describe(c3d: C3DFile) -> dict:
         "processor": c3d.processor.label,
         "parameter_offset": c3d.parameter_offset,
         "header": header,
-        "events": [{"label": decode_text(label), "time": time, "status": status}
-                   for label, time, status in c3d.header.events],
+        "events": [
+            {"label": decode_text(label), "time": time, "status": status} for label, time, status in c3d.header.events
+        ],
         "groups": [describe_group(g) for g in c3d.groups],
         "data": {
             "offset": geometry.start if geometry else None,
@@ -83,16 +100,20 @@ def _short(value: Any) -> str:
         flat = value
         while flat and isinstance(flat[0], list):
             flat = [v for row in flat for v in row]
-        shown = ", ".join(repr(v) if isinstance(v, str) else f"{v:g}" if isinstance(v, float) else str(v)
-                          for v in flat[:PREVIEW])
+        shown = ", ".join(
+            repr(v) if isinstance(v, str) else f"{v:g}" if isinstance(v, float) else str(v) for v in flat[:PREVIEW]
+        )
         more = f", ... ({len(flat)} values)" if len(flat) > PREVIEW else ""
         return f"[{shown}{more}]"
     return f"{value:g}" if isinstance(value, float) else repr(value) if isinstance(value, str) else str(value)
 
 
 def render_text(info: dict) -> str:
-    lines = [f"{info['source'] or '<bytes>'}: {info['size']} bytes, {info['processor']} processor, "
-             f"parameters at byte {info['parameter_offset']}", "header:"]
+    lines = [
+        f"{info['source'] or '<bytes>'}: {info['size']} bytes, {info['processor']} processor, "
+        f"parameters at byte {info['parameter_offset']}",
+        "header:",
+    ]
     for name, field in info["header"].items():
         lines.append(f"  @{field['offset']:<4} {name:26} {_short(field['value'])}")
     for event in info["events"]:
@@ -104,13 +125,17 @@ def render_text(info: dict) -> str:
         lines.append(f"  {group['name']} (id {group['id']}, {where}{lock}) {group['description']!r}")
         for p in group["parameters"]:
             lock = " locked" if p["locked"] else ""
-            lines.append(f"    @{p['offset']:<6} {p['name']:24} {p['type']}{p['dimensions']}{lock} "
-                         f"= {_short(p['value'])}  {p['description']!r}")
+            lines.append(
+                f"    @{p['offset']:<6} {p['name']:24} {p['type']}{p['dimensions']}{lock} "
+                f"= {_short(p['value'])}  {p['description']!r}"
+            )
     data = info["data"]
-    lines.append(f"data: {data['frames']} frames ({data['declared_frames']} declared) of {data['points']} points "
-                 f"and {data['analog_channels']} analog channels x {data['samples_per_frame']} samples, "
-                 f"{data['storage']} storage at byte {data['offset']}; {data['point_rate']:g} Hz points, "
-                 f"{data['analog_rate']:g} Hz analog")
+    lines.append(
+        f"data: {data['frames']} frames ({data['declared_frames']} declared) of {data['points']} points "
+        f"and {data['analog_channels']} analog channels x {data['samples_per_frame']} samples, "
+        f"{data['storage']} storage at byte {data['offset']}; {data['point_rate']:g} Hz points, "
+        f"{data['analog_rate']:g} Hz analog"
+    )
     lines.append(f"spans: {len(info['spans'])}")
     for finding in info["findings"]:
         lines.append(f"finding: {finding['severity']} {finding['code']} @{finding['offset']} {finding['message']}")

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import asdict, dataclass, field
-from typing import Optional, Union
 
 import numpy as np
 
@@ -53,14 +52,14 @@ class ByteRange:
     length: int
     klass: str
     span: str
-    rule: str = ""       # for rewritten bytes: which rule
-    zero: Optional[bool] = None  # for discarded bytes: were they all zero
+    rule: str = ""  # for rewritten bytes: which rule
+    zero: bool | None = None  # for discarded bytes: were they all zero
 
 
 @dataclass
 class Difference:
-    where: str           # "POINT:LABELS", "points[frame 3, point 2, x]", "header event 1", ...
-    what: str            # "value", "missing in B", "dimensions", ...
+    where: str  # "POINT:LABELS", "points[frame 3, point 2, x]", "header event 1", ...
+    what: str  # "value", "missing in B", "dimensions", ...
     a: str
     b: str
 
@@ -90,17 +89,26 @@ class DiffReport:
         return not self.differences and self.counts[LOST] == 0 and self.accounted == self.a_size
 
     def to_dict(self) -> dict:
-        return {"equivalent": self.equivalent, "a_size": self.a_size, "b_size": self.b_size, "counts": self.counts,
-                "accounted": self.accounted, "tolerance": self.tolerance,
-                "differences": [asdict(d) for d in self.differences], "rewrites": self.rewrites,
-                "ranges": [asdict(r) for r in self.ranges]}
+        return {
+            "equivalent": self.equivalent,
+            "a_size": self.a_size,
+            "b_size": self.b_size,
+            "counts": self.counts,
+            "accounted": self.accounted,
+            "tolerance": self.tolerance,
+            "differences": [asdict(d) for d in self.differences],
+            "rewrites": self.rewrites,
+            "ranges": [asdict(r) for r in self.ranges],
+        }
 
     def summary(self) -> str:
         counts = self.counts
         verdict = "EQUIVALENT" if self.equivalent else "NOT EQUIVALENT"
-        lines = [f"{verdict}: {self.a_size} bytes of A accounted for "
-                 f"{100.0 * self.accounted / max(self.a_size, 1):.1f}% — "
-                 + ", ".join(f"{klass} {counts[klass]}" for klass in CLASSES)]
+        lines = [
+            f"{verdict}: {self.a_size} bytes of A accounted for "
+            f"{100.0 * self.accounted / max(self.a_size, 1):.1f}% — "
+            + ", ".join(f"{klass} {counts[klass]}" for klass in CLASSES)
+        ]
         lines += [f"  rewritten: {text}" for text in self.rewrites[:MAX_LISTED]]
         if len(self.rewrites) > MAX_LISTED:
             lines.append(f"  ... {len(self.rewrites) - MAX_LISTED} more rewrites")
@@ -117,7 +125,7 @@ class DiffReport:
 def _show(value) -> str:
     if isinstance(value, np.ndarray):
         flat = value.reshape(-1)
-        text = np.array2string(flat[:8], separator=", ", max_line_width=10 ** 6)
+        text = np.array2string(flat[:8], separator=", ", max_line_width=10**6)
         return text[:-1] + f", ... ({flat.size} values)]" if flat.size > 8 else text
     if isinstance(value, (bytes, bytearray, memoryview)):
         value = bytes(value)
@@ -125,7 +133,7 @@ def _show(value) -> str:
     return repr(value)
 
 
-def _values(parameter: Parameter) -> Union[bytes, np.ndarray]:
+def _values(parameter: Parameter) -> bytes | np.ndarray:
     """A value in a processor-independent form: raw bytes for char and byte, exact numbers else."""
     record = parameter.record
     if record.type_code == TYPE_INT16:
@@ -179,7 +187,7 @@ def frame_words(c3d: C3DFile) -> np.ndarray:
     words = g.frame_size // g.word_size
     if not g.float_storage:
         return c3d.codec.strided(c3d.buffer, g.start, g.frames, g.frame_size, words, "uint16").astype(np.int64)
-    values = c3d.codec.float64(c3d.buffer[g.start:g.end]).reshape(g.frames, words)
+    values = c3d.codec.float64(c3d.buffer[g.start : g.end]).reshape(g.frames, words)
     if g.point_count:
         halves = c3d.decoded_points.word4_kind == Word4Kind.HALVES
         if halves.any():
@@ -195,21 +203,25 @@ class _Diff:
         self.report = DiffReport(a.size, b.size, tolerance=tolerance)
         self.a_groups, self.a_params = _index(a)
         self.b_groups, self.b_params = _index(b)
-        self.rewritten: dict[int, str] = {}   # id(A record) -> rule that rewrote its value (or type/dims)
-        self.different: set[int] = set()      # id(A record) whose value, type or dimensions differ
+        self.rewritten: dict[int, str] = {}  # id(A record) -> rule that rewrote its value (or type/dims)
+        self.different: set[int] = set()  # id(A record) whose value, type or dimensions differ
         self.data_lost = False
 
     def differ(self, where: str, what: str, a, b) -> None:
         self.report.differences.append(Difference(where, what, _show(a), _show(b)))
 
-    def account(self, offset: int, length: int, klass: str, span: str, rule: str = "",
-                zero: Optional[bool] = None) -> None:
+    def account(
+        self, offset: int, length: int, klass: str, span: str, rule: str = "", zero: bool | None = None
+    ) -> None:
         if length <= 0:
             return
         ranges = self.report.ranges
         last = ranges[-1] if ranges else None
-        if last and (last.klass, last.span, last.rule, last.zero) == (klass, span, rule, zero) \
-                and last.offset + last.length == offset:
+        if (
+            last
+            and (last.klass, last.span, last.rule, last.zero) == (klass, span, rule, zero)
+            and last.offset + last.length == offset
+        ):
             last.length += length
         else:
             ranges.append(ByteRange(offset, length, klass, span, rule, zero))
@@ -217,11 +229,17 @@ class _Diff:
     # structure and header ------------------------------------------------------------------------
     def structure(self) -> None:
         a, b = self.a, self.b
-        for what, va, vb in (("frames", a.frame_count, b.frame_count), ("points", a.point_count, b.point_count),
-                             ("analog channels", a.analog_channels, b.analog_channels),
-                             ("samples per frame", a.samples_per_frame if a.analog_channels else 0,
-                              b.samples_per_frame if b.analog_channels else 0),
-                             ("point rate", np.float32(a.point_rate), np.float32(b.point_rate))):
+        for what, va, vb in (
+            ("frames", a.frame_count, b.frame_count),
+            ("points", a.point_count, b.point_count),
+            ("analog channels", a.analog_channels, b.analog_channels),
+            (
+                "samples per frame",
+                a.samples_per_frame if a.analog_channels else 0,
+                b.samples_per_frame if b.analog_channels else 0,
+            ),
+            ("point rate", np.float32(a.point_rate), np.float32(b.point_rate)),
+        ):
             if not (va == vb or (np.isnan(va) and np.isnan(vb))):
                 self.differ("structure", what, va, vb)
         ha, hb = a.header.values, b.header.values
@@ -230,29 +248,38 @@ class _Diff:
         else:
             times = _same_numbers(ha["event_times"], hb["event_times"], self.dec)
         for slot in range(MAX_EVENTS):
-            if not times[slot] or ha["event_labels"][slot] != hb["event_labels"][slot] or \
-                    ha["event_status"][slot] != hb["event_status"][slot]:
-                self.differ(f"header event {slot + 1}", "label, time or status",
-                            (ha["event_labels"][slot], float(ha["event_times"][slot]), int(ha["event_status"][slot])),
-                            (hb["event_labels"][slot], float(hb["event_times"][slot]), int(hb["event_status"][slot])))
+            if (
+                not times[slot]
+                or ha["event_labels"][slot] != hb["event_labels"][slot]
+                or ha["event_status"][slot] != hb["event_status"][slot]
+            ):
+                self.differ(
+                    f"header event {slot + 1}",
+                    "label, time or status",
+                    (ha["event_labels"][slot], float(ha["event_times"][slot]), int(ha["event_status"][slot])),
+                    (hb["event_labels"][slot], float(hb["event_times"][slot]), int(hb["event_status"][slot])),
+                )
         for name in ("event_label_key", "event_count"):
             if ha[name] != hb[name]:
                 self.differ(f"header {name}", "value", ha[name], hb[name])
 
-    def header_rule(self, name: str) -> Optional[str]:
-        """"header sync" when B's structural header word is what B's own model derives."""
+    def header_rule(self, name: str) -> str | None:
+        """ "header sync" when B's structural header word is what B's own model derives."""
         b, hb = self.b, self.b.header.values
         g = b.geometry
         first = self.a.header.first_frame or 1
         frames = b.frame_count
         derived = {
-            "parameter_block": b.parameter_offset // BLOCK + 1, "key": 0x50,
-            "point_count": b.point_count, "data_start": g.start // BLOCK + 1 if g else None,
+            "parameter_block": b.parameter_offset // BLOCK + 1,
+            "key": 0x50,
+            "point_count": b.point_count,
+            "data_start": g.start // BLOCK + 1 if g else None,
             "analog_per_frame": b.analog_channels * b.samples_per_frame,
             "analog_samples_per_frame": b.samples_per_frame if b.analog_channels else None,
             "first_frame": 1 if frames > 65535 and first + frames - 1 > 65535 else first,
-            "last_frame": 65535 if frames > 65535 and first + frames - 1 > 65535 else
-            (min(first + frames - 1, 65535) if frames else 0),
+            "last_frame": 65535
+            if frames > 65535 and first + frames - 1 > 65535
+            else (min(first + frames - 1, 65535) if frames else 0),
         }
         if name in derived:
             return "header sync" if derived[name] is None or hb[name] == derived[name] else None
@@ -282,8 +309,11 @@ class _Diff:
                 continue
             ra, rb = pa.record, pb.record
             self.compare_prefix(where, ra, rb)
-            if ra.type_code == rb.type_code and ra.dimensions == rb.dimensions and \
-                    _same_values(_values(pa), _values(pb), self.dec):
+            if (
+                ra.type_code == rb.type_code
+                and ra.dimensions == rb.dimensions
+                and _same_values(_values(pa), _values(pb), self.dec)
+            ):
                 continue
             rule = self.value_rule(f"{pkey[0]}:{pkey[2]}", pa, pb)
             if rule is not None:
@@ -307,12 +337,15 @@ class _Diff:
                     self.report.rewrites.append(f"{where} added ({explanation})")
 
     def compare_prefix(self, where: str, ra, rb) -> None:
-        for what, va, vb in (("name bytes", ra.name, rb.name), ("lock flag", ra.locked, rb.locked),
-                             ("description", ra.description, rb.description)):
+        for what, va, vb in (
+            ("name bytes", ra.name, rb.name),
+            ("lock flag", ra.locked, rb.locked),
+            ("description", ra.description, rb.description),
+        ):
             if va != vb:
                 self.differ(where, what, va, vb)
 
-    def value_rule(self, key: str, pa: Parameter, pb: Parameter) -> Optional[str]:
+    def value_rule(self, key: str, pa: Parameter, pb: Parameter) -> str | None:
         """The named rule that explains B's value of ``key``, or None.  Only the changes each
         rule is documented to make are accepted (see CANONICAL.md)."""
         ra, rb = pa.record, pb.record
@@ -325,12 +358,19 @@ class _Diff:
         rest_same = _same_values(_values(pa)[1:], _values(pb)[1:], self.dec)  # only the first value is derived
         a, b = self.a, self.b
         if key == "POINT:DATA_START":  # recomputed, and stored as int16 (C8)
-            ok = ra.dimensions == rb.dimensions and rb.type_code == TYPE_INT16 and b.geometry is not None \
+            ok = (
+                ra.dimensions == rb.dimensions
+                and rb.type_code == TYPE_INT16
+                and b.geometry is not None
                 and block_offset(int(first_b)) == b.geometry.start
+            )
             return "data start recomputed" if ok else None
         if key in ("POINT:USED", "ANALOG:USED", "POINT:FRAMES"):
-            derived = {"POINT:USED": a.point_count, "ANALOG:USED": a.analog_channels,
-                       "POINT:FRAMES": min(a.frame_count, 65535)}[key]
+            derived = {
+                "POINT:USED": a.point_count,
+                "ANALOG:USED": a.analog_channels,
+                "POINT:FRAMES": min(a.frame_count, 65535),
+            }[key]
             widened = ra.type_code == TYPE_BYTE and rb.type_code == TYPE_INT16 and ra.dimensions == rb.dimensions
             return "header sync" if (same_shape or widened) and rest_same and first_b == derived else None
         if key == "POINT:SCALE" and same_shape and rest_same and a.geometry and b.geometry:
@@ -346,21 +386,21 @@ class _Diff:
             return self.rotation_rule(pa, first_b)
         return None
 
-    def first(self, parameter: Parameter) -> Optional[float]:
+    def first(self, parameter: Parameter) -> float | None:
         values = parameter.ints(unsigned=True) if parameter.type_code in COUNT_TYPES else parameter.floats()
         values = values.reshape(-1)
         return float(values[0]) if values.size else None
 
-    def padding_rule(self, key: str, pa: Parameter, pb: Parameter) -> Optional[str]:
+    def padding_rule(self, key: str, pa: Parameter, pb: Parameter) -> str | None:
         if len(pa.dimensions) > 1 or len(pb.dimensions) != 1:
             return None
         va, vb = pa.floats().reshape(-1), pb.floats().reshape(-1)
         fill = 1.0 if key == "ANALOG:SCALE" else 0.0
-        if vb.size > va.size and _same_values(va, vb[:va.size], self.dec) and np.all(vb[va.size:] == fill):
+        if vb.size > va.size and _same_values(va, vb[: va.size], self.dec) and np.all(vb[va.size :] == fill):
             return "analog array padding"
         return None
 
-    def rotation_rule(self, pa: Parameter, new_block: float) -> Optional[str]:
+    def rotation_rule(self, pa: Parameter, new_block: float) -> str | None:
         """The ROTATION block moved with the tail: B's pointer lands on A's block (its bytes, or
         its reals re-encoded when the processors differ)."""
         old = self.first(pa)
@@ -370,12 +410,12 @@ class _Diff:
         start_a, start_b = block_offset(int(old)), block_offset(int(new_block))
         length = region[1]
         try:
-            expected = transcode_reals(self.a.buffer[start_a:start_a + length], self.a.codec, self.b.codec)
+            expected = transcode_reals(self.a.buffer[start_a : start_a + length], self.a.codec, self.b.codec)
         except NotRepresentable:
             return None
-        return "ROTATION block moved" if expected == self.b.buffer[start_b:start_b + length] else None
+        return "ROTATION block moved" if expected == self.b.buffer[start_b : start_b + length] else None
 
-    def addition_rule(self, pkey, pb: Parameter) -> Optional[str]:
+    def addition_rule(self, pkey, pb: Parameter) -> str | None:
         if pkey[0] == SALVAGE_GROUP:
             return "salvaged unparsed bytes"
         if pb.record.description == b"added by c3dfix":
@@ -388,9 +428,14 @@ class _Diff:
     def data(self) -> None:
         a, b = self.a, self.b
         ga, gb = a.geometry, b.geometry
-        if ga is None or gb is None or a.frame_count != b.frame_count or a.point_count != b.point_count or \
-                a.analog_channels != b.analog_channels or ga.point_words + ga.analog_words != \
-                gb.point_words + gb.analog_words:
+        if (
+            ga is None
+            or gb is None
+            or a.frame_count != b.frame_count
+            or a.point_count != b.point_count
+            or a.analog_channels != b.analog_channels
+            or ga.point_words + ga.analog_words != gb.point_words + gb.analog_words
+        ):
             self.data_lost = ga is not None and ga.frames > 0
             return  # reported as a structural difference
         if ga.float_storage == gb.float_storage:
@@ -404,8 +449,8 @@ class _Diff:
         if a.processor is b.processor and ga.frame_size == gb.frame_size:
             # the same format: the stored bits themselves (NaN payloads, DEC dirty zeros) must match
             shape = (ga.frames, ga.frame_size // ga.word_size, ga.word_size)
-            stored_a = np.frombuffer(a.buffer[ga.start:ga.end], np.uint8).reshape(shape)
-            stored_b = np.frombuffer(b.buffer[gb.start:gb.end], np.uint8).reshape(shape)
+            stored_a = np.frombuffer(a.buffer[ga.start : ga.end], np.uint8).reshape(shape)
+            stored_b = np.frombuffer(b.buffer[gb.start : gb.end], np.uint8).reshape(shape)
             if np.array_equal(stored_a, stored_b):
                 return
             bad = (stored_a != stored_b).any(axis=2)
@@ -416,8 +461,12 @@ class _Diff:
         if bad.any():
             self.data_lost = True
             for frame, word in np.argwhere(bad)[:MAX_LISTED]:
-                self.differ(self.word_name(ga, int(frame), int(word)), "stored value",
-                            words_a[frame, word].item(), words_b[frame, word].item())
+                self.differ(
+                    self.word_name(ga, int(frame), int(word)),
+                    "stored value",
+                    words_a[frame, word].item(),
+                    words_b[frame, word].item(),
+                )
             if bad.sum() > MAX_LISTED:
                 self.differ("frames", "stored values", f"{int(bad.sum())} words differ", "")
 
@@ -434,17 +483,24 @@ class _Diff:
         a, b = self.a, self.b
         valid_a, valid_b = a.points[..., 3] >= 0, b.points[..., 3] >= 0
         compared = valid_a & valid_b
-        self.compare_values(np.where(compared[..., None], a.points[..., :3], 0),
-                            np.where(compared[..., None], b.points[..., :3], 0), "points", ("x", "y", "z"))
+        self.compare_values(
+            np.where(compared[..., None], a.points[..., :3], 0),
+            np.where(compared[..., None], b.points[..., :3], 0),
+            "points",
+            ("x", "y", "z"),
+        )
         residual_a = np.where(valid_a, a.decoded_points.word4.astype(np.int32) & 0xFF, -1)
         residual_b = np.where(valid_b, b.decoded_points.word4.astype(np.int32) & 0xFF, -1)
-        for name, va, vb in (("residual byte (-1 = invalid)", residual_a, residual_b),
-                             ("camera mask", a.camera_masks, b.camera_masks)):
+        for name, va, vb in (
+            ("residual byte (-1 = invalid)", residual_a, residual_b),
+            ("camera mask", a.camera_masks, b.camera_masks),
+        ):
             if not np.array_equal(va, vb):
                 self.data_lost = True
                 frame, point = np.argwhere(va != vb)[0]
-                self.differ(f"{name}[frame {frame}, point {point}]", "value", int(va[frame, point]),
-                            int(vb[frame, point]))
+                self.differ(
+                    f"{name}[frame {frame}, point {point}]", "value", int(va[frame, point]), int(vb[frame, point])
+                )
         self.compare_values(a.analog, b.analog, "analog", None)
 
     def compare_values(self, va: np.ndarray, vb: np.ndarray, name: str, axes) -> None:
@@ -454,8 +510,11 @@ class _Diff:
             return
         self.data_lost = True
         for index in np.argwhere(bad)[:MAX_LISTED]:
-            where = (f"{name}[frame {index[0]}, point {index[1]}, {axes[index[2]]}]" if axes
-                     else f"{name}[sample {index[0]}, channel {index[1]}]")
+            where = (
+                f"{name}[frame {index[0]}, point {index[1]}, {axes[index[2]]}]"
+                if axes
+                else f"{name}[sample {index[0]}, channel {index[1]}]"
+            )
             self.differ(where, "value", float(va[tuple(index)]), float(vb[tuple(index)]))
         if bad.sum() > MAX_LISTED:
             self.differ(name, "values", f"{int(bad.sum())} differ", "")
@@ -473,12 +532,17 @@ class _Diff:
             if span.kind == SpanKind.HEADER:
                 self.account_header()
             elif span.kind == SpanKind.PARAMETER_HEADER:
-                same = span.raw == self.b.buffer[self.b.parameter_offset:self.b.parameter_offset + 4]
-                self.account(span.offset, span.length, KEPT if same else REWRITTEN, label,
-                             "" if same else "parameter header recomputed")
+                same = span.raw == self.b.buffer[self.b.parameter_offset : self.b.parameter_offset + 4]
+                self.account(
+                    span.offset,
+                    span.length,
+                    KEPT if same else REWRITTEN,
+                    label,
+                    "" if same else "parameter header recomputed",
+                )
             elif isinstance(span, (GroupRecord, ParameterRecord)):
                 self.account_record(span, counterpart.get(id(span)), label)
-            elif span.kind == SpanKind.GAP and span.raw == self.b.buffer[span.offset:span.end]:
+            elif span.kind == SpanKind.GAP and span.raw == self.b.buffer[span.offset : span.end]:
                 self.account(span.offset, span.length, KEPT, label)  # the same bytes at the same place
             elif span.kind == SpanKind.GAP and span.reason == GapReason.UNPARSED:
                 self.account(span.offset, span.length, KEPT if span.to_bytes() in salvaged else LOST, label)
@@ -499,19 +563,21 @@ class _Diff:
         if ra is None or rb is None or ra[1] != rb[1] or not span.offset <= ra[0] < ra[0] + ra[1] <= span.end:
             return LOST
         try:
-            converted = transcode_reals(self.a.buffer[ra[0]:ra[0] + ra[1]], self.a.codec, self.b.codec)
+            converted = transcode_reals(self.a.buffer[ra[0] : ra[0] + ra[1]], self.a.codec, self.b.codec)
         except NotRepresentable:
             return LOST
         before, after = ra[0] - span.offset, span.end - (ra[0] + ra[1])
-        same_around = self.a.buffer[span.offset:ra[0]] == self.b.buffer[rb[0] - before:rb[0]] and \
-            self.a.buffer[ra[0] + ra[1]:span.end] == self.b.buffer[rb[0] + rb[1]:rb[0] + rb[1] + after]
-        return REENCODED if same_around and converted == self.b.buffer[rb[0]:rb[0] + rb[1]] else LOST
+        same_around = (
+            self.a.buffer[span.offset : ra[0]] == self.b.buffer[rb[0] - before : rb[0]]
+            and self.a.buffer[ra[0] + ra[1] : span.end] == self.b.buffer[rb[0] + rb[1] : rb[0] + rb[1] + after]
+        )
+        return REENCODED if same_around and converted == self.b.buffer[rb[0] : rb[0] + rb[1]] else LOST
 
     def data_class(self) -> str:
         if self.data_lost:
             return LOST
         ga, gb = self.a.geometry, self.b.geometry
-        if gb is not None and self.a.buffer[ga.start:ga.end] == self.b.buffer[gb.start:gb.end]:
+        if gb is not None and self.a.buffer[ga.start : ga.end] == self.b.buffer[gb.start : gb.end]:
             return KEPT
         return REENCODED
 
@@ -520,7 +586,7 @@ class _Diff:
         event_difference = any(d.where.startswith("header event") for d in self.report.differences)
         for spec in FIELDS:
             label = f"header {spec.name}"
-            if a.raw[spec.offset:spec.offset + spec.size] == b.raw[spec.offset:spec.offset + spec.size]:
+            if a.raw[spec.offset : spec.offset + spec.size] == b.raw[spec.offset : spec.offset + spec.size]:
                 self.account(spec.offset, spec.size, KEPT, label)
             elif spec.name in EVENT_AREA:
                 self.account(spec.offset, spec.size, LOST if event_difference else REENCODED, label)
@@ -542,11 +608,18 @@ class _Diff:
         name_end = record.next_field_offset
         same_prefix = record.name_length == rb.name_length and record.name == rb.name
         self.account(record.offset, 1, KEPT if same_prefix else LOST, label)
-        self.account(record.offset + 1, 1, KEPT if record.group_id == rb.group_id else REWRITTEN, label,
-                     "" if record.group_id == rb.group_id else "ID renumbering")
+        self.account(
+            record.offset + 1,
+            1,
+            KEPT if record.group_id == rb.group_id else REWRITTEN,
+            label,
+            "" if record.group_id == rb.group_id else "ID renumbering",
+        )
         self.account(record.offset + 2, name_end - record.offset - 2, KEPT if record.name == rb.name else LOST, label)
-        same_next = record.raw[name_end - record.offset:name_end - record.offset + 2] == \
-            rb.raw[rb.next_field_offset - rb.offset:rb.next_field_offset - rb.offset + 2]
+        same_next = (
+            record.raw[name_end - record.offset : name_end - record.offset + 2]
+            == rb.raw[rb.next_field_offset - rb.offset : rb.next_field_offset - rb.offset + 2]
+        )
         self.account(name_end, 2, KEPT if same_next else REWRITTEN, label, "" if same_next else "pointer recomputation")
         body = name_end + 2
         if isinstance(record, ParameterRecord):
@@ -578,10 +651,10 @@ def _same_header_value(a, b, dec: bool) -> bool:
     return va.shape == vb.shape and bool(_same_numbers(va, vb, dec).all())
 
 
-def _load(source: Union[Source, C3DFile]) -> C3DFile:
+def _load(source: Source | C3DFile) -> C3DFile:
     return source if isinstance(source, C3DFile) else read(source)
 
 
-def diff(a: Union[Source, C3DFile], b: Union[Source, C3DFile], tolerance: float = 0.0) -> DiffReport:
+def diff(a: Source | C3DFile, b: Source | C3DFile, tolerance: float = 0.0) -> DiffReport:
     """Compare A (the original) with B (a rewrite of it); see the module docstring."""
     return _Diff(_load(a), _load(b), tolerance).run()

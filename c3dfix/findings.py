@@ -6,25 +6,57 @@ can test, count and compare between runs (the corpus runner keys regressions on 
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass
+from enum import Enum
 
 
-class Severity:
+class Severity(str, Enum):
+    """How much a finding matters; ordered, so ``severity >= Severity.WARNING`` reads as it says."""
+
     INFO = "info"
     WARNING = "warning"
     ERROR = "error"
 
-    ORDER = {INFO: 0, WARNING: 1, ERROR: 2}
+    def __str__(self) -> str:
+        return self.value
+
+    __format__ = str.__format__  # f"{severity:7}" pads the word, as in every report line
+
+    @property
+    def rank(self) -> int:
+        return _RANK[self]
+
+    # ordered by rank, not alphabetically as the str base class would (max() of findings too)
+    def __ge__(self, other: str) -> bool:  # type: ignore[override]
+        return self.rank >= Severity(other).rank
+
+    def __gt__(self, other: str) -> bool:  # type: ignore[override]
+        return self.rank > Severity(other).rank
+
+    def __le__(self, other: str) -> bool:  # type: ignore[override]
+        return not self > other
+
+    def __lt__(self, other: str) -> bool:  # type: ignore[override]
+        return not self >= other
+
+
+_RANK = {Severity.INFO: 0, Severity.WARNING: 1, Severity.ERROR: 2}
+
+
+def needs_attention(findings: Iterable[Finding]) -> bool:
+    """Any finding of severity warning or worse: the file is not clean."""
+    return any(finding.severity >= Severity.WARNING for finding in findings)
 
 
 @dataclass(frozen=True)
 class Finding:
-    code: str        # stable identifier, e.g. "DESCRIPTION_LENGTH_MISSING"
-    severity: str    # Severity.INFO / WARNING / ERROR
-    offset: int      # absolute byte offset of the evidence
-    message: str     # one line, for people
-    action: str = "" # what the reader did about it
-    span: str = ""   # description of the span the offset belongs to
+    code: str  # stable identifier, e.g. "DESCRIPTION_LENGTH_MISSING"
+    severity: Severity
+    offset: int  # absolute byte offset of the evidence
+    message: str  # one line, for people
+    action: str = ""  # what the reader did about it
+    span: str = ""  # description of the span the offset belongs to
 
     def to_dict(self) -> dict:
         return asdict(self)

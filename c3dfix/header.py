@@ -55,7 +55,7 @@ FIELDS: tuple[FieldSpec, ...] = (
 
 
 def _decode(spec: FieldSpec, raw: memoryview, codec: Codec) -> Any:
-    chunk = raw[spec.offset:spec.offset + spec.size]
+    chunk = raw[spec.offset : spec.offset + spec.size]
     if spec.kind == "u8":
         return chunk[0]
     if spec.kind == "u16":
@@ -69,7 +69,7 @@ def _decode(spec: FieldSpec, raw: memoryview, codec: Codec) -> Any:
     if spec.kind == "u8[18]":
         return np.frombuffer(chunk, dtype=np.uint8).copy()
     if spec.kind == "char[18][4]":
-        return [bytes(chunk[i:i + 4]) for i in range(0, 72, 4)]
+        return [bytes(chunk[i : i + 4]) for i in range(0, 72, 4)]
     return bytes(chunk)
 
 
@@ -95,7 +95,7 @@ class Header:
     values: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
-    def decompile(cls, raw: memoryview, codec: Codec) -> "Header":
+    def decompile(cls, raw: memoryview, codec: Codec) -> Header:
         return cls(raw, {spec.name: _decode(spec, raw, codec) for spec in FIELDS})
 
     def compile(self, codec: Codec, **changes: Any) -> bytes:
@@ -118,5 +118,7 @@ class Header:
     def events(self) -> list[tuple[bytes, float, int]]:
         """(label bytes, time in seconds, status byte) of the used event slots."""
         count = max(0, min(self.values["event_count"], MAX_EVENTS))
-        return [(self.values["event_labels"][i], float(self.values["event_times"][i]),
-                 int(self.values["event_status"][i])) for i in range(count)]
+        return [
+            (self.values["event_labels"][i], float(self.values["event_times"][i]), int(self.values["event_status"][i]))
+            for i in range(count)
+        ]

@@ -8,8 +8,8 @@ what is not understood is kept opaque, never dropped).
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Sequence
 
 
 class SpanKind:
@@ -27,12 +27,12 @@ class SpanKind:
 class GapReason:
     """Why bytes that belong to no record or frame are there."""
 
-    BEFORE_PARAMETERS = "before_parameters"   # blocks between the header and the parameter section
-    SLACK = "slack"                           # between a record's end and where its pointer lands
-    TERMINATOR = "terminator"                 # the zero name-length byte (and what follows it) ending the chain
-    UNPARSED = "unparsed"                     # bytes after a chain that could not be followed
-    SPARE = "spare"                           # blocks between the parameter section and the data
-    PADDING = "padding"                       # fill after the last frame (up to a block boundary, or one zero block)
+    BEFORE_PARAMETERS = "before_parameters"  # blocks between the header and the parameter section
+    SLACK = "slack"  # between a record's end and where its pointer lands
+    TERMINATOR = "terminator"  # the zero name-length byte (and what follows it) ending the chain
+    UNPARSED = "unparsed"  # bytes after a chain that could not be followed
+    SPARE = "spare"  # blocks between the parameter section and the data
+    PADDING = "padding"  # fill after the last frame (up to a block boundary, or one zero block)
 
 
 class SpanLike:

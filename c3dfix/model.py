@@ -13,17 +13,15 @@ import dataclasses
 import hashlib
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Optional
 
 import numpy as np
 
+from .calibration import overflow_family
 from .chain import ChainResult
 from .codecs import Codec, Processor
-from .datasection import (AnalogCalibration, DataGeometry, PointData, decode_analog_raw, decode_points,
-                          scale_analog)
+from .datasection import AnalogCalibration, DataGeometry, PointData, decode_analog_raw, decode_points, scale_analog
 from .errors import StrictModeError
 from .findings import Finding, Severity
-from .calibration import overflow_family
 from .header import Header
 from .layout import SpanLike, join
 from .parameters import Group, GroupTable, Parameter
@@ -49,16 +47,18 @@ class C3DFile:
     chain: ChainResult
     groups: GroupTable
     parameters: list[Parameter]
-    geometry: Optional[DataGeometry]
+    geometry: DataGeometry | None
     calibration: AnalogCalibration
     spans: list[SpanLike]
     structural_findings: list[Finding] = field(default_factory=list)
-    source: Optional[str] = None
+    source: str | None = None
 
     def __repr__(self) -> str:
         name = self.source or f"<{self.size} bytes>"
-        return (f"<C3DFile {name} {self.processor.label} {self.frame_count} frames, "
-                f"{self.point_count} points, {self.analog_channels} analog channels>")
+        return (
+            f"<C3DFile {name} {self.processor.label} {self.frame_count} frames, "
+            f"{self.point_count} points, {self.analog_channels} analog channels>"
+        )
 
     @property
     def size(self) -> int:
@@ -72,7 +72,7 @@ class C3DFile:
             raise KeyError(f"{key!r}: use GROUP:PARAMETER")
         return self.groups[group][name]
 
-    def get(self, key: str) -> Optional[Parameter]:
+    def get(self, key: str) -> Parameter | None:
         try:
             return self[key]
         except KeyError:
@@ -99,7 +99,7 @@ class C3DFile:
     def samples_per_frame(self) -> int:
         return self.geometry.samples_per_frame if self.geometry else 0
 
-    def first_value(self, key: str) -> Optional[float]:
+    def first_value(self, key: str) -> float | None:
         """The first value of a numeric parameter, or None when it is missing, text or empty."""
         parameter = self.get(key)
         if parameter is None or parameter.is_char:
@@ -108,7 +108,7 @@ class C3DFile:
         return float(values[0]) if values.size else None
 
     @property
-    def rotation_region(self) -> Optional[tuple[int, int]]:
+    def rotation_region(self) -> tuple[int, int] | None:
         """(offset, length) of the ROTATION extension block (spec §5.9: per frame, RATIO
         sub-frames of USED 4x4 transforms plus a reliability value, all reals), if the file has
         one that lies inside it."""
@@ -117,7 +117,7 @@ class C3DFile:
             return None
         ratio = self.first_value("ROTATION:RATIO") or 1
         start, length = (int(block) - 1) * 512, int(self.frame_count * ratio * used * 17 * 4)
-        return (start, length) if 0 < length and start + length <= self.size else None
+        return (start, length) if length > 0 and start + length <= self.size else None
 
     @property
     def point_rate(self) -> float:
@@ -146,7 +146,7 @@ class C3DFile:
     def raise_for_findings(self) -> None:
         """Raise StrictModeError for the first finding of severity warning or worse."""
         for finding in self.findings:
-            if Severity.ORDER[finding.severity] >= Severity.ORDER[Severity.WARNING]:
+            if finding.severity >= Severity.WARNING:
                 raise StrictModeError(finding)
 
     @cached_property
@@ -156,8 +156,16 @@ class C3DFile:
     def _geometry_or_empty(self) -> DataGeometry:
         if self.geometry is not None:
             return self.geometry
-        return DataGeometry(start=0, point_count=0, analog_channels=0, samples_per_frame=0, float_storage=False,
-                            scale=1.0, declared_frames=0, file_size=self.size)
+        return DataGeometry(
+            start=0,
+            point_count=0,
+            analog_channels=0,
+            samples_per_frame=0,
+            float_storage=False,
+            scale=1.0,
+            declared_frames=0,
+            file_size=self.size,
+        )
 
     @property
     def points(self) -> np.ndarray:
@@ -181,8 +189,12 @@ class C3DFile:
 
     # labels -------------------------------------------------------------------
     def _labels(self, group: str, count: int) -> list[str]:
-        labels = [s for parameter in overflow_family(self.groups, group, "LABELS") if parameter.is_char
-                  for s in parameter.strings()]
+        labels = [
+            s
+            for parameter in overflow_family(self.groups, group, "LABELS")
+            if parameter.is_char
+            for s in parameter.strings()
+        ]
         return labels[:count] + [f"{group[0]}{i + 1:03d}" for i in range(len(labels), count)]
 
     @property
@@ -200,11 +212,17 @@ class C3DFile:
         return digest_arrays(self.points, self.camera_masks, self.analog_raw, self.analog)
 
     # writing ------------------------------------------------------------------
-    def to_bytes(self, canonical: bool = False, processor: Optional[Processor] = Processor.INTEL,
-                 ids: str = "sequential", storage: Optional[str] = None) -> bytes:
+    def to_bytes(
+        self,
+        canonical: bool = False,
+        processor: Processor | None = Processor.INTEL,
+        ids: str = "sequential",
+        storage: str | None = None,
+    ) -> bytes:
         """The file as spans re-emitted in order: byte-identical to the input.  With
         ``canonical=True``, the canonical form instead (:func:`c3dfix.canonical.canonical`)."""
         if not canonical:
             return join(self.spans)
         from .canonical import canonical as canonical_form  # the writer builds on this module
+
         return canonical_form(self, processor, ids, storage).data

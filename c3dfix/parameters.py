@@ -16,17 +16,17 @@ kept and the lookup rule is explicit:
 from __future__ import annotations
 
 import weakref
-from typing import Generic, Iterator, Optional, TypeVar, Union
+from collections.abc import Iterator
+from typing import Generic, TypeVar
 
 import numpy as np
 
 from .codecs import Codec
 from .errors import ParameterTypeError
-from .records import (TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, TYPE_NAMES, GroupRecord,
-                      ParameterRecord)
+from .records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, TYPE_NAMES, GroupRecord, ParameterRecord
 
 
-def name_key(name: Union[str, bytes]) -> str:
+def name_key(name: str | bytes) -> str:
     """The lookup key of a name: ASCII upper-case, trailing blanks and NULs dropped."""
     if isinstance(name, bytes):
         name = name.decode("latin-1")
@@ -47,16 +47,16 @@ class Parameter:
     def __init__(self, record: ParameterRecord, codec: Codec):
         self.record = record
         self.codec = codec
-        self._group: Optional[weakref.ref] = None
+        self._group: weakref.ref | None = None
 
     @property
-    def group(self) -> Optional["Group"]:
+    def group(self) -> Group | None:
         """The group the parameter belongs to.  Held weakly: groups hold their parameters, and
         a cycle would keep a memory-mapped file open until the garbage collector runs."""
         return self._group() if self._group is not None else None
 
     @group.setter
-    def group(self, group: "Group") -> None:
+    def group(self, group: Group) -> None:
         self._group = weakref.ref(group)
 
     def __repr__(self) -> str:
@@ -109,7 +109,7 @@ class Parameter:
         return flat.reshape(self.dimensions, order="F") if self.dimensions else flat.reshape(())
 
     @property
-    def value(self) -> Union[np.ndarray, str, list[str]]:
+    def value(self) -> np.ndarray | str | list[str]:
         """Numbers as an array shaped by the stored dimensions (FORTRAN order, seed note 4);
         characters as one string (0 or 1 dimension) or a flat list of strings (the first
         dimension is the string length)."""
@@ -127,7 +127,7 @@ class Parameter:
             return [data]
         width = self.dimensions[0]
         count = int(np.prod(self.dimensions[1:]))
-        return [data[i * width:(i + 1) * width] for i in range(count)]
+        return [data[i * width : (i + 1) * width] for i in range(count)]
 
     def strings(self) -> list[str]:
         """Strings decoded for display, trailing spaces and NULs removed."""
@@ -167,7 +167,7 @@ class Parameter:
 class Group:
     """A group record (or, for parameters whose group record is missing, a synthetic one)."""
 
-    def __init__(self, record: Optional[GroupRecord], group_id: int, codec: Codec):
+    def __init__(self, record: GroupRecord | None, group_id: int, codec: Codec):
         self.record = record
         self.id = group_id
         self.codec = codec
@@ -198,7 +198,7 @@ class Group:
     def __getitem__(self, name: str) -> Parameter:
         return self.params[name]
 
-    def get(self, name: str) -> Optional[Parameter]:
+    def get(self, name: str) -> Parameter | None:
         return self.params.get(name)
 
 
@@ -210,7 +210,7 @@ class _NamedTable(Generic[T]):
 
     def __init__(self) -> None:
         self._items: list[T] = []
-        self._index: Optional[tuple[dict[str, list[T]], dict[str, list[T]]]] = None
+        self._index: tuple[dict[str, list[T]], dict[str, list[T]]] | None = None
 
     def append(self, item: T) -> None:
         self._items.append(item)
@@ -251,7 +251,7 @@ class ParameterTable(_NamedTable[Parameter]):
             raise KeyError(name)
         return found[-1]
 
-    def get(self, name: str) -> Optional[Parameter]:
+    def get(self, name: str) -> Parameter | None:
         found = self.all(name)
         return found[-1] if found else None
 
@@ -268,8 +268,8 @@ class GroupTable(_NamedTable[Group]):
             merged.params.append(parameter)
         return merged
 
-    def get(self, name: str) -> Optional[Group]:
-        return self[name] if name in self else None
+    def get(self, name: str) -> Group | None:
+        return self[name] if name in self else None  # noqa: SIM401 (get is this method)
 
 
 def build_groups(records: list, codec: Codec) -> tuple[GroupTable, list[Parameter]]:

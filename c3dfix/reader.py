@@ -12,7 +12,7 @@ from __future__ import annotations
 import io
 import mmap
 import os
-from typing import BinaryIO, Optional, Union
+from typing import BinaryIO
 
 from .calibration import calibration
 from .chain import ChainEnd
@@ -34,12 +34,12 @@ from .rules.processor import detect_processor
 from .rules.structure import resolve_structure
 from .rules.values import check_values
 
-Source = Union[str, os.PathLike, bytes, bytearray, memoryview, BinaryIO]
+Source = str | os.PathLike | bytes | bytearray | memoryview | BinaryIO
 
 PARAMETER_HEADER_SIZE = 4
 
 
-def _load(source: Source) -> tuple[memoryview, Optional[str]]:
+def _load(source: Source) -> tuple[memoryview, str | None]:
     """A zero-copy view of the input: a read-only memory map of a path (pages are read only
     when decoding touches them), the caller's bytes, or one read of a file object."""
     if isinstance(source, (bytes, bytearray, memoryview)):
@@ -95,9 +95,21 @@ def read(source: Source, strict: bool = False) -> C3DFile:
     check_values(ctx, groups, geometry.analog_channels if geometry else 0)
 
     spans = _tile(buf, parameter_offset, chain, geometry)
-    c3d = C3DFile(buffer=buf, processor=ctx.processor, codec=ctx.codec, header=ctx.header,
-                  parameter_offset=parameter_offset, chain=chain, groups=groups, parameters=parameters,
-                  geometry=geometry, calibration=analog, spans=spans, structural_findings=ctx.findings, source=name)
+    c3d = C3DFile(
+        buffer=buf,
+        processor=ctx.processor,
+        codec=ctx.codec,
+        header=ctx.header,
+        parameter_offset=parameter_offset,
+        chain=chain,
+        groups=groups,
+        parameters=parameters,
+        geometry=geometry,
+        calibration=analog,
+        spans=spans,
+        structural_findings=ctx.findings,
+        source=name,
+    )
     if strict:
         c3d.raise_for_findings()
     return c3d
@@ -108,32 +120,43 @@ def _parameters_end(buf: memoryview, parameter_offset: int, chain) -> int:
     return max(chain.end, parameter_offset + buf[parameter_offset + 2] * BLOCK)
 
 
-def _tile(buf: memoryview, parameter_offset: int, chain, geometry: Optional[DataGeometry]) -> list[SpanLike]:
+def _tile(buf: memoryview, parameter_offset: int, chain, geometry: DataGeometry | None) -> list[SpanLike]:
     """Cut the whole buffer into spans, in file order, leaving no byte out."""
     size = len(buf)
     spans: list[SpanLike] = [Span(SpanKind.HEADER, 0, buf[:HEADER_SIZE])]
     if parameter_offset > HEADER_SIZE:
         spans.append(gap(buf, HEADER_SIZE, parameter_offset, GapReason.BEFORE_PARAMETERS))
-    spans.append(Span(SpanKind.PARAMETER_HEADER, parameter_offset,
-                      buf[parameter_offset:parameter_offset + PARAMETER_HEADER_SIZE]))
+    spans.append(
+        Span(
+            SpanKind.PARAMETER_HEADER,
+            parameter_offset,
+            buf[parameter_offset : parameter_offset + PARAMETER_HEADER_SIZE],
+        )
+    )
     spans.extend(chain.spans())
 
     section_end = geometry.start if geometry else size
     declared_end = min(parameter_offset + buf[parameter_offset + 2] * BLOCK, section_end)
-    after_chain = {ChainEnd.TERMINATOR: GapReason.TERMINATOR, ChainEnd.ZERO_ID: GapReason.TERMINATOR,
-                   ChainEnd.BROKEN: GapReason.UNPARSED, ChainEnd.UNPARSEABLE: GapReason.UNPARSED}.get(
-        chain.ended_by, GapReason.PADDING)
+    after_chain = {
+        ChainEnd.TERMINATOR: GapReason.TERMINATOR,
+        ChainEnd.ZERO_ID: GapReason.TERMINATOR,
+        ChainEnd.BROKEN: GapReason.UNPARSED,
+        ChainEnd.UNPARSEABLE: GapReason.UNPARSED,
+    }.get(chain.ended_by, GapReason.PADDING)
     if after_chain == GapReason.UNPARSED:
         declared_end = section_end
     _add_gap(spans, buf, chain.end, max(declared_end, chain.end), after_chain)
     if geometry is None:
         if size > max(declared_end, chain.end):  # nothing says what these bytes are: keep them as data
-            spans.append(Span(SpanKind.TAIL, max(declared_end, chain.end), buf[max(declared_end, chain.end):],
-                              "no_data_section"))
+            spans.append(
+                Span(
+                    SpanKind.TAIL, max(declared_end, chain.end), buf[max(declared_end, chain.end) :], "no_data_section"
+                )
+            )
         return spans
     _add_gap(spans, buf, max(declared_end, chain.end), section_end, GapReason.SPARE)
     if geometry.end > geometry.start:
-        spans.append(Span(SpanKind.DATA, geometry.start, buf[geometry.start:geometry.end]))
+        spans.append(Span(SpanKind.DATA, geometry.start, buf[geometry.start : geometry.end]))
     _tile_after_data(spans, buf, geometry)
     return spans
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from math import prod
-from typing import ClassVar, Optional
+from typing import ClassVar
 
 from .codecs import Codec
 from .layout import SpanKind, SpanLike
@@ -40,11 +40,11 @@ def _uint8(value: int) -> int:
 
 @dataclass(frozen=True, eq=False)
 class _Prefix:
-    name_length: int       # signed: negative means locked
-    group_id: int          # signed: negative for groups, positive for parameters
+    name_length: int  # signed: negative means locked
+    group_id: int  # signed: negative for groups, positive for parameters
     name: bytes
     next_field_offset: int  # absolute offset of the 16-bit next-offset field
-    next_offset: int       # unsigned distance from the field itself to the next record; 0 = last
+    next_offset: int  # unsigned distance from the field itself to the next record; 0 = last
 
 
 def decompile_prefix(buf: memoryview, pos: int, bound: int, codec: Codec) -> _Prefix:
@@ -56,11 +56,12 @@ def decompile_prefix(buf: memoryview, pos: int, bound: int, codec: Codec) -> _Pr
     field = pos + 2 + abs(name_length)
     if field + 2 > bound:
         raise RecordError("name runs past the end of the section", pos)
-    return _Prefix(name_length, group_id, bytes(buf[pos + 2:field]), field, codec.uint16_at(buf, field))
+    return _Prefix(name_length, group_id, bytes(buf[pos + 2 : field]), field, codec.uint16_at(buf, field))
 
 
-def _finish_record(cls, buf: memoryview, pos: int, bound: int, prefix: _Prefix, body: int,
-                   description_end: Optional[int], **fields):
+def _finish_record(
+    cls, buf: memoryview, pos: int, bound: int, prefix: _Prefix, body: int, description_end: int | None, **fields
+):
     """Read the description that ends every record and build the record of type ``cls``."""
     if description_end is None:
         if body + 1 > bound:
@@ -69,15 +70,24 @@ def _finish_record(cls, buf: memoryview, pos: int, bound: int, prefix: _Prefix, 
         end = body + 1 + length
         if end > bound:
             raise RecordError("description runs past the end of the section", body)
-        description, description_length = bytes(buf[body + 1:end]), length
+        description, description_length = bytes(buf[body + 1 : end]), length
     else:
         if not body <= description_end <= bound:
             raise RecordError("description end outside the record", body)
         end = description_end
         description, description_length = bytes(buf[body:end]), None
-    return cls(offset=pos, raw=buf[pos:end], name_length=prefix.name_length, group_id=prefix.group_id,
-               name=prefix.name, next_field_offset=prefix.next_field_offset, next_offset=prefix.next_offset,
-               description_length=description_length, description=description, **fields)
+    return cls(
+        offset=pos,
+        raw=buf[pos:end],
+        name_length=prefix.name_length,
+        group_id=prefix.group_id,
+        name=prefix.name,
+        next_field_offset=prefix.next_field_offset,
+        next_offset=prefix.next_offset,
+        description_length=description_length,
+        description=description,
+        **fields,
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,12 +96,12 @@ class Record(SpanLike):
 
     offset: int
     raw: memoryview
-    name_length: int         # signed: negative means locked
-    group_id: int            # signed: negative for groups, positive for parameters
+    name_length: int  # signed: negative means locked
+    group_id: int  # signed: negative for groups, positive for parameters
     name: bytes
-    next_field_offset: int   # absolute offset of the 16-bit next-offset field
-    next_offset: int         # unsigned; 0 = last record
-    description_length: Optional[int]  # None when the record was written without the byte (P-09)
+    next_field_offset: int  # absolute offset of the 16-bit next-offset field
+    next_offset: int  # unsigned; 0 = last record
+    description_length: int | None  # None when the record was written without the byte (P-09)
     description: bytes
 
     @property
@@ -99,7 +109,7 @@ class Record(SpanLike):
         return self.name_length < 0
 
     @property
-    def next_target(self) -> Optional[int]:
+    def next_target(self) -> int | None:
         """Absolute offset the next-offset points to, None for the last record (next = 0)."""
         return None if self.next_offset == 0 else self.next_field_offset + self.next_offset
 
@@ -116,7 +126,7 @@ class Record(SpanLike):
     def _compile_description(self) -> bytes:
         return bytes([len(self.description)]) + self.description
 
-    def compile(self, codec: Codec, next_offset: Optional[int] = None) -> bytes:
+    def compile(self, codec: Codec, next_offset: int | None = None) -> bytes:
         """The record's bytes rebuilt from its fields in ``codec``'s format.
 
         ``next_offset`` defaults to the record's natural length after its name, so that
@@ -138,8 +148,9 @@ class GroupRecord(Record):
         return -self.group_id
 
     @classmethod
-    def decompile(cls, buf: memoryview, pos: int, bound: int, codec: Codec,
-                  description_end: Optional[int] = None) -> "GroupRecord":
+    def decompile(
+        cls, buf: memoryview, pos: int, bound: int, codec: Codec, description_end: int | None = None
+    ) -> GroupRecord:
         """Decompile a group record at ``pos``; with ``description_end`` the description is
         taken as the bytes up to that offset, without a length byte (quirk P-09)."""
         prefix = decompile_prefix(buf, pos, bound, codec)
@@ -151,7 +162,7 @@ class GroupRecord(Record):
     def compiled_length(self) -> int:
         return 2 + len(self.name) + 2 + 1 + len(self.description)
 
-    def compile(self, codec: Codec, next_offset: Optional[int] = None) -> bytes:
+    def compile(self, codec: Codec, next_offset: int | None = None) -> bytes:
         if next_offset is None:
             next_offset = self.compiled_length() - 2 - len(self.name)
         return self._compile_prefix(codec, next_offset) + self._compile_description()
@@ -174,8 +185,9 @@ class ParameterRecord(Record):
         return prod(self.dimensions)
 
     @classmethod
-    def decompile(cls, buf: memoryview, pos: int, bound: int, codec: Codec,
-                  description_end: Optional[int] = None) -> "ParameterRecord":
+    def decompile(
+        cls, buf: memoryview, pos: int, bound: int, codec: Codec, description_end: int | None = None
+    ) -> ParameterRecord:
         prefix = decompile_prefix(buf, pos, bound, codec)
         if prefix.group_id < 0:
             raise RecordError("not a parameter record", pos)
@@ -190,19 +202,29 @@ class ParameterRecord(Record):
         at += 2
         if at + ndim > bound:
             raise RecordError("dimensions past the end of the section", at)
-        dimensions = tuple(buf[at:at + ndim])
+        dimensions = tuple(buf[at : at + ndim])
         at += ndim
         data_end = at + abs(type_code) * prod(dimensions)
         if data_end > bound:
             raise RecordError("parameter data runs past the end of the section", at)
-        return _finish_record(cls, buf, pos, bound, prefix, data_end, description_end,
-                              type_code=type_code, dimensions=dimensions, data_offset=at,
-                              data=buf[at:data_end])
+        return _finish_record(
+            cls,
+            buf,
+            pos,
+            bound,
+            prefix,
+            data_end,
+            description_end,
+            type_code=type_code,
+            dimensions=dimensions,
+            data_offset=at,
+            data=buf[at:data_end],
+        )
 
     def compiled_length(self) -> int:
         return 2 + len(self.name) + 2 + 2 + len(self.dimensions) + len(self.data) + 1 + len(self.description)
 
-    def compile(self, codec: Codec, next_offset: Optional[int] = None, data: Optional[bytes] = None) -> bytes:
+    def compile(self, codec: Codec, next_offset: int | None = None, data: bytes | None = None) -> bytes:
         """``data`` replaces the stored value bytes (already in ``codec``'s format), e.g. after
         a processor conversion; by default the raw bytes are copied unchanged."""
         if next_offset is None:
@@ -210,5 +232,10 @@ class ParameterRecord(Record):
         value = bytes(self.data) if data is None else data
         if len(value) != len(self.data):
             raise ValueError("replacement data must keep the parameter's size")
-        return (self._compile_prefix(codec, next_offset) + bytes([_uint8(self.type_code), len(self.dimensions)])
-                + bytes(self.dimensions) + value + self._compile_description())
+        return (
+            self._compile_prefix(codec, next_offset)
+            + bytes([_uint8(self.type_code), len(self.dimensions)])
+            + bytes(self.dimensions)
+            + value
+            + self._compile_description()
+        )

@@ -7,15 +7,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 from .canonical import IDS_SEQUENTIAL, CanonicalError, CanonicalResult, canonical
 from .codecs import Processor
 from .diff import DiffReport, diff
-from .findings import Finding, Severity
+from .findings import Finding, needs_attention
 from .model import C3DFile
-
-CLEAN, REPAIRED, REFUSED, UNREADABLE = "clean", "repaired", "refused", "unreadable"
+from .status import Status
 
 
 @dataclass
@@ -23,33 +21,38 @@ class Outcome:
     """What happened to one file; ``output`` is set only when it may be written."""
 
     source: C3DFile
-    status: str                       # CLEAN, REPAIRED or REFUSED
-    output: Optional[bytes] = None
-    result: Optional[CanonicalResult] = None
-    report: Optional[DiffReport] = None
-    reason: str = ""                  # why a REFUSED file was not written
+    status: Status  # CLEAN, REPAIRED or REFUSED
+    output: bytes | None = None
+    result: CanonicalResult | None = None
+    report: DiffReport | None = None
+    reason: str = ""  # why a REFUSED file was not written
 
     @property
     def findings(self) -> list[Finding]:
         return self.source.findings
 
 
-def recovered_something(findings: list[Finding]) -> bool:
-    return any(Severity.ORDER[f.severity] >= Severity.ORDER[Severity.WARNING] for f in findings)
-
-
-def repair(source: C3DFile, processor: Optional[Processor] = Processor.INTEL, ids: str = IDS_SEQUENTIAL,
-           storage: Optional[str] = None) -> Outcome:
+def repair(
+    source: C3DFile,
+    processor: Processor | None = Processor.INTEL,
+    ids: str = IDS_SEQUENTIAL,
+    storage: str | None = None,
+) -> Outcome:
     """The canonical form of ``source``, written only if the diff harness proves it lost
     nothing (within the quantisation bound of a storage conversion)."""
     try:
         result = canonical(source, processor, ids=ids, storage=storage)
     except CanonicalError as error:
-        return Outcome(source, REFUSED, reason=str(error))
+        return Outcome(source, Status.REFUSED, reason=str(error))
     bound = max(result.coordinate_error, result.analog_error)
     report = diff(source, result.data, tolerance=bound * (1 + 1e-9) if bound else 0.0)
     if not report.equivalent:
-        return Outcome(source, REFUSED, result=result, report=report,
-                       reason="the output would lose information:\n" + report.summary())
-    status = REPAIRED if recovered_something(source.findings) else CLEAN
+        return Outcome(
+            source,
+            Status.REFUSED,
+            result=result,
+            report=report,
+            reason="the output would lose information:\n" + report.summary(),
+        )
+    status = Status.REPAIRED if needs_attention(source.findings) else Status.CLEAN
     return Outcome(source, status, result.data, result, report)

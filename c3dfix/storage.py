@@ -10,7 +10,6 @@ the diff harness can be run with that bound.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
@@ -28,11 +27,11 @@ class StorageError(ValueError):
 @dataclass
 class ConvertedFrames:
     data: bytes
-    scale: float                 # the signed scale to store: negative for float storage
-    coordinate_error: float      # largest |decoded - original| coordinate, file units
-    analog_error: float          # largest |decoded - original| analog value, physical units
-    analog_scales: Optional[np.ndarray] = None   # new ANALOG:SCALE when channels were re-quantised
-    analog_offsets: Optional[np.ndarray] = None  # new ANALOG:OFFSET likewise
+    scale: float  # the signed scale to store: negative for float storage
+    coordinate_error: float  # largest |decoded - original| coordinate, file units
+    analog_error: float  # largest |decoded - original| analog value, physical units
+    analog_scales: np.ndarray | None = None  # new ANALOG:SCALE when channels were re-quantised
+    analog_offsets: np.ndarray | None = None  # new ANALOG:OFFSET likewise
 
 
 def storage_scale(c3d: C3DFile, float_storage: bool) -> float:
@@ -71,14 +70,14 @@ def convert_frames(c3d: C3DFile, target: Codec, float_storage: bool) -> Converte
         coordinate_error = float(np.abs(decoded.astype(np.float64) - xyz).max(initial=0.0))
         xyz = quantised
         analog, scales, offsets, analog_error = _quantise_analog(c3d, analog)
-    frame = np.concatenate([np.concatenate([xyz, word4[..., None]], axis=2).reshape(g.frames, -1),
-                            analog.reshape(g.frames, -1)], axis=1)
+    frame = np.concatenate(
+        [np.concatenate([xyz, word4[..., None]], axis=2).reshape(g.frames, -1), analog.reshape(g.frames, -1)], axis=1
+    )
     data = target.encode_float32(frame) if float_storage else target.encode_int16(frame.astype(np.int64))
     return ConvertedFrames(data, signed_scale, coordinate_error, analog_error, scales, offsets)
 
 
-def _quantise_analog(c3d: C3DFile, raw: np.ndarray) -> tuple[np.ndarray, Optional[np.ndarray],
-                                                             Optional[np.ndarray], float]:
+def _quantise_analog(c3d: C3DFile, raw: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, float]:
     """Integer analog counts: channels whose stored values are already whole counts in range
     keep them (and their SCALE and OFFSET); the others (pre-scaled floats) get a new SCALE
     that spreads their physical range over int16, and OFFSET 0."""

@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import os
 import tempfile
-from typing import Optional, Union
 
 from .codecs import Processor
 from .model import C3DFile
 
-PathLike = Union[str, os.PathLike]
+PathLike = str | os.PathLike
 
 
 def _mode_for(path: PathLike) -> int:
@@ -45,8 +44,14 @@ def write_atomic(path: PathLike, data: bytes) -> None:
         raise
 
 
-def write(c3d: C3DFile, path: PathLike, canonical: bool = False, processor: Optional[Processor] = Processor.INTEL,
-          ids: str = "sequential", storage: Optional[str] = None) -> int:
+def write(
+    c3d: C3DFile,
+    path: PathLike,
+    canonical: bool = False,
+    processor: Processor | None = Processor.INTEL,
+    ids: str = "sequential",
+    storage: str | None = None,
+) -> int:
     """Write ``c3d`` to ``path`` (atomically); returns the number of bytes written.
 
     Lossless by default: the input comes back byte for byte.  With ``canonical=True`` the

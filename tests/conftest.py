@@ -15,9 +15,9 @@ import csv
 import os
 import struct
 import sys
-from functools import lru_cache
+from collections.abc import Sequence
+from functools import cache
 from pathlib import Path
-from typing import Optional, Sequence
 
 import pytest
 
@@ -55,7 +55,7 @@ def corpus_path(relative: str) -> Path:
     return path
 
 
-@lru_cache(maxsize=None)
+@cache
 def load_manifest() -> dict[str, dict[str, str]]:
     """MANIFEST.tsv rows keyed by relpath (empty when there is no manifest)."""
     manifest = CORPUS_DIR / "MANIFEST.tsv"
@@ -72,8 +72,9 @@ def pytest_generate_tests(metafunc):
         if files:
             metafunc.parametrize("corpus_file", files, ids=[corpus_id(p) for p in files])
         else:
-            metafunc.parametrize("corpus_file", [pytest.param(None, marks=pytest.mark.skip(reason=SKIP_NO_CORPUS))],
-                                 ids=["no-corpus"])
+            metafunc.parametrize(
+                "corpus_file", [pytest.param(None, marks=pytest.mark.skip(reason=SKIP_NO_CORPUS))], ids=["no-corpus"]
+            )
 
 
 @pytest.fixture(scope="session")
@@ -99,9 +100,17 @@ def u16(value: int, processor: int = 84) -> bytes:
     return struct.pack(ENDIAN[processor] + "H", value & 0xFFFF)
 
 
-def group_bytes(name: bytes, group_id: int, description: bytes = b"", *, locked: bool = False,
-                processor: int = 84, next_offset: Optional[int] = None, length_byte: bool = True,
-                swap_next: bool = False) -> bytes:
+def group_bytes(
+    name: bytes,
+    group_id: int,
+    description: bytes = b"",
+    *,
+    locked: bool = False,
+    processor: int = 84,
+    next_offset: int | None = None,
+    length_byte: bool = True,
+    swap_next: bool = False,
+) -> bytes:
     """A group record.  ``next_offset`` defaults to the natural length after the name;
     ``length_byte=False`` omits the description length byte (P-09, pointer adjusted);
     ``swap_next`` stores the next-offset in the wrong byte order (P-07)."""
@@ -109,21 +118,38 @@ def group_bytes(name: bytes, group_id: int, description: bytes = b"", *, locked:
     return _record(name, -group_id, body, locked, processor, next_offset, swap_next)
 
 
-def param_bytes(name: bytes, group_id: int, type_code: int, dims: Sequence[int], data: bytes,
-                description: bytes = b"", *, locked: bool = False, processor: int = 84,
-                next_offset: Optional[int] = None, length_byte: bool = True, swap_next: bool = False) -> bytes:
+def param_bytes(
+    name: bytes,
+    group_id: int,
+    type_code: int,
+    dims: Sequence[int],
+    data: bytes,
+    description: bytes = b"",
+    *,
+    locked: bool = False,
+    processor: int = 84,
+    next_offset: int | None = None,
+    length_byte: bool = True,
+    swap_next: bool = False,
+) -> bytes:
     """A parameter record; ``data`` already in the file's number format."""
     count = 1
     for d in dims:
         count *= d
     assert len(data) == abs(type_code) * count, (name, len(data), type_code, dims)
-    body = (bytes([type_code & 0xFF, len(dims)]) + bytes(dims) + data
-            + (bytes([len(description)]) if length_byte else b"") + description)
+    body = (
+        bytes([type_code & 0xFF, len(dims)])
+        + bytes(dims)
+        + data
+        + (bytes([len(description)]) if length_byte else b"")
+        + description
+    )
     return _record(name, group_id, body, locked, processor, next_offset, swap_next)
 
 
-def _record(name: bytes, signed_id: int, body: bytes, locked: bool, processor: int,
-            next_offset: Optional[int], swap_next: bool) -> bytes:
+def _record(
+    name: bytes, signed_id: int, body: bytes, locked: bool, processor: int, next_offset: int | None, swap_next: bool
+) -> bytes:
     length = -len(name) if locked else len(name)
     if next_offset is None:
         next_offset = 2 + len(body)
@@ -141,13 +167,20 @@ def floats(values: Sequence[float], processor: int = 84) -> bytes:
     """Reals in the file's format (DEC via c3dfix's exact VAX encoder, tested in test_codecs)."""
     if processor == 85:
         from c3dfix.codecs import float_to_vax
+
         return float_to_vax(list(values)) if len(values) else b""
     return struct.pack(ENDIAN[processor] + f"{len(values)}f", *values)
 
 
-def assemble_file(records: Sequence[bytes], *, processor: int = 84, terminator: bytes = b"\0\0",
-                  data: bytes = b"", header_overrides: Optional[dict[int, bytes]] = None,
-                  parameter_header: Optional[bytes] = None) -> bytes:
+def assemble_file(
+    records: Sequence[bytes],
+    *,
+    processor: int = 84,
+    terminator: bytes = b"\0\0",
+    data: bytes = b"",
+    header_overrides: dict[int, bytes] | None = None,
+    parameter_header: bytes | None = None,
+) -> bytes:
     """A whole file: a header (byte 0 = 2, key 0x50, data start after the parameters, scale
     -1.0 / rate 100.0 unless overridden), the records at block 2, then ``data``.
 
@@ -162,20 +195,23 @@ def assemble_file(records: Sequence[bytes], *, processor: int = 84, terminator: 
     header[12:16] = floats([-1.0], processor)
     header[20:24] = floats([100.0], processor)
     for offset, raw in (header_overrides or {}).items():
-        header[offset:offset + len(raw)] = raw
+        header[offset : offset + len(raw)] = raw
     return bytes(header) + section + data
 
 
 # --- c3dfix.builder adapters (its return types are still settling) -----------------------
 
+
 def compose_bytes(*args, **kwargs) -> bytes:
     """``c3dfix.builder.compose`` as plain bytes (it returns bytes or a ``Composed`` record)."""
     from c3dfix import builder
+
     return bytes(builder.compose(*args, **kwargs))
 
 
 def section_bytes(groups, number_codec) -> bytes:
     """``c3dfix.builder.compile_parameter_section`` as plain bytes."""
     from c3dfix import builder
+
     result = builder.compile_parameter_section(groups, number_codec)
     return bytes(result[0] if isinstance(result, tuple) else result)

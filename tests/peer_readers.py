@@ -19,7 +19,7 @@ def pyc3d_parameters(reader) -> dict[str, tuple[int, object]]:
                 raw = bytes(p.bytes)
                 width = dims[0] if len(dims) > 1 else len(raw)
                 count = int(np.prod(dims[1:])) if len(dims) > 1 else 1
-                value: object = [raw[i * width:(i + 1) * width] for i in range(count)]
+                value: object = [raw[i * width : (i + 1) * width] for i in range(count)]
             elif not dims:
                 value = np.array([getattr(p, {1: "int8_value", 2: "int16_value", 4: "float_value"}[size])])
             elif 0 in dims:

@@ -19,7 +19,6 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass, field
 from math import prod
-from typing import Optional
 
 import numpy as np
 from hypothesis import strategies as st
@@ -31,8 +30,8 @@ from c3dfix.records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16
 
 TYPES = (TYPE_CHAR, TYPE_BYTE, TYPE_INT16, TYPE_FLOAT)
 TYPE_NAMES_SHORT = {TYPE_CHAR: "char", TYPE_BYTE: "byte", TYPE_INT16: "i16", TYPE_FLOAT: "f32"}
-DEC_MAX = float(np.nextafter(np.float32(2.0 ** 127), np.float32(0)))  # largest float32 below 2**127
-DEC_MIN = 2.0 ** -128                                                   # smallest non-zero VAX F magnitude
+DEC_MAX = float(np.nextafter(np.float32(2.0**127), np.float32(0)))  # largest float32 below 2**127
+DEC_MIN = 2.0**-128  # smallest non-zero VAX F magnitude
 # groups whose parameters the reader interprets: extra groups never take these names
 RESERVED_GROUPS = {"POINT", "ANALOG", "FORCE_PLATFORM", "TRIAL", "ROTATION", "EVENT", "C3DFIX_SALVAGE"}
 UPPER = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
@@ -43,6 +42,7 @@ CHAR_DATA = PRINTABLE + "\0"
 
 # --- numbers ------------------------------------------------------------------------------------
 
+
 def _f32(x: float) -> np.float32:
     return np.float32(x)
 
@@ -50,11 +50,19 @@ def _f32(x: float) -> np.float32:
 def dec_safe_floats(min_value: float = -DEC_MAX, max_value: float = DEC_MAX) -> st.SearchStrategy[float]:
     """float32 values that every processor holds exactly: finite, |x| < 2**127, no -0.0 and no
     magnitude below 2**-128 (IEEE subnormals from 2**-128 up are VAX-normal and included)."""
-    subnormal = min_value < 2.0 ** -126 and max_value > -(2.0 ** -126)
-    return (st.floats(min_value=min_value, max_value=max_value, width=32, allow_nan=False,
-                      allow_infinity=False, allow_subnormal=subnormal)
-            .filter(lambda x: x == 0 or abs(x) >= DEC_MIN)
-            .map(lambda x: x + 0.0))  # -0.0 -> 0.0
+    subnormal = min_value < 2.0**-126 and max_value > -(2.0**-126)
+    return (
+        st.floats(
+            min_value=min_value,
+            max_value=max_value,
+            width=32,
+            allow_nan=False,
+            allow_infinity=False,
+            allow_subnormal=subnormal,
+        )
+        .filter(lambda x: x == 0 or abs(x) >= DEC_MIN)
+        .map(lambda x: x + 0.0)
+    )  # -0.0 -> 0.0
 
 
 def _quiet(bits: int) -> int:
@@ -68,18 +76,21 @@ def _quiet(bits: int) -> int:
 def ieee_bit_floats() -> st.SearchStrategy[np.float32]:
     """Any float32 bit pattern but signalling NaNs: quiet NaNs with payloads, infinities,
     -0.0, subnormals.  Only Intel and MIPS files can hold them."""
-    return st.integers(0, 2 ** 32 - 1).map(
-        lambda bits: np.array([_quiet(bits)], dtype=np.uint32).view(np.float32)[0])
+    return st.integers(0, 2**32 - 1).map(lambda bits: np.array([_quiet(bits)], dtype=np.uint32).view(np.float32)[0])
 
 
 def float_values(exotic: bool) -> st.SearchStrategy:
     if not exotic:
         return dec_safe_floats().map(_f32)
-    return st.one_of(dec_safe_floats().map(_f32), ieee_bit_floats(),
-                     st.sampled_from([np.float32(v) for v in (np.nan, np.inf, -np.inf, -0.0, 1e-45, -1e-40)]))
+    return st.one_of(
+        dec_safe_floats().map(_f32),
+        ieee_bit_floats(),
+        st.sampled_from([np.float32(v) for v in (np.nan, np.inf, -np.inf, -0.0, 1e-45, -1e-40)]),
+    )
 
 
 # --- names, descriptions, dimensions ------------------------------------------------------------
+
 
 @st.composite
 def names(draw, prefix: str = "") -> str:
@@ -118,8 +129,11 @@ def char_strings(dims: tuple[int, ...], raw: bytes) -> list[str]:
     """``raw`` (prod(dims) bytes) cut into the fixed-width strings ParamSpec expects."""
     width = dims[0] if dims else 1
     count = prod(dims[1:]) if len(dims) > 1 else 1
-    return [raw[i * width:(i + 1) * width].decode("latin-1") for i in range(count)] if width else \
-        [""] * (count if len(dims) > 1 else 1)
+    return (
+        [raw[i * width : (i + 1) * width].decode("latin-1") for i in range(count)]
+        if width
+        else [""] * (count if len(dims) > 1 else 1)
+    )
 
 
 @st.composite
@@ -150,22 +164,23 @@ def parameters(draw, name_strategy, exotic: bool, budget: int = 40) -> ParamSpec
 
 # --- the model ----------------------------------------------------------------------------------
 
+
 @dataclass
 class FileModel:
     processor: Processor
     float_storage: bool
-    scale: float                     # magnitude, float32-exact
+    scale: float  # magnitude, float32-exact
     point_rate: float
     samples: int
-    ints: np.ndarray                 # (N, P, 3) int16 counts (integer storage)
-    coordinates: np.ndarray          # (N, P, 3) float32 file units (float storage)
-    word4: np.ndarray                # (N, P) int16
-    analog: np.ndarray               # (N * S, A) raw: float32 or int16 values
+    ints: np.ndarray  # (N, P, 3) int16 counts (integer storage)
+    coordinates: np.ndarray  # (N, P, 3) float32 file units (float storage)
+    word4: np.ndarray  # (N, P) int16
+    analog: np.ndarray  # (N * S, A) raw: float32 or int16 values
     first_frame: int
     events: list[tuple[str, float]]
     groups: list[GroupSpec]
-    order: list[tuple[int, Optional[int]]]
-    exotic: bool = False             # parameters hold floats only IEEE processors can store
+    order: list[tuple[int, int | None]]
+    exotic: bool = False  # parameters hold floats only IEEE processors can store
     big_section: bool = False
     composed_groups: list[GroupSpec] = field(default_factory=list)
 
@@ -188,19 +203,28 @@ class FileModel:
         groups = copy.deepcopy(self.groups)
         coordinates = None
         if self.points or self.channels:
-            coordinates = (self.coordinates.astype(np.float64) if self.float_storage
-                           else self.ints.astype(np.float64) * self.scale)
-        result = compose(groups, self.processor, float_storage=self.float_storage, scale=self.scale,
-                         point_rate=self.point_rate, samples_per_frame=self.samples,
-                         coordinates=coordinates if self.points else None,
-                         word4=self.word4 if self.points else None,
-                         analog=self.analog.astype(np.float64) if self.channels else None,
-                         first_frame=self.first_frame, events=self.events, order=self.order)
+            coordinates = (
+                self.coordinates.astype(np.float64) if self.float_storage else self.ints.astype(np.float64) * self.scale
+            )
+        result = compose(
+            groups,
+            self.processor,
+            float_storage=self.float_storage,
+            scale=self.scale,
+            point_rate=self.point_rate,
+            samples_per_frame=self.samples,
+            coordinates=coordinates if self.points else None,
+            word4=self.word4 if self.points else None,
+            analog=self.analog.astype(np.float64) if self.channels else None,
+            first_frame=self.first_frame,
+            events=self.events,
+            order=self.order,
+        )
         self.composed_groups = groups
         return result
 
     # what a correct reader decodes -------------------------------------------------------------
-    def expected_points(self, frames: Optional[int] = None) -> tuple[np.ndarray, np.ndarray]:
+    def expected_points(self, frames: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         n = self.frames if frames is None else frames
         word4 = self.word4[:n].astype(np.int16)
         if self.float_storage:
@@ -215,16 +239,17 @@ class FileModel:
         masks = np.where(valid, (word4.astype(np.int32) >> 8) & 0x7F, 0).astype(np.uint8)
         return points, masks
 
-    def expected_analog_raw(self, frames: Optional[int] = None) -> np.ndarray:
+    def expected_analog_raw(self, frames: int | None = None) -> np.ndarray:
         n = self.frames if frames is None else frames
-        raw = self.analog[:n * self.samples]
+        raw = self.analog[: n * self.samples]
         return raw.astype(np.float32) if self.float_storage else raw.astype(np.int16)
 
     def param(self, group: str, name: str) -> ParamSpec:
-        return next(p for g in (self.composed_groups or self.groups) if g.name == group
-                    for p in g.params if p.name == name)
+        return next(
+            p for g in (self.composed_groups or self.groups) if g.name == group for p in g.params if p.name == name
+        )
 
-    def expected_analog(self, frames: Optional[int] = None) -> np.ndarray:
+    def expected_analog(self, frames: int | None = None) -> np.ndarray:
         raw = self.expected_analog_raw(frames)
         offsets = np.asarray(self.param("ANALOG", "OFFSET").value, dtype=np.int64).astype(np.int16).astype(np.float64)
         scales = np.asarray(self.param("ANALOG", "SCALE").value, dtype=np.float32).astype(np.float64)
@@ -241,15 +266,23 @@ class FileModel:
                 value = value.reshape(-1).tolist()
             text = repr(value)
             text = text if len(text) <= 60 else text[:57] + "..."
-            return (f"{spec.name}:{TYPE_NAMES_SHORT[spec.type_code]}{list(spec.dimensions)}={text}"
-                    f"{' locked' if spec.locked else ''} desc[{len(spec.description)}]")
-        groups = "; ".join(f"{g.name}#{g.group_id}{' locked' if g.locked else ''} desc[{len(g.description)}] "
-                           f"{{{', '.join(show(p) for p in g.params)}}}" for g in self.groups)
-        return (f"FileModel({self.processor.label}, {'float' if self.float_storage else 'int'}, scale={self.scale!r}, "
-                f"rate={self.point_rate!r}, P={self.points}, A={self.channels}, S={self.samples}, N={self.frames}, "
-                f"first={self.first_frame}, events={self.events}, exotic={self.exotic}, "
-                f"ints={_short(self.ints)}, coordinates={_short(self.coordinates)}, word4={_short(self.word4)}, "
-                f"analog={_short(self.analog)}, groups=[{groups}], order={self.order})")
+            return (
+                f"{spec.name}:{TYPE_NAMES_SHORT[spec.type_code]}{list(spec.dimensions)}={text}"
+                f"{' locked' if spec.locked else ''} desc[{len(spec.description)}]"
+            )
+
+        groups = "; ".join(
+            f"{g.name}#{g.group_id}{' locked' if g.locked else ''} desc[{len(g.description)}] "
+            f"{{{', '.join(show(p) for p in g.params)}}}"
+            for g in self.groups
+        )
+        return (
+            f"FileModel({self.processor.label}, {'float' if self.float_storage else 'int'}, scale={self.scale!r}, "
+            f"rate={self.point_rate!r}, P={self.points}, A={self.channels}, S={self.samples}, N={self.frames}, "
+            f"first={self.first_frame}, events={self.events}, exotic={self.exotic}, "
+            f"ints={_short(self.ints)}, coordinates={_short(self.coordinates)}, word4={_short(self.word4)}, "
+            f"analog={_short(self.analog)}, groups=[{groups}], order={self.order})"
+        )
 
     def _repr_pretty_(self, printer, cycle) -> None:  # hypothesis prints falsifying examples with this
         printer.text(repr(self))
@@ -259,9 +292,11 @@ class FileModel:
 
     def describe(self) -> str:
         extra = [g.name for g in self.groups[3:]]
-        return (f"{self.processor.label} {'float' if self.float_storage else 'int'} P={self.points} "
-                f"A={self.channels} S={self.samples} N={self.frames} groups={[g.name for g in self.groups]} "
-                f"ids={[g.group_id for g in self.groups]} extra={extra} order={self.order}")
+        return (
+            f"{self.processor.label} {'float' if self.float_storage else 'int'} P={self.points} "
+            f"A={self.channels} S={self.samples} N={self.frames} groups={[g.name for g in self.groups]} "
+            f"ids={[g.group_id for g in self.groups]} extra={extra} order={self.order}"
+        )
 
 
 def _short(array: np.ndarray) -> str:
@@ -278,50 +313,88 @@ def _scalar(name: str, type_code: int, value, description: str, locked: bool, on
 def _label_param(draw, name: str, count: int, exotic_width: bool = True) -> ParamSpec:
     width = draw(st.integers(0 if exotic_width else 1, 8))
     raw = draw(st.text(PRINTABLE, min_size=width * count, max_size=width * count)).encode("latin-1")
-    return ParamSpec(name, TYPE_CHAR, (width, count), char_strings((width, count), raw), draw(descriptions()),
-                     draw(st.booleans()))
+    return ParamSpec(
+        name, TYPE_CHAR, (width, count), char_strings((width, count), raw), draw(descriptions()), draw(st.booleans())
+    )
 
 
 @st.composite
-def standard_groups(draw, *, points: int, channels: int, frames: int, float_storage: bool, scale: float,
-                    point_rate: float, samples: int, exotic: bool,
-                    analog_values: Optional[np.ndarray] = None) -> list[GroupSpec]:
+def standard_groups(
+    draw,
+    *,
+    points: int,
+    channels: int,
+    frames: int,
+    float_storage: bool,
+    scale: float,
+    point_rate: float,
+    samples: int,
+    exotic: bool,
+    analog_values: np.ndarray | None = None,
+) -> list[GroupSpec]:
     """POINT, ANALOG, FORCE_PLATFORM with the required parameters, randomised where the value
     is free (descriptions, locks, the d = 0 / [1] scalar form, labels, calibration).
 
     A channel gets a negative OFFSET only when its samples stay below 30000: above that
     (samples more than 32768 over the offset) the reader's D-11 heuristic reads the offsets
     unsigned (see test_analog_offset_heuristic_needs_16_bit_samples)."""
+
     def scalar(name, type_code, value):
         return _scalar(name, type_code, value, draw(descriptions()), draw(st.booleans()), draw(st.booleans()))
 
     extra_names = names(prefix="Q")  # never a name the reader interprets (nor an overflow sibling)
     point = GroupSpec("POINT", 1, draw(descriptions()), draw(st.booleans()))
-    point.params += [scalar("USED", TYPE_INT16, points),
-                     scalar("SCALE", TYPE_FLOAT, -abs(scale) if float_storage else abs(scale)),
-                     scalar("RATE", TYPE_FLOAT, point_rate),
-                     scalar("DATA_START", TYPE_INT16, 0),
-                     scalar("FRAMES", TYPE_INT16, min(frames, 65535)),
-                     draw(_label_param("LABELS", points)),
-                     draw(_label_param("DESCRIPTIONS", points))]
+    point.params += [
+        scalar("USED", TYPE_INT16, points),
+        scalar("SCALE", TYPE_FLOAT, -abs(scale) if float_storage else abs(scale)),
+        scalar("RATE", TYPE_FLOAT, point_rate),
+        scalar("DATA_START", TYPE_INT16, 0),
+        scalar("FRAMES", TYPE_INT16, min(frames, 65535)),
+        draw(_label_param("LABELS", points)),
+        draw(_label_param("DESCRIPTIONS", points)),
+    ]
     if draw(st.booleans()):
         point.params.append(ParamSpec("UNITS", TYPE_CHAR, (2,), ["mm"], draw(descriptions()), draw(st.booleans())))
     analog = GroupSpec("ANALOG", 2, draw(descriptions()), draw(st.booleans()))
-    offsets = [draw(st.integers(-2048 if analog_values is None or not analog_values.shape[0]
-                                or analog_values[:, c].astype(np.float64).max() <= 30000 else 0, 2048))
-               for c in range(channels)]
-    scales = draw(st.lists(dec_safe_floats(-(2.0 ** 20), 2.0 ** 20).map(_f32), min_size=channels, max_size=channels))
-    gen = draw(dec_safe_floats(2.0 ** -20, 2.0 ** 20).map(_f32))
-    analog.params += [scalar("USED", TYPE_INT16, channels),
-                      draw(_label_param("LABELS", channels)),
-                      draw(_label_param("DESCRIPTIONS", channels)),
-                      scalar("GEN_SCALE", TYPE_FLOAT, gen),
-                      ParamSpec("SCALE", TYPE_FLOAT, (channels,), np.array(scales, dtype=np.float32),
-                                draw(descriptions()), draw(st.booleans())),
-                      ParamSpec("OFFSET", TYPE_INT16, (channels,), np.array(offsets, dtype=np.int64),
-                                draw(descriptions()), draw(st.booleans())),
-                      draw(_label_param("UNITS", channels)),
-                      scalar("RATE", TYPE_FLOAT, float(np.float32(point_rate * samples)))]
+    offsets = [
+        draw(
+            st.integers(
+                -2048
+                if analog_values is None
+                or not analog_values.shape[0]
+                or analog_values[:, c].astype(np.float64).max() <= 30000
+                else 0,
+                2048,
+            )
+        )
+        for c in range(channels)
+    ]
+    scales = draw(st.lists(dec_safe_floats(-(2.0**20), 2.0**20).map(_f32), min_size=channels, max_size=channels))
+    gen = draw(dec_safe_floats(2.0**-20, 2.0**20).map(_f32))
+    analog.params += [
+        scalar("USED", TYPE_INT16, channels),
+        draw(_label_param("LABELS", channels)),
+        draw(_label_param("DESCRIPTIONS", channels)),
+        scalar("GEN_SCALE", TYPE_FLOAT, gen),
+        ParamSpec(
+            "SCALE",
+            TYPE_FLOAT,
+            (channels,),
+            np.array(scales, dtype=np.float32),
+            draw(descriptions()),
+            draw(st.booleans()),
+        ),
+        ParamSpec(
+            "OFFSET",
+            TYPE_INT16,
+            (channels,),
+            np.array(offsets, dtype=np.int64),
+            draw(descriptions()),
+            draw(st.booleans()),
+        ),
+        draw(_label_param("UNITS", channels)),
+        scalar("RATE", TYPE_FLOAT, float(np.float32(point_rate * samples))),
+    ]
     force = GroupSpec("FORCE_PLATFORM", 3, draw(descriptions()), draw(st.booleans()))
     force.params.append(scalar("USED", TYPE_INT16, 0))
     for group in (point, analog, force):
@@ -335,10 +408,15 @@ def standard_groups(draw, *, points: int, channels: int, frames: int, float_stor
 
 
 @st.composite
-def extra_groups(draw, exotic: bool, count: Optional[int] = None) -> list[GroupSpec]:
-    group_names = draw(st.lists(names().filter(lambda n: n not in RESERVED_GROUPS and not n.startswith("ORPHANS_ID")),
-                                min_size=0 if count is None else count, max_size=3 if count is None else count,
-                                unique=True))
+def extra_groups(draw, exotic: bool, count: int | None = None) -> list[GroupSpec]:
+    group_names = draw(
+        st.lists(
+            names().filter(lambda n: n not in RESERVED_GROUPS and not n.startswith("ORPHANS_ID")),
+            min_size=0 if count is None else count,
+            max_size=3 if count is None else count,
+            unique=True,
+        )
+    )
     out = []
     for name in group_names:
         group = GroupSpec(name, 0, draw(descriptions()), draw(st.booleans()))
@@ -352,20 +430,29 @@ def extra_groups(draw, exotic: bool, count: Optional[int] = None) -> list[GroupS
     return out
 
 
-def grouped(groups: list[GroupSpec]) -> list[tuple[int, Optional[int]]]:
+def grouped(groups: list[GroupSpec]) -> list[tuple[int, int | None]]:
     return [item for g, group in enumerate(groups) for item in [(g, None)] + [(g, p) for p in range(len(group.params))]]
 
 
 @st.composite
-def frame_values(draw, processor: Processor, float_storage: bool, frames: int, points: int, channels: int,
-                 samples: int):
-    coordinate = dec_safe_floats(-(2.0 ** 24), 2.0 ** 24)
-    ints = np.array(draw(st.lists(st.integers(-32768, 32767), min_size=frames * points * 3,
-                                  max_size=frames * points * 3)), dtype=np.int64).reshape(frames, points, 3)
-    coordinates = np.array(draw(st.lists(coordinate, min_size=frames * points * 3, max_size=frames * points * 3)),
-                           dtype=np.float32).reshape(frames, points, 3)
-    word4 = draw(st.lists(st.one_of(st.just(-1), st.integers(0, 32767)) if float_storage
-                          else st.integers(-32768, 32767), min_size=frames * points, max_size=frames * points))
+def frame_values(
+    draw, processor: Processor, float_storage: bool, frames: int, points: int, channels: int, samples: int
+):
+    coordinate = dec_safe_floats(-(2.0**24), 2.0**24)
+    ints = np.array(
+        draw(st.lists(st.integers(-32768, 32767), min_size=frames * points * 3, max_size=frames * points * 3)),
+        dtype=np.int64,
+    ).reshape(frames, points, 3)
+    coordinates = np.array(
+        draw(st.lists(coordinate, min_size=frames * points * 3, max_size=frames * points * 3)), dtype=np.float32
+    ).reshape(frames, points, 3)
+    word4 = draw(
+        st.lists(
+            st.one_of(st.just(-1), st.integers(0, 32767)) if float_storage else st.integers(-32768, 32767),
+            min_size=frames * points,
+            max_size=frames * points,
+        )
+    )
     word4 = np.array(word4, dtype=np.int16).reshape(frames, points)
     count = frames * samples * channels
     if float_storage:
@@ -376,9 +463,18 @@ def frame_values(draw, processor: Processor, float_storage: bool, frames: int, p
 
 
 @st.composite
-def valid_files(draw, *, processors=tuple(Processor), shuffle: bool = True, random_ids: bool = True,
-                max_points: int = 4, max_channels: int = 4, max_frames: int = 4, need_frames: bool = False,
-                big_section: Optional[bool] = None) -> FileModel:
+def valid_files(
+    draw,
+    *,
+    processors=tuple(Processor),
+    shuffle: bool = True,
+    random_ids: bool = True,
+    max_points: int = 4,
+    max_channels: int = 4,
+    max_frames: int = 4,
+    need_frames: bool = False,
+    big_section: bool | None = None,
+) -> FileModel:
     """A random valid file (see the module docstring).  ``shuffle`` draws a random record
     order (parameters may precede their group), ``random_ids`` unique group IDs in 1..127;
     otherwise the conventional order and IDs 1..n.  ``need_frames`` guarantees at least one
@@ -390,14 +486,25 @@ def valid_files(draw, *, processors=tuple(Processor), shuffle: bool = True, rand
     channels = draw(st.integers(0 if points or not need_frames else 1, max_channels))
     samples = draw(st.integers(1, 4))
     frames = draw(st.integers(1 if need_frames else 0, max_frames)) if points or channels else 0
-    scale = float(draw(dec_safe_floats(2.0 ** -10, 1000.0).filter(lambda x: x > 0)))
+    scale = float(draw(dec_safe_floats(2.0**-10, 1000.0).filter(lambda x: x > 0)))
     point_rate = float(draw(dec_safe_floats(1.0, 20000.0)))
     ints, coordinates, word4, analog = draw(frame_values(processor, float_storage, frames, points, channels, samples))
-    events = draw(st.lists(st.tuples(st.text(PRINTABLE, min_size=4, max_size=4),
-                                     dec_safe_floats(0.0, 2.0 ** 17)), max_size=18))
-    groups = draw(standard_groups(points=points, channels=channels, frames=frames, float_storage=float_storage,
-                                  scale=scale, point_rate=point_rate, samples=samples, exotic=exotic,
-                                  analog_values=analog))
+    events = draw(
+        st.lists(st.tuples(st.text(PRINTABLE, min_size=4, max_size=4), dec_safe_floats(0.0, 2.0**17)), max_size=18)
+    )
+    groups = draw(
+        standard_groups(
+            points=points,
+            channels=channels,
+            frames=frames,
+            float_storage=float_storage,
+            scale=scale,
+            point_rate=point_rate,
+            samples=samples,
+            exotic=exotic,
+            analog_values=analog,
+        )
+    )
     groups += draw(extra_groups(exotic))
     big = draw(st.integers(0, 4)) == 4 if big_section is None else big_section
     if big:  # a parameter section of several blocks
@@ -417,14 +524,33 @@ def valid_files(draw, *, processors=tuple(Processor), shuffle: bool = True, rand
     if shuffle:
         order = draw(st.permutations(order))
     first_frame = draw(st.integers(1, 1000))
-    return FileModel(processor, float_storage, scale, point_rate, samples, ints, coordinates, word4, analog,
-                     first_frame, [(label, float(t)) for label, t in events], groups, list(order), exotic, big)
+    return FileModel(
+        processor,
+        float_storage,
+        scale,
+        point_rate,
+        samples,
+        ints,
+        coordinates,
+        word4,
+        analog,
+        first_frame,
+        [(label, float(t)) for label, t in events],
+        groups,
+        list(order),
+        exotic,
+        big,
+    )
 
 
 # --- quirk transformations ------------------------------------------------------------------------
 
 SHUFFLE, PARAMS_FIRST, RENUMBER, UNSIGNED = "shuffle_records", "params_before_group", "renumber_ids", "unsigned_counts"
-BLOCKS_SMALL, BLOCKS_LARGE, BLOCKS_INSERTED = "block_count_too_small", "block_count_too_large", "block_count_extra_blocks"
+BLOCKS_SMALL, BLOCKS_LARGE, BLOCKS_INSERTED = (
+    "block_count_too_small",
+    "block_count_too_large",
+    "block_count_extra_blocks",
+)
 DS_HEADER, DS_PARAM = "data_start_header", "data_start_parameter"
 TRUNCATE = "truncated"
 MODEL_QUIRKS = (SHUFFLE, PARAMS_FIRST, RENUMBER, UNSIGNED)
@@ -437,13 +563,15 @@ class QuirkCase:
     model: FileModel
     quirks: list[str]
     details: dict[str, object]
-    original: bytes          # the valid file before any byte-level damage
+    original: bytes  # the valid file before any byte-level damage
     damaged: bytes
-    frames_left: int         # whole frames still in the damaged file
+    frames_left: int  # whole frames still in the damaged file
 
     def __repr__(self) -> str:
-        return (f"QuirkCase(quirks={self.quirks}, details={self.details}, frames_left={self.frames_left}, "
-                f"sizes={len(self.original)}->{len(self.damaged)}, model={self.model!r})")
+        return (
+            f"QuirkCase(quirks={self.quirks}, details={self.details}, frames_left={self.frames_left}, "
+            f"sizes={len(self.original)}->{len(self.damaged)}, model={self.model!r})"
+        )
 
     def _repr_pretty_(self, printer, cycle) -> None:
         printer.text(repr(self))
@@ -453,10 +581,10 @@ class QuirkCase:
 
 
 def _u16(data: bytearray, offset: int, value: int, processor: Processor) -> None:
-    data[offset:offset + 2] = codec(processor).encode_int16(value)
+    data[offset : offset + 2] = codec(processor).encode_int16(value)
 
 
-def _next_field(file: Composed, group: str, name: Optional[str]) -> int:
+def _next_field(file: Composed, group: str, name: str | None) -> int:
     start = file.records[(group, name)]
     length = file.data[start]
     return start + 2 + (256 - length if length > 127 else length)
@@ -473,28 +601,61 @@ def data_start_value_offset(file: Composed) -> int:
 def long_analog_model(draw, processor: Processor) -> FileModel:
     """Unsigned counts: analog only, one channel, one sample per frame, 32768..65535 frames."""
     frames = draw(st.integers(32768, 65535))
-    seed = draw(st.integers(0, 2 ** 32 - 1))
+    seed = draw(st.integers(0, 2**32 - 1))
     analog = np.random.default_rng(seed).integers(-32768, 32768, (frames, 1)).astype(np.int16)
     rate = float(draw(dec_safe_floats(1.0, 20000.0)))
-    groups = draw(standard_groups(points=0, channels=1, frames=frames, float_storage=False, scale=1.0,
-                                  point_rate=rate, samples=1, exotic=False, analog_values=analog))
+    groups = draw(
+        standard_groups(
+            points=0,
+            channels=1,
+            frames=frames,
+            float_storage=False,
+            scale=1.0,
+            point_rate=rate,
+            samples=1,
+            exotic=False,
+            analog_values=analog,
+        )
+    )
     for i, group in enumerate(groups):
         group.group_id = i + 1
     empty = np.zeros((frames, 0, 3))
-    return FileModel(processor, False, 1.0, rate, 1, empty.astype(np.int64), empty.astype(np.float32),
-                     np.zeros((frames, 0), np.int16), analog, 1, [], groups, grouped(groups))
+    return FileModel(
+        processor,
+        False,
+        1.0,
+        rate,
+        1,
+        empty.astype(np.int64),
+        empty.astype(np.float32),
+        np.zeros((frames, 0), np.int16),
+        analog,
+        1,
+        [],
+        groups,
+        grouped(groups),
+    )
 
 
 @st.composite
 def quirk_cases(draw, *, max_quirks: int = 3) -> QuirkCase:
-    quirks = draw(st.lists(st.sampled_from(MODEL_QUIRKS + BYTE_QUIRKS), min_size=1, max_size=max_quirks,
-                           unique=True).filter(lambda q: all(len(set(q) & e) <= 1 for e in EXCLUSIVE)))
+    quirks = draw(
+        st.lists(st.sampled_from(MODEL_QUIRKS + BYTE_QUIRKS), min_size=1, max_size=max_quirks, unique=True).filter(
+            lambda q: all(len(set(q) & e) <= 1 for e in EXCLUSIVE)
+        )
+    )
     details: dict[str, object] = {}
     if UNSIGNED in quirks:
         model = draw(long_analog_model(draw(st.sampled_from(list(Processor)))))
     else:
-        model = draw(valid_files(shuffle=False, random_ids=False, need_frames=TRUNCATE in quirks,
-                                 big_section=True if {BLOCKS_SMALL, DS_HEADER, DS_PARAM} & set(quirks) else None))
+        model = draw(
+            valid_files(
+                shuffle=False,
+                random_ids=False,
+                need_frames=TRUNCATE in quirks,
+                big_section=True if {BLOCKS_SMALL, DS_HEADER, DS_PARAM} & set(quirks) else None,
+            )
+        )
     groups = model.groups
     if RENUMBER in quirks:
         ids = draw(st.lists(st.integers(1, 127), min_size=len(groups), max_size=len(groups), unique=True))
@@ -528,7 +689,7 @@ def quirk_cases(draw, *, max_quirks: int = 3) -> QuirkCase:
         details["declared_blocks"] = (blocks, declared)
     if BLOCKS_INSERTED in quirks:  # extra zero blocks really are there, the data moved behind them
         extra = draw(st.integers(1, 3))
-        data[file.data_offset:file.data_offset] = bytes(extra * BLOCK)
+        data[file.data_offset : file.data_offset] = bytes(extra * BLOCK)
         file.data_offset += extra * BLOCK
         data_block += extra
         data[BLOCK + 2] = blocks + extra
@@ -538,9 +699,14 @@ def quirk_cases(draw, *, max_quirks: int = 3) -> QuirkCase:
     for quirk, offset in ((DS_HEADER, 16), (DS_PARAM, data_start_value_offset(file))):
         if quirk in quirks:
             # 0, a block inside the parameters, a near miss either side, or anything
-            wrong = draw(st.one_of(st.just(0), st.integers(1, data_block + 3), st.integers(3, data_block - 1)
-                                   if data_block > 3 else st.just(1), st.integers(1, 65535))
-                         .filter(lambda v: v != data_block))
+            wrong = draw(
+                st.one_of(
+                    st.just(0),
+                    st.integers(1, data_block + 3),
+                    st.integers(3, data_block - 1) if data_block > 3 else st.just(1),
+                    st.integers(1, 65535),
+                ).filter(lambda v: v != data_block)
+            )
             _u16(data, offset, wrong, processor)
             details[quirk] = (data_block, wrong)
     frames_left = model.frames

@@ -21,6 +21,7 @@ single-file :func:`c3dfix.repair.repair` pipeline, hashes and ``os.stat`` of the
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -35,6 +36,7 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from conftest import CORPUS_DIR, REPO, corpus_files, requires_corpus
 
 from c3dfix import batch as batch_module
 from c3dfix.cli import main
@@ -42,8 +44,6 @@ from c3dfix.codecs import Processor
 from c3dfix.diff import diff
 from c3dfix.reader import read
 from c3dfix.repair import repair
-
-from conftest import CORPUS_DIR, REPO, corpus_files, requires_corpus
 
 SYNTHETIC = REPO / "corpus"
 PYTHON = sys.executable
@@ -64,11 +64,16 @@ SMALL_TREE = {
     "z/clean_mips_float.c3d": "clean_mips_float.c3d",
     "sujet é/essai 01 (gauche).c3d": "analog_format_unsigned.c3d",
 }
-NOT_C3D = {"notes.txt": b"not a c3d", "a/archive.c3d.bak": b"backup", "a/b/c3d": b"no extension",
-           "z/readme.c3dx": b"other extension"}
+NOT_C3D = {
+    "notes.txt": b"not a c3d",
+    "a/archive.c3d.bak": b"backup",
+    "a/b/c3d": b"no extension",
+    "z/readme.c3dx": b"other extension",
+}
 
 
 # --- helpers -------------------------------------------------------------------------------
+
 
 def sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
@@ -92,8 +97,11 @@ def add_bad_inputs(root: Path) -> dict[str, str]:
     (root / "000_key_byte.c3d").write_bytes(bytes(header_zero))
     (root / "001_short.C3D").write_bytes(b"\x02\x50" + b"\0" * 98)
     (root / "002_empty.c3d").write_bytes(b"")
-    return {"000_key_byte.c3d": "key byte", "001_short.C3D": "shorter than the 512-byte header",
-            "002_empty.c3d": "shorter than the 512-byte header"}
+    return {
+        "000_key_byte.c3d": "key byte",
+        "001_short.C3D": "shorter than the 512-byte header",
+        "002_empty.c3d": "shorter than the 512-byte header",
+    }
 
 
 def tree_state(root: Path) -> dict[str, tuple]:
@@ -104,19 +112,29 @@ def tree_state(root: Path) -> dict[str, tuple]:
         if path.is_symlink():
             state[path.relative_to(root).as_posix()] = ("symlink", os.readlink(path), info.st_mtime_ns)
         elif path.is_file():
-            state[path.relative_to(root).as_posix()] = (sha256(path.read_bytes()), info.st_mtime_ns,
-                                                       info.st_size, info.st_mode)
+            state[path.relative_to(root).as_posix()] = (
+                sha256(path.read_bytes()),
+                info.st_mtime_ns,
+                info.st_size,
+                info.st_mode,
+            )
     return state
 
 
 def c3d_inputs(root: Path) -> list[str]:
-    return sorted(p.relative_to(root).as_posix() for p in root.rglob("*")
-                  if p.suffix.lower() == ".c3d" and (p.is_file() or p.is_symlink()))
+    return sorted(
+        p.relative_to(root).as_posix()
+        for p in root.rglob("*")
+        if p.suffix.lower() == ".c3d" and (p.is_file() or p.is_symlink())
+    )
 
 
 def output_files(destination: Path) -> set[str]:
-    return {p.relative_to(destination).as_posix() for p in destination.rglob("*")
-            if p.is_file() and p.name != REPORT and not p.name.startswith(".c3dfix-")}
+    return {
+        p.relative_to(destination).as_posix()
+        for p in destination.rglob("*")
+        if p.is_file() and p.name != REPORT and not p.name.startswith(".c3dfix-")
+    }
 
 
 def temporaries(root: Path) -> list[Path]:
@@ -149,8 +167,9 @@ def cli(capsys, *argv) -> tuple[int, str, str]:
 
 
 def cli_subprocess(*argv, timeout: float = 120, **kwargs) -> subprocess.CompletedProcess:
-    return subprocess.run([PYTHON, "-m", "c3dfix", *map(str, argv)], capture_output=True, text=True,
-                          timeout=timeout, cwd=REPO, **kwargs)
+    return subprocess.run(
+        [PYTHON, "-m", "c3dfix", *map(str, argv)], capture_output=True, text=True, timeout=timeout, cwd=REPO, **kwargs
+    )
 
 
 def summary_counts(stdout: str) -> dict[str, int]:
@@ -169,10 +188,8 @@ def complete_lines(report: Path) -> list[dict]:
     """Lines of a report that may end in a line cut by a kill."""
     out = []
     for text in report.read_text(encoding="utf-8").splitlines():
-        try:
+        with contextlib.suppress(json.JSONDecodeError):
             out.append(json.loads(text))
-        except json.JSONDecodeError:
-            pass
     return out
 
 
@@ -196,6 +213,7 @@ def reference(tmp_path_factory, small_src) -> tuple[Path, dict[str, dict]]:
 
 # --- the walk, the outputs, the report -----------------------------------------------------
 
+
 def test_batch_mirrors_tree_with_repaired_files(tmp_path, capsys, small_src, small_expected):
     before = tree_state(small_src)
     destination = tmp_path / "out"
@@ -218,7 +236,7 @@ def test_report_has_one_complete_line_per_file(small_src, reference):
     for relative, line in lines.items():
         source = (small_src / relative).read_bytes()
         c3d = read(small_src / relative)
-        assert LINE_KEYS <= set(line) | {"seconds"}, line
+        assert set(line) | {"seconds"} >= LINE_KEYS, line
         assert line["size"] == len(source)
         assert line["sha256"] == sha256(source)
         assert line["output_sha256"] == sha256((destination / relative).read_bytes())
@@ -282,7 +300,7 @@ def test_an_input_that_cannot_be_opened_is_reported_and_the_batch_goes_on(tmp_pa
     src = make_tree(tmp_path / "src", extra=False)
     (src / "003_dangling.c3d").symlink_to(src / "does-not-exist")
     destination = tmp_path / "out"
-    code, out, err = cli(capsys, "batch", src, destination, "-j", "1")
+    code, _out, err = cli(capsys, "batch", src, destination, "-j", "1")
     assert code == 1, (code, err)
     lines = comparable(report_lines(destination / REPORT))
     assert sorted(lines) == c3d_inputs(src)
@@ -307,8 +325,9 @@ def test_refused_file_is_reported_not_written(tmp_path, capsys, small_src):
     assert "REFUSED nan/nan_coordinates.c3d:" in out
 
 
-def test_an_internal_error_on_one_file_does_not_stop_the_batch(tmp_path, capsys, small_src, small_expected,
-                                                                monkeypatch):
+def test_an_internal_error_on_one_file_does_not_stop_the_batch(
+    tmp_path, capsys, small_src, small_expected, monkeypatch
+):
     real_repair = batch_module.repair
 
     def flaky_repair(source, *args, **kwargs):
@@ -340,6 +359,7 @@ def test_an_internal_error_on_one_file_does_not_stop_the_batch(tmp_path, capsys,
 
 def test_a_file_the_diff_harness_rejects_is_refused_with_its_verdict(tmp_path, capsys, small_src, monkeypatch):
     import c3dfix.repair as repair_module
+
     real_diff = repair_module.diff
 
     def strict_diff(source, data, **kwargs):
@@ -360,24 +380,24 @@ def test_a_file_the_diff_harness_rejects_is_refused_with_its_verdict(tmp_path, c
 
 
 def test_bad_usage_is_one_line_and_exit_2(tmp_path, capsys):
-    code, out, err = cli(capsys, "batch", tmp_path / "missing", tmp_path / "out")
+    code, _out, err = cli(capsys, "batch", tmp_path / "missing", tmp_path / "out")
     assert code == 2 and "is not a directory" in err and len(err.splitlines()) == 1
     (tmp_path / "file.c3d").write_bytes(b"")
-    code, out, err = cli(capsys, "batch", tmp_path / "file.c3d", tmp_path / "out")
+    code, _out, err = cli(capsys, "batch", tmp_path / "file.c3d", tmp_path / "out")
     assert code == 2 and "is not a directory" in err
-    code, out, err = cli(capsys, "batch", tmp_path, tmp_path / "out", "--processor", "vax")
+    code, _out, err = cli(capsys, "batch", tmp_path, tmp_path / "out", "--processor", "vax")
     assert code == 2
 
 
 def test_fail_fast_stops_at_the_first_failure_and_is_off_by_default(tmp_path, capsys):
     src = make_tree(tmp_path / "src")
     (src / "000_key_byte.c3d").write_bytes(b"\x02\x00" + b"\0" * 1022)
-    code, out, _ = cli(capsys, "batch", src, tmp_path / "fast", "-j", "1", "--fail-fast")
+    code, _out, _ = cli(capsys, "batch", src, tmp_path / "fast", "-j", "1", "--fail-fast")
     assert code == 1
     lines = report_lines(tmp_path / "fast" / REPORT)
     assert [line["path"] for line in lines] == ["000_key_byte.c3d"]
     assert output_files(tmp_path / "fast") == set()
-    code, out, _ = cli(capsys, "batch", src, tmp_path / "all", "-j", "1")
+    code, _out, _ = cli(capsys, "batch", src, tmp_path / "all", "-j", "1")
     assert code == 1
     assert len(report_lines(tmp_path / "all" / REPORT)) == len(SMALL_TREE) + 1
     assert output_files(tmp_path / "all") == set(SMALL_TREE)
@@ -386,7 +406,7 @@ def test_fail_fast_stops_at_the_first_failure_and_is_off_by_default(tmp_path, ca
 def test_dry_run_checks_everything_and_writes_no_output(tmp_path, capsys, small_src, reference):
     before = tree_state(small_src)
     destination = tmp_path / "dry"
-    code, out, _ = cli(capsys, "batch", small_src, destination, "-j", "1", "--dry-run")
+    code, _out, _ = cli(capsys, "batch", small_src, destination, "-j", "1", "--dry-run")
     assert code == 0
     assert output_files(destination) == set()
     assert temporaries(destination) == []
@@ -464,8 +484,9 @@ def test_sources_are_never_overwritten_when_dst_overlaps_src(tmp_path, capsys, l
         destination = src
     else:  # with SRC = DST/a, the output of SRC/a/x.c3d is DST/a/x.c3d = SRC/x.c3d
         destination = tmp_path / "archive"
-        src = make_tree(destination / "a", {"x.c3d": "header_first_frame_zero.c3d",
-                                            "a/x.c3d": "clean_dec_int.c3d"}, extra=False)
+        src = make_tree(
+            destination / "a", {"x.c3d": "header_first_frame_zero.c3d", "a/x.c3d": "clean_dec_int.c3d"}, extra=False
+        )
     before = tree_state(src)
     cli(capsys, "batch", src, destination, "-j", "1")  # an error (exit 2) would be fine too
     after = {k: v for k, v in tree_state(src).items() if k in before}
@@ -517,6 +538,7 @@ def test_sources_are_opened_read_only(tmp_path, capsys, small_src, monkeypatch):
 
 # --- atomic writes and interruptions -------------------------------------------------------
 
+
 def test_outputs_go_through_an_fsynced_temporary_in_dst(tmp_path, capsys, small_src, monkeypatch):
     events = []
     real_fsync, real_replace = os.fsync, os.replace
@@ -536,8 +558,11 @@ def test_outputs_go_through_an_fsynced_temporary_in_dst(tmp_path, capsys, small_
     code, _, _ = cli(capsys, "batch", small_src, destination, "-j", "1")
     monkeypatch.undo()
     assert code == 0
-    renames = {Path(e[2]).relative_to(destination).as_posix(): (i, e[1]) for i, e in enumerate(events)
-               if e[0] == "replace" and Path(e[2]).name != REPORT}
+    renames = {
+        Path(e[2]).relative_to(destination).as_posix(): (i, e[1])
+        for i, e in enumerate(events)
+        if e[0] == "replace" and Path(e[2]).name != REPORT
+    }
     assert set(renames) == set(SMALL_TREE)
     for relative, (index, temporary) in renames.items():
         target = destination / relative
@@ -561,8 +586,7 @@ def test_outputs_get_the_usual_permissions(tmp_path, capsys, small_src):
     assert modes == {p: usual for p in modes}, modes
 
 
-def test_exception_during_a_write_leaves_no_partial_output(tmp_path, capsys, small_src, small_expected,
-                                                           monkeypatch):
+def test_exception_during_a_write_leaves_no_partial_output(tmp_path, capsys, small_src, small_expected, monkeypatch):
     """Ctrl-C arriving while an output is being written (here: inside the fsync of the 3rd
     output): no temporary, no partial file, exit 130, and --resume finishes the batch."""
     calls = {"n": 0}
@@ -617,8 +641,14 @@ def test_sigkill_around_a_rename_then_resume(tmp_path, small_src, small_expected
     temporary is left), or just after the rename (an output without a report line)."""
     destination = tmp_path / "out"
     env = dict(os.environ, KILL_AT="5", WHEN=when)  # replace no. 1 is the report itself
-    killed = subprocess.run([PYTHON, "-c", KILL_AT_REPLACE, "batch", str(small_src), str(destination), "-j", "1"],
-                            capture_output=True, text=True, env=env, timeout=60, cwd=REPO)
+    killed = subprocess.run(
+        [PYTHON, "-c", KILL_AT_REPLACE, "batch", str(small_src), str(destination), "-j", "1"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+        cwd=REPO,
+    )
     assert killed.returncode == -signal.SIGKILL, killed.stderr
     assert len(report_lines(destination / REPORT)) == 3
     written = output_files(destination)
@@ -651,8 +681,14 @@ def big_archive(tmp_path_factory) -> tuple[Path, Path, dict[str, dict]]:
 
 
 def start_batch(*argv) -> subprocess.Popen:
-    return subprocess.Popen([PYTHON, "-m", "c3dfix", "batch", *map(str, argv)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=REPO, start_new_session=True)
+    return subprocess.Popen(
+        [PYTHON, "-m", "c3dfix", "batch", *map(str, argv)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO,
+        start_new_session=True,
+    )
 
 
 def wait_for_lines(report: Path, process: subprocess.Popen, count: int, timeout: float = 60) -> None:
@@ -711,7 +747,7 @@ def test_sigint_mid_run_exits_130_and_resume_finishes(tmp_path, big_archive):
     try:
         wait_for_lines(destination / REPORT, process, 5)
         os.kill(process.pid, signal.SIGINT)
-        out, err = process.communicate(timeout=60)
+        _out, err = process.communicate(timeout=60)
     finally:
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
@@ -747,13 +783,17 @@ sys.exit(main(sys.argv[1:]))
 
 
 def test_ctrl_c_at_a_terminal_prints_one_line(tmp_path):
-    src = make_tree(tmp_path / "src", {"a.c3d": "clean_intel_int.c3d", "b.c3d": "clean_dec_int.c3d"},
-                    extra=False)
-    process = subprocess.Popen([PYTHON, "-c", CTRL_C_WHEN_IDLE, "batch", str(src), str(tmp_path / "out"), "-j", "2"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
-                               start_new_session=True)
+    src = make_tree(tmp_path / "src", {"a.c3d": "clean_intel_int.c3d", "b.c3d": "clean_dec_int.c3d"}, extra=False)
+    process = subprocess.Popen(
+        [PYTHON, "-c", CTRL_C_WHEN_IDLE, "batch", str(src), str(tmp_path / "out"), "-j", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO,
+        start_new_session=True,
+    )
     try:
-        out, err = process.communicate(timeout=30)
+        _out, err = process.communicate(timeout=30)
     finally:
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
@@ -788,9 +828,13 @@ def _alive(pid: int) -> bool:
 def test_sigkill_of_the_main_process_leaves_no_orphan_workers(tmp_path, big_archive):
     src = big_archive[0]
     destination = tmp_path / "out"
-    process = subprocess.Popen([PYTHON, "-m", "c3dfix", "batch", str(src), str(destination), "-j", "2"],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO,
-                               start_new_session=True)
+    process = subprocess.Popen(
+        [PYTHON, "-m", "c3dfix", "batch", str(src), str(destination), "-j", "2"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        cwd=REPO,
+        start_new_session=True,
+    )
     workers = []
     try:
         wait_for_lines(destination / REPORT, process, 3)
@@ -809,6 +853,7 @@ def test_sigkill_of_the_main_process_leaves_no_orphan_workers(tmp_path, big_arch
 
 
 # --- resume --------------------------------------------------------------------------------
+
 
 def test_resume_without_a_report_processes_everything(tmp_path, capsys, small_src, reference):
     code, out, _ = cli(capsys, "batch", small_src, tmp_path / "out", "-j", "1", "--resume")
@@ -840,8 +885,7 @@ def test_resume_redoes_exactly_the_files_not_done(tmp_path, capsys, small_src, s
     damaged = bytearray((destination / corrupted).read_bytes())
     damaged[-1] ^= 0xFF
     (destination / corrupted).write_bytes(bytes(damaged))
-    untouched = {k: (destination / k).stat().st_mtime_ns for k in SMALL_TREE
-                 if k not in (deleted, corrupted)}
+    untouched = {k: (destination / k).stat().st_mtime_ns for k in SMALL_TREE if k not in (deleted, corrupted)}
     kept = [by_path[p] for p in by_path if p not in (unreported, cut, deleted, corrupted)]
     not_done = json.loads(by_path[corrupted])
     not_done["done"] = False  # a line without done: true does not count
@@ -861,8 +905,7 @@ def test_resume_redoes_exactly_the_files_not_done(tmp_path, capsys, small_src, s
             assert (destination / relative).stat().st_mtime_ns == mtime, f"{relative} rewritten"
 
 
-def test_resume_keeps_failures_and_dry_run_lines_do_not_count_as_written(tmp_path, capsys, small_src,
-                                                                         small_expected):
+def test_resume_keeps_failures_and_dry_run_lines_do_not_count_as_written(tmp_path, capsys, small_src, small_expected):
     destination = tmp_path / "out"
     code, _, _ = cli(capsys, "batch", small_src, destination, "-j", "1", "--dry-run")
     assert code == 0
@@ -906,12 +949,13 @@ def test_stale_temporaries_are_removed(tmp_path, capsys, small_src, reference):
     shutil.copytree(reference[0], destination)
     for relative in (".c3dfix-abc.tmp", "a/b/.c3dfix-x1.tmp"):
         (destination / relative).write_bytes(b"partial")
-    code, out, _ = cli(capsys, "batch", small_src, destination, "-j", "1", "--resume")
+    code, _out, _ = cli(capsys, "batch", small_src, destination, "-j", "1", "--resume")
     assert code == 0
     assert temporaries(destination) == []
 
 
 # --- progress ------------------------------------------------------------------------------
+
 
 def test_progress_bar_only_on_a_terminal(tmp_path, small_src):
     quiet = cli_subprocess("batch", small_src, tmp_path / "quiet", "-j", "1")
@@ -925,8 +969,12 @@ def test_progress_bar_only_on_a_terminal(tmp_path, small_src):
     master, slave = pty.openpty()
     fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 160, 0, 0))  # tqdm needs a width
     try:
-        process = subprocess.Popen([PYTHON, "-m", "c3dfix", "batch", str(small_src), str(tmp_path / "tty"), "-j", "1"],
-                                   stdout=subprocess.PIPE, stderr=slave, cwd=REPO)
+        process = subprocess.Popen(
+            [PYTHON, "-m", "c3dfix", "batch", str(small_src), str(tmp_path / "tty"), "-j", "1"],
+            stdout=subprocess.PIPE,
+            stderr=slave,
+            cwd=REPO,
+        )
         os.close(slave)
         chunks = []
         while True:
@@ -950,11 +998,13 @@ def test_progress_bar_only_on_a_terminal(tmp_path, small_src):
 
 # --- dask ----------------------------------------------------------------------------------
 
+
 @pytest.fixture
 def dask_scheduler():
     distributed = pytest.importorskip("dask.distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
         yield cluster.scheduler_address
 
 
@@ -972,12 +1022,14 @@ def test_dask_executor_gives_the_same_outputs_and_report(tmp_path, capsys, small
         assert (distributed / relative).read_bytes() == (local / relative).read_bytes()
     assert summary_counts(out)["unreadable"] == len(bad)
     # and --resume over dask skips what is done
-    code, out, _ = cli(capsys, "batch", src, distributed, "--executor", "dask", "--scheduler", dask_scheduler,
-                       "--resume")
+    code, out, _ = cli(
+        capsys, "batch", src, distributed, "--executor", "dask", "--scheduler", dask_scheduler, "--resume"
+    )
     assert processed_skipped(out) == (0, len(SMALL_TREE) + len(bad))
 
 
 # --- the real corpus -----------------------------------------------------------------------
+
 
 @requires_corpus
 def test_real_corpus_batch_repairs_every_file(tmp_path):
@@ -990,8 +1042,11 @@ def test_real_corpus_batch_repairs_every_file(tmp_path):
     lines = comparable(report_lines(destination / REPORT))
     inputs = [p.relative_to(CORPUS_DIR).as_posix() for p in corpus_files()]
     assert sorted(lines) == sorted(inputs)
-    bad = {p: (line["status"], line["error"]) for p, line in lines.items()
-           if line["status"] not in ("clean", "repaired") or line["verdict"] != "equivalent"}
+    bad = {
+        p: (line["status"], line["error"])
+        for p, line in lines.items()
+        if line["status"] not in ("clean", "repaired") or line["verdict"] != "equivalent"
+    }
     assert not bad
     for relative, line in lines.items():
         assert sha256((destination / relative).read_bytes()) == line["output_sha256"], relative
@@ -1001,19 +1056,24 @@ def test_real_corpus_batch_repairs_every_file(tmp_path):
 
 # --- throughput (slow) ---------------------------------------------------------------------
 
+
 def _rate(src: Path, destination: Path, jobs: int, dry_run: bool = False) -> tuple[float, float, int]:
     """(files per wall-clock second as the summary measures it, from the first task to the last
     line; files per CPU-second of the batch and its workers; files) of one fresh batch."""
     import resource
 
     def cpu() -> float:
-        return sum(getattr(resource.getrusage(who), field) for who in (resource.RUSAGE_SELF,
-                   resource.RUSAGE_CHILDREN) for field in ("ru_utime", "ru_stime"))
+        return sum(
+            getattr(resource.getrusage(who), field)
+            for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)
+            for field in ("ru_utime", "ru_stime")
+        )
 
     shutil.rmtree(destination, ignore_errors=True)
     before = cpu()
-    summary = batch_module.run_batch(src, destination, jobs=jobs, progress=False,
-                                     options=batch_module.Options(dry_run=dry_run))
+    summary = batch_module.run_batch(
+        src, destination, jobs=jobs, progress=False, options=batch_module.Options(dry_run=dry_run)
+    )
     used = cpu() - before  # pool workers are counted once they are joined, at the end of the batch
     assert not summary.failed
     count = len(summary.lines)
@@ -1065,18 +1125,20 @@ def test_two_workers_are_at_least_1_7_times_faster_on_the_real_corpus(tmp_path):
     when a 2-process pure-CPU control never showed two free cores during the measurement."""
     if (os.cpu_count() or 1) < 2:
         pytest.skip("needs 2 cores")
-    tries, control = _rounds(lambda: (_rate(CORPUS_DIR, tmp_path / "j1", 1), _rate(CORPUS_DIR, tmp_path / "j2", 2)),
-                             5)
+    tries, control = _rounds(lambda: (_rate(CORPUS_DIR, tmp_path / "j1", 1), _rate(CORPUS_DIR, tmp_path / "j2", 2)), 5)
     one = max(t[0] for t in tries)
     two = max(t[1] for t in tries)
-    print(f"\nreal corpus ({one[2]} files): 1 worker {', '.join(f'{t[0][0]:.1f}' for t in tries)} files/s, "
-          f"2 workers {', '.join(f'{t[1][0]:.1f}' for t in tries)} files/s; best {one[0]:.1f} vs {two[0]:.1f} "
-          f"= {two[0] / one[0]:.2f}x (per CPU-second {one[1]:.1f} vs {two[1]:.1f}); best machine control "
-          f"{control:.2f}x")
+    print(
+        f"\nreal corpus ({one[2]} files): 1 worker {', '.join(f'{t[0][0]:.1f}' for t in tries)} files/s, "
+        f"2 workers {', '.join(f'{t[1][0]:.1f}' for t in tries)} files/s; best {one[0]:.1f} vs {two[0]:.1f} "
+        f"= {two[0] / one[0]:.2f}x (per CPU-second {one[1]:.1f} vs {two[1]:.1f}); best machine control "
+        f"{control:.2f}x"
+    )
     if control < FREE:
         pytest.skip(f"the machine never had 2 free cores (control {control:.2f}x); batch {two[0] / one[0]:.2f}x")
-    assert two[0] >= 1.7 * one[0], f"2 workers {two[0]:.1f} files/s vs 1 worker {one[0]:.1f} files/s " \
-                                   f"({two[0] / one[0]:.2f}x)"
+    assert two[0] >= 1.7 * one[0], (
+        f"2 workers {two[0]:.1f} files/s vs 1 worker {one[0]:.1f} files/s ({two[0] / one[0]:.2f}x)"
+    )
 
 
 @pytest.mark.slow
@@ -1092,13 +1154,21 @@ def test_ten_thousand_tiny_files_at_several_hundred_per_second_per_core(tmp_path
         for i in range(100):
             shutil.copyfile(tiny, folder / f"t{i:03d}.c3d")
     cores = min(2, os.cpu_count() or 1)
-    tries, control = _rounds(lambda: (_rate(src, tmp_path / "out1", 1), _rate(src, tmp_path / "out2", 2),
-                                      _rate(src, tmp_path / "dry", 1, dry_run=True)), 2)
+    tries, control = _rounds(
+        lambda: (
+            _rate(src, tmp_path / "out1", 1),
+            _rate(src, tmp_path / "out2", 2),
+            _rate(src, tmp_path / "dry", 1, dry_run=True),
+        ),
+        2,
+    )
     assert all(t[0][2] == t[1][2] == 10_000 for t in tries)
     one, two, dry = (max(t[i] for t in tries) for i in range(3))
-    print(f"\n10,000 tiny files: -j 1 {one[0]:.0f} files/s ({one[1]:.0f} per CPU-second), -j 2 {two[0]:.0f} files/s "
-          f"= {two[0] / cores:.0f} per core ({two[1]:.0f} per CPU-second); -j 1 --dry-run (no fsynced writes) "
-          f"{dry[0]:.0f} files/s; best machine control {control:.2f}x")
+    print(
+        f"\n10,000 tiny files: -j 1 {one[0]:.0f} files/s ({one[1]:.0f} per CPU-second), -j 2 {two[0]:.0f} files/s "
+        f"= {two[0] / cores:.0f} per core ({two[1]:.0f} per CPU-second); -j 1 --dry-run (no fsynced writes) "
+        f"{dry[0]:.0f} files/s; best machine control {control:.2f}x"
+    )
     assert one[0] >= 200, f"{one[0]:.0f} files/s with one worker ({one[1]:.0f} per CPU-second)"
     if control >= FREE:  # per core with 2 workers only means something when both cores were free
         assert two[0] / cores >= 200, f"{two[0] / cores:.0f} files/s per core with {cores} workers"

@@ -34,10 +34,20 @@ import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import pytest
+from conftest import (
+    CORPUS_PRESENT,
+    SKIP_NO_CORPUS,
+    assemble_file,
+    corpus_files,
+    corpus_id,
+    floats,
+    group_bytes,
+    int16s,
+    param_bytes,
+)
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -48,16 +58,17 @@ from c3dfix.codecs import Processor
 from c3dfix.datasection import Word4Kind
 from c3dfix.diff import diff
 from c3dfix.records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16
-from conftest import CORPUS_PRESENT, SKIP_NO_CORPUS, assemble_file, corpus_files, corpus_id, floats, int16s, \
-    param_bytes, group_bytes
 
 REPO = Path(__file__).resolve().parents[1]
 SYNTHETIC = sorted((REPO / "corpus").glob("*.c3d"))
 INTEL, DEC, MIPS = 84, 85, 86
 TARGETS = {"intel": Processor.INTEL, "dec": Processor.DEC, "mips": Processor.MIPS, "keep": None}
 # spec D-08 "keep ANALOG:RATE": the data hold S samples per frame but ANALOG:RATE / POINT:RATE is not S
-D08_KEPT_RATE = {"biomechanics-foundation__c3dio/evart.c3d", "corpus/analog_rate_not_multiple.c3d",
-                 "corpus/samples_per_frame_mismatch.c3d"}
+D08_KEPT_RATE = {
+    "biomechanics-foundation__c3dio/evart.c3d",
+    "corpus/analog_rate_not_multiple.c3d",
+    "corpus/samples_per_frame_mismatch.c3d",
+}
 
 
 def _cases():
@@ -144,7 +155,7 @@ class Rec:
     id: int
     name: bytes
     next: int
-    type: Optional[int]
+    type: int | None
     dims: tuple
     data: bytes
     desc: bytes
@@ -177,7 +188,7 @@ class Parsed:
                 self.problems.append(f"parameter {r.name!r} (id {r.id}) does not follow its group record")
         return out
 
-    def lookup(self, group: str, name: str) -> Optional[Rec]:
+    def lookup(self, group: str, name: str) -> Rec | None:
         """The last parameter ``name`` of the groups named ``group`` (lookup keys), as c3dfix and ezc3d."""
         found = None
         for g, params in self.groups:
@@ -187,7 +198,7 @@ class Parsed:
                         found = p
         return found
 
-    def number(self, group: str, name: str) -> Optional[float]:
+    def number(self, group: str, name: str) -> float | None:
         r = self.lookup(group, name)
         if r is None or r.type not in (2, 4) or not r.data:
             return None
@@ -218,7 +229,7 @@ def parse(data: bytes) -> Parsed:
         if name_length == 0:
             bad(f"a zero name length at {at} ends the chain instead of next = 0")
             break
-        name = buf[at + 2:at + 2 + abs(name_length)]
+        name = buf[at + 2 : at + 2 + abs(name_length)]
         field_at = at + 2 + abs(name_length)
         nxt = u16(buf, field_at, out.proc)
         p = field_at + 2
@@ -226,12 +237,12 @@ def parse(data: bytes) -> Parsed:
             type_code, dims, value = None, (), b""
         else:
             type_code = struct.unpack_from("b", buf, p)[0]
-            dims = tuple(buf[p + 2:p + 2 + buf[p + 1]])
+            dims = tuple(buf[p + 2 : p + 2 + buf[p + 1]])
             p += 2 + len(dims)
             size = abs(type_code) * int(np.prod(dims))
-            value = buf[p:p + size]
+            value = buf[p : p + size]
             p += size
-        desc = buf[p + 1:p + 1 + buf[p]]
+        desc = buf[p + 1 : p + 1 + buf[p]]
         rec = Rec(at, name_length, rid, name, nxt, type_code, dims, value, desc, p + 1 + buf[p])
         out.records.append(rec)
         if nxt == 0:
@@ -246,9 +257,16 @@ def parse(data: bytes) -> Parsed:
     if out.nblocks != needed:
         bad(f"{out.nblocks} parameter blocks declared, {needed} hold the records and a zero byte")
     h = out.header
-    for name, at in (("point_count", 2), ("analog_per_frame", 4), ("first_frame", 6), ("last_frame", 8),
-                     ("data_start", 16), ("samples_per_frame", 18), ("label_range_key", 294),
-                     ("label_range_block", 296)):
+    for name, at in (
+        ("point_count", 2),
+        ("analog_per_frame", 4),
+        ("first_frame", 6),
+        ("last_frame", 8),
+        ("data_start", 16),
+        ("samples_per_frame", 18),
+        ("label_range_key", 294),
+        ("label_range_block", 296),
+    ):
         h[name] = u16(buf, at, out.proc)
     h["scale"], h["frame_rate"] = (float(v) for v in reals(buf[12:16] + buf[20:24], out.proc))
     if h["data_start"] != 2 + out.nblocks:
@@ -278,7 +296,7 @@ def named_keys(findings) -> set[str]:
 
 def covered(key: str, named: set[str]) -> bool:
     """A key or a member of its overflow family (SCALE2 of SCALE, spec §6.3) is named by a finding."""
-    return any(key == n or (key.startswith(n) and key[len(n):].isdigit()) for n in named)
+    return any(key == n or (key.startswith(n) and key[len(n) :].isdigit()) for n in named)
 
 
 def record_problems(f, result, parsed: Parsed) -> list[str]:
@@ -293,13 +311,17 @@ def record_problems(f, result, parsed: Parsed) -> list[str]:
             continue
         record, params = out[index]
         if group.record is None:
-            if record.name != f"ORPHANS_ID{group.id}".encode() or \
-                    "GROUP_RECORD_ADDED" not in {x.code for x in result.findings}:
+            if record.name != f"ORPHANS_ID{group.id}".encode() or "GROUP_RECORD_ADDED" not in {
+                x.code for x in result.findings
+            }:
                 problems.append(f"orphans of id {group.id} written as {record.name!r} without GROUP_RECORD_ADDED")
         else:
             source = group.record
-            for what, a, b in (("name", source.name, record.name), ("lock", source.locked, record.name_length < 0),
-                               ("description", source.description, record.desc)):
+            for what, a, b in (
+                ("name", source.name, record.name),
+                ("lock", source.locked, record.name_length < 0),
+                ("description", source.description, record.desc),
+            ):
                 if a != b:
                     problems.append(f"group {source.name!r}: {what} {a!r} -> {b!r}")
         gkey = key_of(record.name)
@@ -310,29 +332,42 @@ def record_problems(f, result, parsed: Parsed) -> list[str]:
                 problems.append(f"{key} missing")
                 continue
             written = params[position]
-            for what, a, b in (("name", source.name, written.name), ("lock", source.locked, written.name_length < 0),
-                               ("description", source.description, written.desc)):
+            for what, a, b in (
+                ("name", source.name, written.name),
+                ("lock", source.locked, written.name_length < 0),
+                ("description", source.description, written.desc),
+            ):
                 if a != b:
                     problems.append(f"{key}: {what} {a!r} -> {b!r}")
             allowed = covered(key, named)
             if (source.type_code, source.dimensions) != (written.type, written.dims):
                 if not allowed:
-                    problems.append(f"{key}: type/dims {source.type_code}{list(source.dimensions)} -> "
-                                    f"{written.type}{list(written.dims)} without a finding")
+                    problems.append(
+                        f"{key}: type/dims {source.type_code}{list(source.dimensions)} -> "
+                        f"{written.type}{list(written.dims)} without a finding"
+                    )
                 continue
             if target == source_proc:
                 if bytes(source.data) != written.data and not allowed:
                     problems.append(f"{key}: value bytes changed without a finding")
-            elif not same_value(value_of(source.type_code, bytes(source.data), source_proc),
-                                value_of(written.type, written.data, target), target == DEC) and not allowed:
-                problems.append(f"{key}: value changed by the processor conversion without a finding: "
-                                f"{value_of(source.type_code, bytes(source.data), source_proc)!r:.80} -> "
-                                f"{value_of(written.type, written.data, target)!r:.80}")
-        for written in params[len(group.params):]:
+            elif (
+                not same_value(
+                    value_of(source.type_code, bytes(source.data), source_proc),
+                    value_of(written.type, written.data, target),
+                    target == DEC,
+                )
+                and not allowed
+            ):
+                problems.append(
+                    f"{key}: value changed by the processor conversion without a finding: "
+                    f"{value_of(source.type_code, bytes(source.data), source_proc)!r:.80} -> "
+                    f"{value_of(written.type, written.data, target)!r:.80}"
+                )
+        for written in params[len(group.params) :]:
             key = f"{gkey}:{key_of(written.name)}"
             if gkey != "C3DFIX_SALVAGE" and not covered(key, named):
                 problems.append(f"{key} added without a finding")
-    for record, params in out[len(source_groups(f)):]:
+    for record, params in out[len(source_groups(f)) :]:
         gkey = key_of(record.name)
         if gkey == "C3DFIX_SALVAGE":
             if "GAP_SALVAGED" not in {x.code for x in result.findings}:
@@ -348,8 +383,10 @@ def header_problems(f, parsed: Parsed, rel: str) -> list[str]:
     h, number = parsed.header, parsed.number
     ds = parsed.lookup("POINT", "DATA_START")
     if ds is None or ds.type != 2 or number("POINT", "DATA_START") != h["data_start"]:
-        problems.append(f"POINT:DATA_START {ds and number('POINT', 'DATA_START')} (type {ds and ds.type}), "
-                        f"header word 9 = {h['data_start']}")
+        problems.append(
+            f"POINT:DATA_START {ds and number('POINT', 'DATA_START')} (type {ds and ds.type}), "
+            f"header word 9 = {h['data_start']}"
+        )
     if number("POINT", "USED") != h["point_count"]:
         problems.append(f"POINT:USED {number('POINT', 'USED')}, header word 2 = {h['point_count']}")
     used = number("ANALOG", "USED")
@@ -360,8 +397,11 @@ def header_problems(f, parsed: Parsed, rel: str) -> list[str]:
         if value is None or np.float32(value) != np.float32(h[word]):
             problems.append(f"POINT:{name} {value}, header {h[word]}")
     rate = number("ANALOG", "RATE")
-    if used and rel not in D08_KEPT_RATE and \
-            (rate is None or np.float32(rate) != np.float32(h["samples_per_frame"] * h["frame_rate"])):
+    if (
+        used
+        and rel not in D08_KEPT_RATE
+        and (rate is None or np.float32(rate) != np.float32(h["samples_per_frame"] * h["frame_rate"]))
+    ):
         problems.append(f"ANALOG:RATE {rate} != word 10 ({h['samples_per_frame']}) x POINT:RATE")
     frames = f.frame_count
     stored = number("POINT", "FRAMES")
@@ -380,12 +420,18 @@ def header_problems(f, parsed: Parsed, rel: str) -> list[str]:
             if parsed.data[start:end] != source[start:end]:
                 problems.append(f"header {name} not copied")
     else:
-        if parsed.data[24:294] != source[24:294] or parsed.data[302:304] != source[302:304] or \
-                parsed.data[376:512] != source[376:512]:
+        if (
+            parsed.data[24:294] != source[24:294]
+            or parsed.data[302:304] != source[302:304]
+            or parsed.data[376:512] != source[376:512]
+        ):
             problems.append("header reserved words, event status or labels not copied")
         times = reals(parsed.data[304:376], parsed.proc), reals(source[304:376], f.processor.value)
-        if not same_value(times[1], times[0], parsed.proc == DEC) or \
-                words16(parsed.data[298:302], parsed.proc).tolist() != words16(source[298:302], f.processor.value).tolist():
+        if (
+            not same_value(times[1], times[0], parsed.proc == DEC)
+            or words16(parsed.data[298:302], parsed.proc).tolist()
+            != words16(source[298:302], f.processor.value).tolist()
+        ):
             problems.append("header event key, count or times changed by the conversion")
     return problems
 
@@ -399,7 +445,7 @@ def frame_problems(f, parsed: Parsed) -> list[str]:
     start = (parsed.header["data_start"] - 1) * 512
     end = start
     if g is not None and g.frames and g.frame_size:
-        source = bytes(f.buffer[g.start:g.end])
+        source = bytes(f.buffer[g.start : g.end])
         end = start + len(source)
         written = buf[start:end]
         if f.processor.value == parsed.proc:
@@ -414,7 +460,7 @@ def frame_problems(f, parsed: Parsed) -> list[str]:
             halves = np.zeros(a.shape, bool)
             if g.point_count:
                 kind = f.decoded_points.word4_kind
-                halves[:, 3:4 * g.point_count:4] = kind == Word4Kind.HALVES
+                halves[:, 3 : 4 * g.point_count : 4] = kind == Word4Kind.HALVES
             if not same_value(np.where(halves, 0, a), np.where(halves, 0, b), parsed.proc == DEC):
                 problems.append("real frame words differ")
             if halves.any():
@@ -427,7 +473,7 @@ def frame_problems(f, parsed: Parsed) -> list[str]:
         at = -(-end // 512) * 512 + tails[0].offset % 512
         tail = b"".join(s.to_bytes() for s in tails)
         length = len(tail)
-        written = buf[at:at + length]
+        written = buf[at : at + length]
         region = rotation_region(f)
         if region is not None and tails[0].offset <= region[0] and region[0] + region[1] <= tails[0].offset + len(tail):
             # the ROTATION block: reals, converted to the target (CANONICAL.md §6); the bytes around it copied
@@ -451,11 +497,12 @@ def frame_problems(f, parsed: Parsed) -> list[str]:
     return problems
 
 
-def rotation_region(f) -> Optional[tuple[int, int]]:
+def rotation_region(f) -> tuple[int, int] | None:
     """(offset, length) of the source's ROTATION block, from its parameters (spec §5.9: at block
     ROTATION:DATA_START, per frame ROTATION:RATIO sub-frames of ROTATION:USED 4x4 matrices plus a reliability,
     17 reals each), when it lies inside the file."""
-    def first(key: str) -> Optional[float]:
+
+    def first(key: str) -> float | None:
         p = f.get(key)
         values = p.floats().reshape(-1) if p is not None and p.type_code in (TYPE_INT16, TYPE_FLOAT) else ()
         return float(values[0]) if len(values) else None
@@ -470,7 +517,7 @@ def rotation_region(f) -> Optional[tuple[int, int]]:
 def not_dec(v: np.ndarray) -> np.ndarray:
     """Reals VAX F_floating cannot hold exactly (spec §2.1): NaN, Inf, |x| >= 2**127, 0 < |x| < 2**-128."""
     with np.errstate(invalid="ignore"):
-        return ~np.isfinite(v) | (np.abs(v) >= 2.0 ** 127) | ((v != 0) & (np.abs(v) < 2.0 ** -128))
+        return ~np.isfinite(v) | (np.abs(v) >= 2.0**127) | ((v != 0) & (np.abs(v) < 2.0**-128))
 
 
 def dec_cannot_hold(f) -> list[str]:
@@ -478,18 +525,20 @@ def dec_cannot_hold(f) -> list[str]:
     parameters, frames or the ROTATION block: writing DEC must refuse (CanonicalError)."""
     out = []
     for p in f.parameters:
-        if p.type_code == TYPE_FLOAT:
-            if not_dec(p.floats()).any():
-                out.append(f"{p.group.name}:{p.name}")
+        if p.type_code == TYPE_FLOAT and not_dec(p.floats()).any():
+            out.append(f"{p.group.name}:{p.name}")
     g = f.geometry
     if g is not None and g.float_storage and g.frames:
-        v = reals(bytes(f.buffer[g.start:g.end]), f.processor.value).reshape(g.frames, -1)
+        v = reals(bytes(f.buffer[g.start : g.end]), f.processor.value).reshape(g.frames, -1)
         if g.point_count:
-            v[:, 3:4 * g.point_count:4][f.decoded_points.word4_kind == Word4Kind.HALVES] = 0.0
+            v[:, 3 : 4 * g.point_count : 4][f.decoded_points.word4_kind == Word4Kind.HALVES] = 0.0
         if not_dec(v).any():
             out.append("frames")
     region = rotation_region(f)
-    if region is not None and not_dec(reals(bytes(f.buffer[region[0]:region[0] + region[1]]), f.processor.value)).any():
+    if (
+        region is not None
+        and not_dec(reals(bytes(f.buffer[region[0] : region[0] + region[1]]), f.processor.value)).any()
+    ):
         out.append("ROTATION block")
     return out
 
@@ -503,7 +552,7 @@ def negative_zeros(f) -> bool:
                 return True
     g = f.geometry
     if g is not None and g.float_storage and g.frames:
-        v = reals(bytes(f.buffer[g.start:g.end]), f.processor.value)
+        v = reals(bytes(f.buffer[g.start : g.end]), f.processor.value)
         return bool(((v == 0) & np.signbit(v)).any())
     return False
 
@@ -517,7 +566,7 @@ class Case:
             self.f = c3dfix.read(path.read_bytes())
         self._results: dict = {}
 
-    def result(self, target: Optional[Processor], ids: str = "sequential"):
+    def result(self, target: Processor | None, ids: str = "sequential"):
         """canonical() of the source, or the CanonicalError it raised."""
         k = (target, ids)
         if k not in self._results:
@@ -527,13 +576,13 @@ class Case:
                 self._results[k] = error
         return self._results[k]
 
-    def parsed(self, target: Optional[Processor], ids: str = "sequential") -> Parsed:
+    def parsed(self, target: Processor | None, ids: str = "sequential") -> Parsed:
         k = ("parsed", target, ids)
         if k not in self._results:
             self._results[k] = parse(self.output(target, ids).data)
         return self._results[k]
 
-    def output(self, target: Optional[Processor], ids: str = "sequential"):
+    def output(self, target: Processor | None, ids: str = "sequential"):
         result = self.result(target, ids)
         if isinstance(result, CanonicalError):
             if target is Processor.DEC and dec_cannot_hold(self.f):
@@ -602,8 +651,7 @@ def test_kept_analog_rate_is_only_where_documented(case):
     parsed = case.parsed(Processor.INTEL)
     used, rate = parsed.number("ANALOG", "USED"), parsed.number("ANALOG", "RATE")
     h = parsed.header
-    kept = bool(used) and rate is not None and np.float32(rate) != np.float32(h["samples_per_frame"] *
-                                                                               h["frame_rate"])
+    kept = bool(used) and rate is not None and np.float32(rate) != np.float32(h["samples_per_frame"] * h["frame_rate"])
     assert kept == (case.rel in D08_KEPT_RATE)
 
 
@@ -658,12 +706,12 @@ def _without_negative_zero(data: bytes) -> bytes:
         if p.type_code == TYPE_FLOAT and p.record.data:
             v = np.frombuffer(bytes(p.record.data), "<u4").copy()
             v[v == 0x80000000] = 0
-            buf[p.record.data_offset:p.record.data_offset + len(v) * 4] = v.tobytes()
+            buf[p.record.data_offset : p.record.data_offset + len(v) * 4] = v.tobytes()
     g = f.geometry
     if g is not None and g.float_storage and g.frames:
-        v = np.frombuffer(data[g.start:g.end], "<u4").copy()
+        v = np.frombuffer(data[g.start : g.end], "<u4").copy()
         v[v == 0x80000000] = 0
-        buf[g.start:g.end] = v.tobytes()
+        buf[g.start : g.end] = v.tobytes()
     return bytes(buf)
 
 
@@ -719,7 +767,7 @@ def test_storage_conversion(case, request):
         assert result.coordinate_error == result.analog_error == 0.0
         assert np.array_equal(f.points[..., :3], out.points[..., :3]) and np.array_equal(f.analog, out.analog)
         assert np.array_equal(f.decoded_points.word4[valid] & 0xFF, out.decoded_points.word4[valid] & 0xFF)
-        if f.geometry.scale:   # scale 0 (H-08): residual bytes are kept, their value in file units was 0
+        if f.geometry.scale:  # scale 0 (H-08): residual bytes are kept, their value in file units was 0
             assert np.array_equal(f.points[..., 3], out.points[..., 3])
         assert np.array_equal(f.camera_masks, out.camera_masks)
         assert diff(f, out).equivalent
@@ -733,8 +781,16 @@ def test_storage_conversion(case, request):
 
 
 # === required parameters, d = 0, findings ==================================================================
-REQUIRED = ("POINT:USED", "POINT:SCALE", "POINT:RATE", "POINT:DATA_START", "POINT:FRAMES", "POINT:LABELS",
-            "ANALOG:USED", "FORCE_PLATFORM:USED")
+REQUIRED = (
+    "POINT:USED",
+    "POINT:SCALE",
+    "POINT:RATE",
+    "POINT:DATA_START",
+    "POINT:FRAMES",
+    "POINT:LABELS",
+    "ANALOG:USED",
+    "FORCE_PLATFORM:USED",
+)
 REQUIRED_ANALOG = ("ANALOG:RATE", "ANALOG:GEN_SCALE", "ANALOG:SCALE", "ANALOG:OFFSET", "ANALOG:LABELS")
 
 
@@ -767,8 +823,14 @@ def test_required_parameters_present_and_findings_name_additions(case):
             assert key in named, key
             assert record.desc == b"added by c3dfix", key
     not_added = [(x.severity, x.message, x.action) for x in result.findings if x.code == "PARAMETER_NOT_ADDED"]
-    assert not_added == [("info", f"{key} missing for {case.f.analog_channels} channels",
-                          f"not added: every reader uses {1 if key.endswith('SCALE') else 0}") for key in left_out]
+    assert not_added == [
+        (
+            "info",
+            f"{key} missing for {case.f.analog_channels} channels",
+            f"not added: every reader uses {1 if key.endswith('SCALE') else 0}",
+        )
+        for key in left_out
+    ]
     missing = [x.message for x in c3dfix.read(result.data).findings if x.code == "REQUIRED_PARAMETER_MISSING"]
     assert missing == ([f"ANALOG lacks: {', '.join(k.split(':')[1] for k in left_out)}"] if left_out else [])
 
@@ -776,8 +838,9 @@ def test_required_parameters_present_and_findings_name_additions(case):
 def _minimal(groups, processor=Processor.INTEL, channels=0, frames=3):
     coordinates = np.arange(frames * 2 * 3, dtype=np.float64).reshape(frames, 2, 3)
     analog = np.arange(frames * channels, dtype=np.float64).reshape(frames, channels) if channels else None
-    return bytes(builder.compose(groups, processor, coordinates=coordinates, word4=np.zeros((frames, 2)),
-                                 analog=analog))
+    return bytes(
+        builder.compose(groups, processor, coordinates=coordinates, word4=np.zeros((frames, 2)), analog=analog)
+    )
 
 
 def test_missing_required_parameters_are_added():
@@ -792,8 +855,14 @@ def test_missing_required_parameters_are_added():
     parsed = parse(result.data)
     assert parsed.problems == [] and record_problems(f, result, parsed) == []
     named = named_keys(result.findings)
-    assert {"POINT:RATE", "ANALOG:RATE", "ANALOG:SCALE", "ANALOG:OFFSET", "ANALOG:LABELS",
-            "FORCE_PLATFORM:USED"} <= named
+    assert {
+        "POINT:RATE",
+        "ANALOG:RATE",
+        "ANALOG:SCALE",
+        "ANALOG:OFFSET",
+        "ANALOG:LABELS",
+        "FORCE_PLATFORM:USED",
+    } <= named
     assert parsed.number("POINT", "RATE") == 100.0 and parsed.number("ANALOG", "RATE") == 100.0
     assert list(reals(parsed.lookup("ANALOG", "SCALE").data, INTEL)) == [1.0, 1.0]
     assert list(words16(parsed.lookup("ANALOG", "OFFSET").data, INTEL)) == [0, 0]
@@ -820,40 +889,57 @@ def test_scalars_and_empty_dimensions_are_kept():
             parsed = parse(result.data)
             assert record_problems(f, result, parsed) == [] and parsed.problems == []
             dims = {key_of(r.name): (r.type, r.dims, r.name_length < 0) for r in parsed.groups[-1][1]}
-            assert dims == {"MASS": (4, (), False), "ONE": (4, (1,), False), "EMPTY": (2, (0,), False),
-                            "NAMES": (-1, (4, 0), False), "FLAGS": (1, (3,), True), "TEXT": (-1, (), False)}
+            assert dims == {
+                "MASS": (4, (), False),
+                "ONE": (4, (1,), False),
+                "EMPTY": (2, (0,), False),
+                "NAMES": (-1, (4, 0), False),
+                "FLAGS": (1, (3,), True),
+                "TEXT": (-1, (), False),
+            }
             assert parsed.groups[-1][0].name_length < 0
 
 
 def test_orphans_and_first_appearance_order():
     """Parameters stored before their group record, groups out of ID order and orphans (no group record):
     groups come in order of first appearance, orphans get an ORPHANS_ID<n> record and a finding."""
-    recs = [param_bytes(b"USED", 1, 2, (), int16s([1]), b"points"),
-            group_bytes(b"ANALOG", 2, b"analog"), param_bytes(b"USED", 2, 2, (), int16s([0])),
-            param_bytes(b"HEIGHT", 9, 4, (), floats([1.8]), b"orphan"),
-            group_bytes(b"POINT", 1, b"point group"),
-            param_bytes(b"SCALE", 1, 4, (), floats([-1.0])), param_bytes(b"RATE", 1, 4, (), floats([100.0])),
-            param_bytes(b"FRAMES", 1, 2, (), int16s([2])), param_bytes(b"DATA_START", 1, 2, (), int16s([3])),
-            param_bytes(b"WEIGHT", 9, 4, (), floats([70.0]))]
+    recs = [
+        param_bytes(b"USED", 1, 2, (), int16s([1]), b"points"),
+        group_bytes(b"ANALOG", 2, b"analog"),
+        param_bytes(b"USED", 2, 2, (), int16s([0])),
+        param_bytes(b"HEIGHT", 9, 4, (), floats([1.8]), b"orphan"),
+        group_bytes(b"POINT", 1, b"point group"),
+        param_bytes(b"SCALE", 1, 4, (), floats([-1.0])),
+        param_bytes(b"RATE", 1, 4, (), floats([100.0])),
+        param_bytes(b"FRAMES", 1, 2, (), int16s([2])),
+        param_bytes(b"DATA_START", 1, 2, (), int16s([3])),
+        param_bytes(b"WEIGHT", 9, 4, (), floats([70.0])),
+    ]
     data = struct.pack("<8f", 1, 2, 3, 0, 4, 5, 6, 0)
-    raw = assemble_file(recs, data=data, header_overrides={2: struct.pack("<H", 1), 6: struct.pack("<H", 1),
-                                                          8: struct.pack("<H", 2)})
+    raw = assemble_file(
+        recs, data=data, header_overrides={2: struct.pack("<H", 1), 6: struct.pack("<H", 1), 8: struct.pack("<H", 2)}
+    )
     f = c3dfix.read(raw)
     result = canonical(f)
     parsed = parse(result.data)
     assert parsed.problems == [] and record_problems(f, result, parsed) == []
     order = [(key_of(g.name), [key_of(p.name) for p in params]) for g, params in parsed.groups]
-    assert order[:3] == [("POINT", ["USED", "SCALE", "RATE", "FRAMES", "DATA_START", "LABELS"]),
-                         ("ANALOG", ["USED", "LABELS"]), ("ORPHANS_ID9", ["HEIGHT", "WEIGHT"])]
+    assert order[:3] == [
+        ("POINT", ["USED", "SCALE", "RATE", "FRAMES", "DATA_START", "LABELS"]),
+        ("ANALOG", ["USED", "LABELS"]),
+        ("ORPHANS_ID9", ["HEIGHT", "WEIGHT"]),
+    ]
     assert "GROUP_RECORD_ADDED" in {x.code for x in result.findings}
     assert [-g.id for g, _ in parsed.groups] == list(range(1, len(parsed.groups) + 1))
 
 
 # === hypothesis: random builder-made files ==================================================================
 NAMES = st.text("ABCDEFGHIJKLMNOPQRSTUVWXYZ_0123456789", min_size=1, max_size=12).filter(
-    lambda s: s not in ("USED", "SCALE", "RATE", "DATA_START", "FRAMES", "LABELS", "OFFSET", "GEN_SCALE"))
+    lambda s: s not in ("USED", "SCALE", "RATE", "DATA_START", "FRAMES", "LABELS", "OFFSET", "GEN_SCALE")
+)
 DEC_SAFE = st.floats(width=32, allow_nan=False, allow_infinity=False).filter(
-    lambda x: (x == 0 and not np.signbit(x)) or 2.0 ** -128 <= abs(x) < 2.0 ** 127)
+    lambda x: (x == 0 and not np.signbit(x)) or 2.0**-128 <= abs(x) < 2.0**127
+)
 DIMS = st.one_of(st.just(()), st.tuples(st.integers(0, 4)), st.tuples(st.integers(0, 3), st.integers(0, 3)))
 
 
@@ -875,8 +961,9 @@ def parameters(draw):
         value = np.array(draw(st.lists(DEC_SAFE, min_size=count, max_size=count)), dtype=np.float64)
     if type_code != TYPE_CHAR:
         value = value.reshape(dims, order="F") if dims else value.reshape(())
-    return builder.ParamSpec(draw(NAMES), type_code, dims, value, draw(st.text("abc XYZ", max_size=30)),
-                             draw(st.booleans()))
+    return builder.ParamSpec(
+        draw(NAMES), type_code, dims, value, draw(st.text("abc XYZ", max_size=30)), draw(st.booleans())
+    )
 
 
 @st.composite
@@ -886,8 +973,9 @@ def files(draw):
     points, channels = draw(st.integers(0, 3)), draw(st.integers(0, 3))
     frames, samples = draw(st.integers(1, 4)), draw(st.integers(1, 3))
     scale = 0.5
-    groups = builder.standard_groups(points, channels, frames, samples_per_frame=samples,
-                                     float_storage=float_storage, scale=scale)
+    groups = builder.standard_groups(
+        points, channels, frames, samples_per_frame=samples, float_storage=float_storage, scale=scale
+    )
     for index in range(draw(st.integers(0, 3))):
         name = draw(NAMES.filter(lambda s: s not in ("POINT", "ANALOG", "FORCE_PLATFORM")))
         group = builder.GroupSpec(name, 4 + index, draw(st.text("abc ", max_size=20)), draw(st.booleans()))
@@ -897,25 +985,50 @@ def files(draw):
         groups = [g for i, g in enumerate(groups) if g.name not in {h.name for h in groups[:i]}]
     coordinates = word4 = analog = None
     if points:
-        ints = np.array(draw(st.lists(st.integers(-3000, 3000), min_size=frames * points * 3,
-                                      max_size=frames * points * 3)), dtype=np.float64)
+        ints = np.array(
+            draw(st.lists(st.integers(-3000, 3000), min_size=frames * points * 3, max_size=frames * points * 3)),
+            dtype=np.float64,
+        )
         coordinates = ints.reshape(frames, points, 3) * (scale if not float_storage else 0.25)
-        word4 = np.array(draw(st.lists(st.sampled_from([-1, 0, 7, 0x0102, 0x7F33]), min_size=frames * points,
-                                       max_size=frames * points))).reshape(frames, points)
+        word4 = np.array(
+            draw(
+                st.lists(
+                    st.sampled_from([-1, 0, 7, 0x0102, 0x7F33]), min_size=frames * points, max_size=frames * points
+                )
+            )
+        ).reshape(frames, points)
     if channels:
-        analog = np.array(draw(st.lists(st.integers(-2000, 2000), min_size=frames * samples * channels,
-                                        max_size=frames * samples * channels)),
-                          dtype=np.float64).reshape(frames * samples, channels)
+        analog = np.array(
+            draw(
+                st.lists(
+                    st.integers(-2000, 2000), min_size=frames * samples * channels, max_size=frames * samples * channels
+                )
+            ),
+            dtype=np.float64,
+        ).reshape(frames * samples, channels)
     items = builder.grouped_order(groups)
     order = draw(st.permutations(items)) if draw(st.booleans()) else items
-    return bytes(builder.compose(groups, processor, float_storage=float_storage, scale=scale,
-                                 samples_per_frame=samples, coordinates=coordinates, word4=word4,
-                                 analog=analog, order=order))
+    return bytes(
+        builder.compose(
+            groups,
+            processor,
+            float_storage=float_storage,
+            scale=scale,
+            samples_per_frame=samples,
+            coordinates=coordinates,
+            word4=word4,
+            analog=analog,
+            order=order,
+        )
+    )
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-@given(raw=files(), target=st.sampled_from([Processor.INTEL, Processor.DEC, Processor.MIPS, None]),
-       ids=st.sampled_from(["sequential", "standard"]))
+@given(
+    raw=files(),
+    target=st.sampled_from([Processor.INTEL, Processor.DEC, Processor.MIPS, None]),
+    ids=st.sampled_from(["sequential", "standard"]),
+)
 def test_random_files(raw, target, ids):
     """Random well-formed files (any processor, storage, record order, types, dims, lock flags): the canonical
     form has the documented layout, keeps every record, agrees with its header, is idempotent, and
@@ -936,7 +1049,7 @@ def test_random_files(raw, target, ids):
 
 
 @settings(max_examples=200, deadline=None)
-@given(bits=st.lists(st.integers(0, 2 ** 32 - 1), min_size=1, max_size=16))
+@given(bits=st.lists(st.integers(0, 2**32 - 1), min_size=1, max_size=16))
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_every_ieee_real_converts_exactly_between_intel_and_mips(bits):
     """Any binary32 bit pattern -- NaNs, signalling ones and payloads included, now that IEEE <-> IEEE is a
@@ -958,20 +1071,22 @@ def _with_real_parameter(raw: bytes, processor=Processor.INTEL) -> bytes:
     groups = builder.standard_groups(2, 0, 3) + [extra]
     data = bytearray(_minimal(groups, processor))
     at = c3dfix.read(bytes(data))["X:V"].record.data_offset
-    data[at:at + len(raw)] = raw
+    data[at : at + len(raw)] = raw
     return bytes(data)
 
 
 @settings(max_examples=200, deadline=None)
-@given(bits=st.lists(st.integers(0, 2 ** 32 - 1), min_size=1, max_size=16),
-       small=st.lists(st.tuples(st.integers(0, 1), st.integers(1, 2), st.integers(0, 0x7FFFFF)), max_size=3))
+@given(
+    bits=st.lists(st.integers(0, 2**32 - 1), min_size=1, max_size=16),
+    small=st.lists(st.tuples(st.integers(0, 1), st.integers(1, 2), st.integers(0, 0x7FFFFF)), max_size=3),
+)
 def test_every_dec_real_converts_exactly(bits, small):
     """Any VAX F_floating pattern with exponent >= 3 (every real in the 19 DEC corpus files) converts to Intel
     and MIPS and back bit for bit (exponent 0 with sign clear is 0.0, whatever the fraction bits).  Exponents 1
     and 2 (``small``: below 2**-126, binary32 subnormals) convert exactly when the 24-bit mantissa fits the
     subnormal grid (divisible by 4 resp. 2) and are refused with CanonicalError otherwise, never rounded."""
     words = np.array(bits, dtype=np.uint32)
-    words = words[((words >> 23) & 0xFF) >= 3]         # bits as sign/exponent/fraction, hi word first
+    words = words[((words >> 23) & 0xFF) >= 3]  # bits as sign/exponent/fraction, hi word first
     words = np.concatenate([words, [(sign << 31) | (exponent << 23) | fraction for sign, exponent, fraction in small]])
     words = words.astype(np.uint32)
     if not words.size:
@@ -993,23 +1108,44 @@ def test_every_dec_real_converts_exactly(bits, small):
 
 # === writer fixes, each on a minimal file ==================================================================
 def _point_file(data_start: bytes, extra=()) -> bytes:
-    recs = [group_bytes(b"POINT", 1, b"pts"), param_bytes(b"USED", 1, 2, (), int16s([1])),
-            param_bytes(b"SCALE", 1, 4, (), floats([-1.0])), param_bytes(b"RATE", 1, 4, (), floats([100.0])),
-            param_bytes(b"FRAMES", 1, 2, (), int16s([2])), data_start, *extra]
-    return assemble_file(recs, data=struct.pack("<8f", 1, 2, 3, 0, 4, 5, 6, 0),
-                         header_overrides={2: struct.pack("<H", 1), 6: struct.pack("<H", 1),
-                                           8: struct.pack("<H", 2)})
+    recs = [
+        group_bytes(b"POINT", 1, b"pts"),
+        param_bytes(b"USED", 1, 2, (), int16s([1])),
+        param_bytes(b"SCALE", 1, 4, (), floats([-1.0])),
+        param_bytes(b"RATE", 1, 4, (), floats([100.0])),
+        param_bytes(b"FRAMES", 1, 2, (), int16s([2])),
+        data_start,
+        *extra,
+    ]
+    return assemble_file(
+        recs,
+        data=struct.pack("<8f", 1, 2, 3, 0, 4, 5, 6, 0),
+        header_overrides={2: struct.pack("<H", 1), 6: struct.pack("<H", 1), 8: struct.pack("<H", 2)},
+    )
 
 
 def _synced(result, key: str) -> list[str]:
     return [x.message for x in result.findings if x.code == "PARAMETER_SYNCED" and x.message.startswith(key)]
 
 
-@pytest.mark.parametrize("first,second", [
-    (param_bytes(b"DATA_START", 1, 2, (), int16s([5])), param_bytes(b"DATA_START", 1, 2, (), int16s([7]), b"stale")),
-    (param_bytes(b"DATA_START", 1, 4, (), floats([3.0])), param_bytes(b"DATA_START", 1, 2, (), int16s([7]), b"stale")),
-    (param_bytes(b"DATA_START", 1, 2, (), int16s([3])), param_bytes(b"DATA_START", 1, 2, (), int16s([7]), b"stale"))],
-    ids=["both-stale", "real-and-stale", "first-right"])
+@pytest.mark.parametrize(
+    "first,second",
+    [
+        (
+            param_bytes(b"DATA_START", 1, 2, (), int16s([5])),
+            param_bytes(b"DATA_START", 1, 2, (), int16s([7]), b"stale"),
+        ),
+        (
+            param_bytes(b"DATA_START", 1, 4, (), floats([3.0])),
+            param_bytes(b"DATA_START", 1, 2, (), int16s([7]), b"stale"),
+        ),
+        (
+            param_bytes(b"DATA_START", 1, 2, (), int16s([3])),
+            param_bytes(b"DATA_START", 1, 2, (), int16s([7]), b"stale"),
+        ),
+    ],
+    ids=["both-stale", "real-and-stale", "first-right"],
+)
 def test_repeated_data_start_is_synced(first, second):
     """POINT:DATA_START repeated (readers differ in which copy they use): EVERY copy is written as the int16 data
     block (the header's 3 here), each changed copy with a PARAMETER_SYNCED finding of its own (a copy already
@@ -1020,14 +1156,19 @@ def test_repeated_data_start_is_synced(first, second):
     assert parsed.problems == [] and header_problems(f, parsed, "repeated") == []
     assert record_problems(f, result, parsed) == []
     copies = [p for g, params in parsed.groups for p in params if key_of(p.name) == "DATA_START"]
-    assert [(p.type, p.dims, words16(p.data, INTEL).tolist(), p.desc) for p in copies] == \
-        [(2, (), [3], b""), (2, (), [3], b"stale")]
+    assert [(p.type, p.dims, words16(p.data, INTEL).tolist(), p.desc) for p in copies] == [
+        (2, (), [3], b""),
+        (2, (), [3], b"stale"),
+    ]
     sources = f.groups["POINT"].params.all("DATA_START")
-    expected = [f"POINT:DATA_START {p.floats().reshape(-1)[0]:g} ({p.type_name}) -> 3 (int16)" for p in sources
-                if (p.type_name, p.floats().reshape(-1)[0]) != ("int16", 3)]
+    expected = [
+        f"POINT:DATA_START {p.floats().reshape(-1)[0]:g} ({p.type_name}) -> 3 (int16)"
+        for p in sources
+        if (p.type_name, p.floats().reshape(-1)[0]) != ("int16", 3)
+    ]
     assert _synced(result, "POINT:DATA_START") == expected
     offsets = [x.offset for x in result.findings if x.message in expected]
-    assert len(set(offsets)) == len(expected)                       # one finding per record, at its own offset
+    assert len(set(offsets)) == len(expected)  # one finding per record, at its own offset
     assert "DATA_START_MISMATCH" not in {x.code for x in c3dfix.read(result.data).findings}
     assert canonical(c3dfix.read(result.data)).data == result.data
 
@@ -1042,8 +1183,10 @@ def test_empty_data_start_becomes_a_scalar(type_code, type_name):
     assert parsed.problems == [] and header_problems(f, parsed, "empty") == []
     record = parsed.lookup("POINT", "DATA_START")
     assert (record.type, record.dims, words16(record.data, INTEL).tolist()) == (2, (), [3])
-    assert _synced(result, "POINT:DATA_START") == ["POINT:DATA_START had no value: now a scalar",
-                                                    f"POINT:DATA_START 0 ({type_name}) -> 3 (int16)"]
+    assert _synced(result, "POINT:DATA_START") == [
+        "POINT:DATA_START had no value: now a scalar",
+        f"POINT:DATA_START 0 ({type_name}) -> 3 (int16)",
+    ]
     out = c3dfix.read(result.data)
     assert not {"CHAIN_BROKEN", "DATA_START_MISMATCH"} & {x.code for x in out.findings}
     assert canonical(out).data == result.data
@@ -1066,8 +1209,11 @@ def test_more_than_127_groups_is_refused(ids):
     scheme, instead of writing IDs 128, 129 as -128, -127 (sequential) or running out of spare IDs
     (StopIteration, standard)."""
     f = c3dfix.read(_many_groups(126))
-    with pytest.raises(CanonicalError, match=r"^129 groups: a C3D file holds at most 127 \(the ID is a signed "
-                                             r"byte\)$"):
+    with pytest.raises(
+        CanonicalError,
+        match=r"^129 groups: a C3D file holds at most 127 \(the ID is a signed "
+        r"byte\)$",
+    ):
         canonical(f, ids=ids)
 
 
@@ -1118,15 +1264,25 @@ def _vax(exponent: int, fraction: int, sign: int = 0) -> bytes:
     return struct.pack("<HH", (sign << 15) | (exponent << 7) | (fraction >> 16), fraction & 0xFFFF)
 
 
-@pytest.mark.parametrize("raw,processor,target", [
-    (struct.pack("<f", 1e-39), Processor.INTEL, Processor.DEC),
-    (struct.pack("<f", 2.0 ** -129), Processor.INTEL, Processor.DEC),
-    (struct.pack("<I", 1), Processor.INTEL, Processor.DEC),
-    (_vax(1, 0x7FFFFF), Processor.DEC, Processor.INTEL),
-    (_vax(1, 0x7FFFFF), Processor.DEC, Processor.MIPS),
-    (_vax(2, 0x7FFFFF), Processor.DEC, Processor.INTEL)],
-    ids=["intel-1e-39-to-dec", "intel-2**-129-to-dec", "intel-smallest-subnormal-to-dec",
-         "dec-exponent-1-to-intel", "dec-exponent-1-to-mips", "dec-exponent-2-odd-to-intel"])
+@pytest.mark.parametrize(
+    "raw,processor,target",
+    [
+        (struct.pack("<f", 1e-39), Processor.INTEL, Processor.DEC),
+        (struct.pack("<f", 2.0**-129), Processor.INTEL, Processor.DEC),
+        (struct.pack("<I", 1), Processor.INTEL, Processor.DEC),
+        (_vax(1, 0x7FFFFF), Processor.DEC, Processor.INTEL),
+        (_vax(1, 0x7FFFFF), Processor.DEC, Processor.MIPS),
+        (_vax(2, 0x7FFFFF), Processor.DEC, Processor.INTEL),
+    ],
+    ids=[
+        "intel-1e-39-to-dec",
+        "intel-2**-129-to-dec",
+        "intel-smallest-subnormal-to-dec",
+        "dec-exponent-1-to-intel",
+        "dec-exponent-1-to-mips",
+        "dec-exponent-2-odd-to-intel",
+    ],
+)
 def test_inexact_real_conversion_is_refused(raw, processor, target):
     """A real the target cannot hold exactly -- IEEE below 2**-128 (DEC's smallest), a DEC exponent-1/2 value
     that needs more bits than a binary32 subnormal has -- raises CanonicalError naming the value (repair /
@@ -1135,18 +1291,29 @@ def test_inexact_real_conversion_is_refused(raw, processor, target):
     value = f["X:V"].floats()[0]
     with pytest.raises(CanonicalError) as error:
         canonical(f, target)
-    assert str(error.value) == (f"cannot store a value as {target.label}: {np.float64(value)!r} cannot be stored "
-                                f"exactly as a {target.label} real")
+    assert str(error.value) == (
+        f"cannot store a value as {target.label}: {np.float64(value)!r} cannot be stored "
+        f"exactly as a {target.label} real"
+    )
 
 
-@pytest.mark.parametrize("raw,processor,target", [
-    (struct.pack("<f", 2.0 ** -128), Processor.INTEL, Processor.DEC),
-    (struct.pack("<f", 2.0 ** -127 * 1.5), Processor.INTEL, Processor.DEC),
-    (_vax(1, 0), Processor.DEC, Processor.INTEL),
-    (_vax(2, 0x7FFFFE), Processor.DEC, Processor.MIPS),
-    (_vax(255, 0x7FFFFF, 1), Processor.DEC, Processor.INTEL)],
-    ids=["intel-2**-128-to-dec", "intel-subnormal-to-dec", "dec-exponent-1-to-intel-subnormal",
-         "dec-exponent-2-even-to-mips-subnormal", "dec-largest-to-intel"])
+@pytest.mark.parametrize(
+    "raw,processor,target",
+    [
+        (struct.pack("<f", 2.0**-128), Processor.INTEL, Processor.DEC),
+        (struct.pack("<f", 2.0**-127 * 1.5), Processor.INTEL, Processor.DEC),
+        (_vax(1, 0), Processor.DEC, Processor.INTEL),
+        (_vax(2, 0x7FFFFE), Processor.DEC, Processor.MIPS),
+        (_vax(255, 0x7FFFFF, 1), Processor.DEC, Processor.INTEL),
+    ],
+    ids=[
+        "intel-2**-128-to-dec",
+        "intel-subnormal-to-dec",
+        "dec-exponent-1-to-intel-subnormal",
+        "dec-exponent-2-even-to-mips-subnormal",
+        "dec-largest-to-intel",
+    ],
+)
 def test_exact_boundary_reals_convert(raw, processor, target):
     """Values at the edges that both formats hold (DEC's 2**-128 is an IEEE subnormal, DEC's largest is an IEEE
     normal) convert without a finding and come back bit for bit."""
@@ -1165,22 +1332,25 @@ def _float_frames(values, processor=Processor.INTEL) -> bytes:
     start = c3dfix.read(bytes(data)).geometry.start
     order = ">I" if processor is Processor.MIPS else "<I"
     for index, bits in enumerate(values):
-        data[start + 4 * index:start + 4 * index + 4] = struct.pack(order, bits)
+        data[start + 4 * index : start + 4 * index + 4] = struct.pack(order, bits)
     return bytes(data)
 
 
 def test_inexact_frame_value_is_refused():
     """The same rule in the frames: a 1e-39 coordinate cannot be DEC (CanonicalError), 2**-128 can."""
     tiny = struct.unpack("<I", struct.pack("<f", 1e-39))[0]
-    with pytest.raises(CanonicalError, match=r"^frame data cannot be stored as dec: .* cannot be stored exactly as "
-                                             r"a dec real$"):
+    with pytest.raises(
+        CanonicalError,
+        match=r"^frame data cannot be stored as dec: .* cannot be stored exactly as "
+        r"a dec real$",
+    ):
         canonical(c3dfix.read(_float_frames([tiny])), Processor.DEC)
-    f = c3dfix.read(_float_frames([struct.unpack("<I", struct.pack("<f", 2.0 ** -128))[0]]))
+    f = c3dfix.read(_float_frames([struct.unpack("<I", struct.pack("<f", 2.0**-128))[0]]))
     back = c3dfix.read(_cycle(canonical(f).data, [Processor.DEC, Processor.INTEL]))
-    assert back.points[0, 0, 0] == 2.0 ** -128 and np.array_equal(back.points, f.points)
+    assert back.points[0, 0, 0] == 2.0**-128 and np.array_equal(back.points, f.points)
 
 
-SIGNALLING = (0x7FA00001, 0xFFC12345, 0x7F800001, 0xFF800000)   # sNaN, NaN with payload, sNaN, -Inf
+SIGNALLING = (0x7FA00001, 0xFFC12345, 0x7F800001, 0xFF800000)  # sNaN, NaN with payload, sNaN, -Inf
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
@@ -1195,10 +1365,11 @@ def test_signalling_nan_keeps_its_bits():
     frames = c3dfix.read(_float_frames(SIGNALLING[:3]))
     mips = c3dfix.read(canonical(frames, Processor.MIPS).data)
     g = mips.geometry
-    assert struct.unpack(">3I", bytes(mips.buffer[g.start:g.start + 12])) == SIGNALLING[:3]
+    assert struct.unpack(">3I", bytes(mips.buffer[g.start : g.start + 12])) == SIGNALLING[:3]
     intel = c3dfix.read(canonical(mips, Processor.INTEL).data)
-    assert bytes(intel.buffer[intel.geometry.start:intel.geometry.end]) == \
-        bytes(frames.buffer[frames.geometry.start:frames.geometry.end])
+    assert bytes(intel.buffer[intel.geometry.start : intel.geometry.end]) == bytes(
+        frames.buffer[frames.geometry.start : frames.geometry.end]
+    )
     for source in (f, frames):
         with pytest.raises(CanonicalError):
             canonical(source, Processor.DEC)
@@ -1207,8 +1378,9 @@ def test_signalling_nan_keeps_its_bits():
 ROTATION_TRAILER = b"not a rotation: copied as it is"
 
 
-def _rotation_file(values: np.ndarray, processor=Processor.INTEL, frames: int = 2, used: int = 1,
-                   spare_block: bool = False) -> bytes:
+def _rotation_file(
+    values: np.ndarray, processor=Processor.INTEL, frames: int = 2, used: int = 1, spare_block: bool = False
+) -> bytes:
     """A file whose ROTATION block (spec §5.9: per frame USED x (4x4 matrix + reliability) reals) holds
     ``values`` (float64, converted exactly to ``processor``) at the block after the frames, followed by
     ROTATION_TRAILER in the same tail.  ``spare_block``: the parameter section declares one empty block more,
@@ -1224,17 +1396,17 @@ def _rotation_file(values: np.ndarray, processor=Processor.INTEL, frames: int = 
     if spare_block:
         plain = c3dfix.read(bytes(raw))
         at = plain["POINT:DATA_START"].record.data_offset
-        raw[plain.geometry.start:plain.geometry.start] = bytes(512)
+        raw[plain.geometry.start : plain.geometry.start] = bytes(512)
         raw[514] += 1
         raw[16:18] = struct.pack(order, struct.unpack(order, raw[16:18])[0] + 1)
-        raw[at:at + 2] = struct.pack(order, struct.unpack(order, raw[at:at + 2])[0] + 1)
+        raw[at : at + 2] = struct.pack(order, struct.unpack(order, raw[at : at + 2])[0] + 1)
     block = len(raw) // 512 + 1
     assert values.size == frames * used * 17
     encoded = canonical(c3dfix.read(_with_real_parameter(struct.pack(f"<{values.size}f", *values))), processor)
     raw += parse(encoded.data).lookup("X", "V").data + ROTATION_TRAILER
     raw += bytes(-len(raw) % 512)
     at = c3dfix.read(bytes(raw))["ROTATION:DATA_START"].record.data_offset
-    raw[at:at + 2] = struct.pack(order, block)
+    raw[at : at + 2] = struct.pack(order, block)
     return bytes(raw)
 
 
@@ -1247,8 +1419,6 @@ def _rotation_values(frames: int = 2) -> np.ndarray:
         matrix[0, 1], matrix[1, 0] = 0.1, -0.1
         out += list(matrix.reshape(-1, order="F")) + [0.75]
     return np.array(out, dtype=np.float32).astype(np.float64)
-
-
 
 
 @pytest.mark.parametrize("spare_block", [False, True], ids=["in-place", "moved"])
@@ -1273,19 +1443,18 @@ def test_rotation_block_is_converted(request, source, target, spare_block):
     assert parsed.problems == [] and frame_problems(f, parsed) == [] and record_problems(f, result, parsed) == []
     assert parsed.number("ROTATION", "DATA_START") == 5
     start = 4 * 512
-    assert np.array_equal(reals(result.data[start:start + region[1]], target.value), values)
-    assert result.data[start + region[1]:start + region[1] + len(ROTATION_TRAILER)] == ROTATION_TRAILER
+    assert np.array_equal(reals(result.data[start : start + region[1]], target.value), values)
+    assert result.data[start + region[1] : start + region[1] + len(ROTATION_TRAILER)] == ROTATION_TRAILER
     rotation = [x.message for x in result.findings if x.message.startswith("ROTATION")]
-    assert rotation == (["ROTATION:DATA_START moved by -1 blocks"] if spare_block else []) + \
-        ([] if target is source else [f"ROTATION block of {region[1]} bytes converted"])
+    assert rotation == (["ROTATION:DATA_START moved by -1 blocks"] if spare_block else []) + (
+        [] if target is source else [f"ROTATION block of {region[1]} bytes converted"]
+    )
     out = c3dfix.read(result.data)
     assert canonical(out, target).data == result.data
-    assert _cycle(result.data, [*(p for p in Processor if p is not target), source]) == \
-        canonical(f, source).data
+    assert _cycle(result.data, [*(p for p in Processor if p is not target), source]) == canonical(f, source).data
     report = diff(f, out)
     assert report.equivalent, report.summary()
-    assert [r.klass for r in report.ranges if r.offset == tail.offset] == \
-        ["kept" if target is source else "re-encoded"]
+    assert [r.klass for r in report.ranges if r.offset == tail.offset] == ["kept" if target is source else "re-encoded"]
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
@@ -1298,7 +1467,7 @@ def test_rotation_block_dec_cannot_hold_is_refused():
     raw = bytearray(_rotation_file(nan))
     f = c3dfix.read(bytes(raw))
     region = rotation_region(f)
-    raw[region[0] + 20:region[0] + 24] = struct.pack("<I", 0x7FA00001)    # a signalling NaN
+    raw[region[0] + 20 : region[0] + 24] = struct.pack("<I", 0x7FA00001)  # a signalling NaN
     f = c3dfix.read(bytes(raw))
     assert dec_cannot_hold(f) == ["ROTATION block"]
     with pytest.raises(CanonicalError, match=r"^ROTATION data cannot be stored as dec: "):
@@ -1312,24 +1481,44 @@ def test_rotation_block_dec_cannot_hold_is_refused():
     f = c3dfix.read(_rotation_file(negative))
     dec = canonical(f, Processor.DEC)
     start = (parse(dec.data).number("ROTATION", "DATA_START") - 1) * 512
-    assert dec.data[start + 24:start + 28] == bytes(4)
+    assert dec.data[start + 24 : start + 28] == bytes(4)
     assert frame_problems(f, parse(dec.data)) == [] and diff(f, c3dfix.read(dec.data)).equivalent
 
 
-def _no_analog_file(analog_rate: Optional[float], word10: int = 1, point_rate: float = 100.0) -> bytes:
+def _no_analog_file(analog_rate: float | None, word10: int = 1, point_rate: float = 100.0) -> bytes:
     groups = builder.standard_groups(2, 0, 3, point_rate=point_rate)
     rate = next(p for p in groups[1].params if p.name == "RATE")
     if analog_rate is None:
         groups[1].params.remove(rate)
     else:
         rate.value = np.array([analog_rate])
-    return bytes(builder.compose(groups, point_rate=point_rate, samples_per_frame=word10,
-                                 coordinates=np.ones((3, 2, 3)), word4=np.zeros((3, 2))))
+    return bytes(
+        builder.compose(
+            groups,
+            point_rate=point_rate,
+            samples_per_frame=word10,
+            coordinates=np.ones((3, 2, 3)),
+            word4=np.zeros((3, 2)),
+        )
+    )
 
 
-@pytest.mark.parametrize("analog_rate,word10,expected", [
-    (500.0, 1, 5), (500.0, 7, 5), (100.0, 7, 1), (6553500.0, 1, 65535),
-    (250.0, 1, 1), (250.0, 7, 7), (50.0, 7, 7), (6553600.0, 3, 3), (0.0, 4, 4), (None, 4, 4), (np.inf, 2, 2)])
+@pytest.mark.parametrize(
+    "analog_rate,word10,expected",
+    [
+        (500.0, 1, 5),
+        (500.0, 7, 5),
+        (100.0, 7, 1),
+        (6553500.0, 1, 65535),
+        (250.0, 1, 1),
+        (250.0, 7, 7),
+        (50.0, 7, 7),
+        (6553600.0, 3, 3),
+        (0.0, 4, 4),
+        (None, 4, 4),
+        (np.inf, 2, 2),
+    ],
+)
 def test_word10_without_analog_is_the_rate_ratio(analog_rate, word10, expected):
     """Without analog channels header word 10 is ANALOG:RATE / POINT:RATE when that is a whole number in
     1..65535 (py-c3d asserts it even then, 01_01.c3d), else the source's word (2.5, 0.5, 65536, 0, no
@@ -1353,8 +1542,14 @@ def _many_channels(channels: int, keep=()) -> bytes:
     groups = builder.standard_groups(1, channels, 2)
     drop = {"SCALE", "OFFSET", "LABELS", "DESCRIPTIONS", "UNITS"} - set(keep)
     groups[1].params = [p for p in groups[1].params if p.name not in drop]
-    return bytes(builder.compose(groups, coordinates=np.ones((2, 1, 3)), word4=np.zeros((2, 1)),
-                                 analog=np.arange(2 * channels, dtype=np.float64).reshape(2, channels) * 0.37))
+    return bytes(
+        builder.compose(
+            groups,
+            coordinates=np.ones((2, 1, 3)),
+            word4=np.zeros((2, 1)),
+            analog=np.arange(2 * channels, dtype=np.float64).reshape(2, channels) * 0.37,
+        )
+    )
 
 
 @pytest.mark.parametrize("channels", [255, 256, 922])
@@ -1367,19 +1562,32 @@ def test_scale_offset_not_added_for_more_than_255_channels(channels):
     parsed = parse(result.data)
     assert parsed.problems == [] and record_problems(f, result, parsed) == []
     out = c3dfix.read(result.data)
-    rows = [(x.code, x.severity, x.message, x.action) for x in result.findings
-            if x.message.startswith(("ANALOG:SCALE", "ANALOG:OFFSET"))]
+    rows = [
+        (x.code, x.severity, x.message, x.action)
+        for x in result.findings
+        if x.message.startswith(("ANALOG:SCALE", "ANALOG:OFFSET"))
+    ]
     if channels <= 255:
-        assert rows == [("PARAMETER_ADDED", "warning", f"ANALOG:{name} 0 -> {channels} entries", f"filled with {fill}")
-                        for name, fill in (("SCALE", 1), ("OFFSET", 0))]
+        assert rows == [
+            ("PARAMETER_ADDED", "warning", f"ANALOG:{name} 0 -> {channels} entries", f"filled with {fill}")
+            for name, fill in (("SCALE", 1), ("OFFSET", 0))
+        ]
         assert out["ANALOG:SCALE"].dimensions == (channels,) and out.get("ANALOG:SCALE2") is None
         assert "REQUIRED_PARAMETER_MISSING" not in {x.code for x in out.findings}
     else:
-        assert rows == [("PARAMETER_NOT_ADDED", "info", f"ANALOG:{name} missing for {channels} channels",
-                         f"not added: every reader uses {fill}") for name, fill in (("SCALE", 1), ("OFFSET", 0))]
+        assert rows == [
+            (
+                "PARAMETER_NOT_ADDED",
+                "info",
+                f"ANALOG:{name} missing for {channels} channels",
+                f"not added: every reader uses {fill}",
+            )
+            for name, fill in (("SCALE", 1), ("OFFSET", 0))
+        ]
         assert not [p for p in out.groups["ANALOG"].params if key_of(p.record.name).startswith(("SCALE", "OFFSET"))]
-        assert [x.message for x in out.findings if x.code == "REQUIRED_PARAMETER_MISSING"] == \
-            ["ANALOG lacks: SCALE, OFFSET"]
+        assert [x.message for x in out.findings if x.code == "REQUIRED_PARAMETER_MISSING"] == [
+            "ANALOG lacks: SCALE, OFFSET"
+        ]
     assert np.array_equal(out.analog, f.analog) and diff(f, out).equivalent
     again = canonical(out)
     assert again.data == result.data
@@ -1390,18 +1598,23 @@ def test_partial_scale_family_is_still_padded_above_255_channels():
     """Only a family missing ENTIRELY is left out: an ANALOG:SCALE with fewer entries than 300 channels is still
     padded (SCALE [255] + SCALE2 [45], PARAMETER_PADDED), while the missing OFFSET is not added."""
     groups = builder.standard_groups(1, 300, 2)
-    groups[1].params = [p for p in groups[1].params if p.name not in ("SCALE", "OFFSET", "LABELS", "DESCRIPTIONS",
-                                                                      "UNITS")]
+    groups[1].params = [
+        p for p in groups[1].params if p.name not in ("SCALE", "OFFSET", "LABELS", "DESCRIPTIONS", "UNITS")
+    ]
     groups[1].add("SCALE", TYPE_FLOAT, (10,), np.full(10, 0.5))
-    f = c3dfix.read(bytes(builder.compose(groups, coordinates=np.ones((2, 1, 3)), word4=np.zeros((2, 1)),
-                                          analog=np.ones((2, 300)))))
+    f = c3dfix.read(
+        bytes(builder.compose(groups, coordinates=np.ones((2, 1, 3)), word4=np.zeros((2, 1)), analog=np.ones((2, 300))))
+    )
     result = canonical(f)
     out = c3dfix.read(result.data)
-    assert [(x.code, x.message.split()[0]) for x in result.findings
-            if x.message.startswith(("ANALOG:SCALE", "ANALOG:OFFSET"))] == \
-        [("PARAMETER_PADDED", "ANALOG:SCALE"), ("PARAMETER_NOT_ADDED", "ANALOG:OFFSET")]
-    assert [x.message for x in result.findings if x.code == "PARAMETER_NOT_ADDED"] == \
-        ["ANALOG:OFFSET missing for 300 channels"]
+    assert [
+        (x.code, x.message.split()[0])
+        for x in result.findings
+        if x.message.startswith(("ANALOG:SCALE", "ANALOG:OFFSET"))
+    ] == [("PARAMETER_PADDED", "ANALOG:SCALE"), ("PARAMETER_NOT_ADDED", "ANALOG:OFFSET")]
+    assert [x.message for x in result.findings if x.code == "PARAMETER_NOT_ADDED"] == [
+        "ANALOG:OFFSET missing for 300 channels"
+    ]
     assert [p.dimensions for p in out.groups["ANALOG"].params.all("SCALE")] == [(255,)]
     assert [p.dimensions for p in out.groups["ANALOG"].params.all("SCALE2")] == [(45,)]
     assert list(out["ANALOG:SCALE"].floats()[:11]) == [0.5] * 10 + [1.0]
@@ -1417,7 +1630,7 @@ def test_unconverted_rotation_block_is_lost_in_the_diff():
     region = rotation_region(f)
     data = bytearray(canonical(f, Processor.DEC).data)
     start = (parse(bytes(data)).number("ROTATION", "DATA_START") - 1) * 512
-    data[start:start + region[1]] = f.buffer[region[0]:region[0] + region[1]]
+    data[start : start + region[1]] = f.buffer[region[0] : region[0] + region[1]]
     report = diff(f, c3dfix.read(bytes(data)))
     tail = next(s for s in f.spans if s.kind == "tail")
     assert not report.equivalent
@@ -1433,17 +1646,24 @@ def test_moved_and_converted_rotation_block_is_equivalent():
     assert [(d.where, d.a, d.b) for d in report.differences] == [] and report.equivalent
 
 
-
 @pytest.mark.parametrize("channels", [20, 300])
 def test_padded_message_names_the_old_size(channels):
     groups = builder.standard_groups(1, channels, 2)
-    groups[1].params = [p for p in groups[1].params if p.name not in ("SCALE", "OFFSET", "LABELS", "DESCRIPTIONS",
-                                                                      "UNITS")]
+    groups[1].params = [
+        p for p in groups[1].params if p.name not in ("SCALE", "OFFSET", "LABELS", "DESCRIPTIONS", "UNITS")
+    ]
     groups[1].add("SCALE", TYPE_FLOAT, (10,), np.full(10, 0.5))
-    f = c3dfix.read(bytes(builder.compose(groups, coordinates=np.ones((2, 1, 3)), word4=np.zeros((2, 1)),
-                                          analog=np.ones((2, channels)))))
-    assert sorted(x.message for x in f.findings if x.code == "ANALOG_CALIBRATION_SHORT") == \
-        [f"ANALOG:OFFSET has 0 entries for {channels} channels", f"ANALOG:SCALE has 10 entries for {channels} channels"]
+    f = c3dfix.read(
+        bytes(
+            builder.compose(
+                groups, coordinates=np.ones((2, 1, 3)), word4=np.zeros((2, 1)), analog=np.ones((2, channels))
+            )
+        )
+    )
+    assert sorted(x.message for x in f.findings if x.code == "ANALOG_CALIBRATION_SHORT") == [
+        f"ANALOG:OFFSET has 0 entries for {channels} channels",
+        f"ANALOG:SCALE has 10 entries for {channels} channels",
+    ]
     padded = [x.message for x in canonical(f).findings if x.code == "PARAMETER_PADDED"]
     assert len(padded) == 1 and padded[0].startswith("ANALOG:SCALE ")
     assert padded == [f"ANALOG:SCALE 10 -> {channels} entries"]

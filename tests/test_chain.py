@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import pytest
+from conftest import assemble_file, floats, group_bytes, int16s, param_bytes, section_bytes
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import c3dfix
-from conftest import assemble_file, floats, group_bytes, int16s, param_bytes, section_bytes
 from c3dfix import builder
 from c3dfix.chain import ChainEnd, plausible_record_at, walk_chain
 from c3dfix.codecs import Processor, codec
@@ -63,6 +63,7 @@ def assert_tiles(result, start: int = START):
 
 
 # --- terminators (spec §4.5) ---------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("processor", [84, 85, 86])
 def test_terminator_zero_name_length(processor):
@@ -120,6 +121,7 @@ def test_empty_chain():
 
 # --- P-07 byte-swapped next-offset ----------------------------------------------------------------
 
+
 @pytest.mark.parametrize("processor", [84, 86])
 def test_byte_swapped_next_offset(processor):
     records = standard_records(processor)
@@ -145,6 +147,7 @@ def test_sgi_style_swapped_offset_on_the_last_record():
 
 
 # --- P-09 missing description length byte ---------------------------------------------------------
+
 
 def test_group_without_description_length_byte():
     records = standard_records()
@@ -206,6 +209,7 @@ def test_missing_description_length_near_the_end_of_the_section():
 
 
 # --- P-10 slack ----------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("slack", [b"\0\0\0", b"\xaa\xbb", b"\0"])
 def test_slack_between_records(slack):
@@ -299,8 +303,8 @@ def test_plausible_record_at():
     buf = section(*standard_records())
     view, c = memoryview(buf), codec(Processor.INTEL)
     assert plausible_record_at(view, START, len(buf), c)
-    assert plausible_record_at(view, len(buf), len(buf), c)           # the bound itself
-    assert plausible_record_at(view, len(buf) - 1, len(buf), c)       # a zero terminator
+    assert plausible_record_at(view, len(buf), len(buf), c)  # the bound itself
+    assert plausible_record_at(view, len(buf) - 1, len(buf), c)  # a zero terminator
     assert not plausible_record_at(view, START + 1, len(buf), c)
     assert not plausible_record_at(view, len(buf) + 1, len(buf), c)
     garbage = section(GARBAGE)
@@ -315,6 +319,7 @@ def test_record_start_on_the_last_byte_of_the_buffer():
 
 
 # --- sections built by c3dfix.builder ----------------------------------------------------------
+
 
 @pytest.mark.parametrize("processor", list(Processor))
 def test_builder_section_walks_cleanly(processor):
@@ -342,6 +347,7 @@ def test_builder_section_with_patched_swapped_offset(processor):
 
 # --- hypothesis: random well-formed chains with slack and missing length bytes -----------------
 
+
 @st.composite
 def chain_case(draw):
     processor = draw(st.sampled_from([84, 85, 86]))
@@ -353,19 +359,28 @@ def chain_case(draw):
         slack = draw(st.sampled_from([0, 0, 0, 1, 3]))
         if i % 3 == 0:
             no_length = draw(st.booleans()) and slack == 0
-            next_offset = None
             raw = group_bytes(name, i // 3 + 1, description, processor=processor, length_byte=not no_length)
             if slack:
-                raw = group_bytes(name, i // 3 + 1, description, processor=processor,
-                                  next_offset=2 + 1 + len(description) + slack)
+                raw = group_bytes(
+                    name, i // 3 + 1, description, processor=processor, next_offset=2 + 1 + len(description) + slack
+                )
         else:
             no_length = False
             values = draw(st.lists(st.integers(-5, 5), min_size=1, max_size=4))
-            raw = param_bytes(name, i // 3 + 1, 2, (len(values),), int16s(values, processor), description,
-                              processor=processor)
+            raw = param_bytes(
+                name, i // 3 + 1, 2, (len(values),), int16s(values, processor), description, processor=processor
+            )
             if slack:
-                raw = param_bytes(name, i // 3 + 1, 2, (len(values),), int16s(values, processor), description,
-                                  processor=processor, next_offset=len(raw) - 2 - len(name) + slack)
+                raw = param_bytes(
+                    name,
+                    i // 3 + 1,
+                    2,
+                    (len(values),),
+                    int16s(values, processor),
+                    description,
+                    processor=processor,
+                    next_offset=len(raw) - 2 - len(name) + slack,
+                )
         records.append(raw + b"\0" * slack)
         slacks.append(slack)
         missing.append(no_length)

@@ -66,8 +66,7 @@ def test_check_json_shape(capsys):
 
 
 def test_errors_are_one_line_without_traceback(not_c3d, tmp_path):
-    for args in (["inspect", not_c3d], ["inspect", str(tmp_path / "missing.c3d")], ["check", not_c3d],
-                 ["inspect"]):
+    for args in (["inspect", not_c3d], ["inspect", str(tmp_path / "missing.c3d")], ["check", not_c3d], ["inspect"]):
         result = subprocess.run([sys.executable, "-m", "c3dfix", *args], capture_output=True, text=True)
         assert result.returncode == 2
         assert "Traceback" not in result.stderr

@@ -7,16 +7,15 @@ import struct
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, example, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from c3dfix.codecs import (NotRepresentable, Processor, codec, float_to_vax, vax_to_float32,
-                           vax_to_float64)
+from c3dfix.codecs import NotRepresentable, Processor, codec, float_to_vax, vax_to_float32, vax_to_float64
 
 SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
-DEC_MIN = 2.0 ** -128    # smallest VAX F_floating magnitude (e = 1, f = 0)
-DEC_LIMIT = 2.0 ** 127   # first magnitude VAX F_floating cannot hold
+DEC_MIN = 2.0**-128  # smallest VAX F_floating magnitude (e = 1, f = 0)
+DEC_LIMIT = 2.0**127  # first magnitude VAX F_floating cannot hold
 
 # spec §2.1 test vectors (DEC bytes)
 VECTORS = [
@@ -32,6 +31,7 @@ def h(text: str) -> bytes:
 
 
 # --- spec vectors -------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("value, raw", VECTORS)
 def test_vax_vector_decodes(value, raw):
@@ -80,11 +80,11 @@ def test_vax_reserved_operand_is_nan(raw):
 
 
 def test_vax_smallest_and_largest():
-    assert vax_to_float64(h("80 00 00 00")).tolist() == [DEC_MIN]       # e = 1, f = 0
+    assert vax_to_float64(h("80 00 00 00")).tolist() == [DEC_MIN]  # e = 1, f = 0
     assert vax_to_float64(h("80 80 00 00")).tolist() == [-DEC_MIN]
-    largest = h("FF 7F FF FF")                                            # e = 255, f all ones
-    assert vax_to_float64(largest).tolist() == [DEC_LIMIT * (1 - 2.0 ** -24)]
-    assert float_to_vax(DEC_LIMIT * (1 - 2.0 ** -24)) == largest
+    largest = h("FF 7F FF FF")  # e = 255, f all ones
+    assert vax_to_float64(largest).tolist() == [DEC_LIMIT * (1 - 2.0**-24)]
+    assert float_to_vax(DEC_LIMIT * (1 - 2.0**-24)) == largest
 
 
 def test_vax_is_four_times_smaller_than_shuffled_ieee():
@@ -121,7 +121,7 @@ def test_vax_float64_rounding_up_to_the_limit_is_not_silently_corrupted():
     except NotRepresentable:
         return
     decoded = float(vax_to_float64(raw)[0])
-    assert math.isfinite(decoded) and abs(decoded - x) <= x * 2.0 ** -24
+    assert math.isfinite(decoded) and abs(decoded - x) <= x * 2.0**-24
 
 
 # --- hypothesis: exact encode/decode --------------------------------------------------------
@@ -134,18 +134,18 @@ dec_values = st.one_of(st.just(0.0), st.tuples(dec_magnitudes, st.booleans()).ma
 @given(dec_values)
 @example(DEC_MIN)
 @example(-DEC_MIN)
-@example(2.0 ** -127)
-@example(2.0 ** -126)
+@example(2.0**-127)
+@example(2.0**-126)
 @example(float(np.nextafter(np.float32(DEC_LIMIT), np.float32(0))))
 def test_vax_roundtrip_exact_for_every_float32_in_range(x):
     value = np.float32(x)
     raw = float_to_vax(value)
     assert len(raw) == 4
-    assert vax_to_float64(raw).tolist() == [float(value)]                  # exact, subnormal range included
+    assert vax_to_float64(raw).tolist() == [float(value)]  # exact, subnormal range included
     assert float_to_vax(vax_to_float64(raw)) == raw
     assert float_to_vax(np.array([value], dtype=np.float32)) == raw
     assert codec(Processor.DEC).encode_float32([value]) == raw
-    if abs(x) >= 2.0 ** -126 or x == 0:                                    # normal float32: exact in float32 too
+    if abs(x) >= 2.0**-126 or x == 0:  # normal float32: exact in float32 too
         assert vax_to_float32(raw).tobytes() == np.array([value], dtype=np.float32).tobytes()  # bit-exact
 
 
@@ -161,9 +161,9 @@ def test_vax_array_encode_is_concatenation(values):
 
 @SETTINGS
 @given(st.floats(min_value=0.0, max_value=DEC_MIN, exclude_max=True, width=32, allow_subnormal=True), st.booleans())
-@example(2.0 ** -129, False)
-@example(2.0 ** -149, True)             # smallest float32 subnormal
-@example(2.0 ** -128 - 2.0 ** -149, True)  # largest float32 below the DEC range
+@example(2.0**-129, False)
+@example(2.0**-149, True)  # smallest float32 subnormal
+@example(2.0**-128 - 2.0**-149, True)  # largest float32 below the DEC range
 def test_vax_underflow_to_zero(magnitude, negative):
     x = np.float32(-magnitude if negative else magnitude)
     assert float_to_vax(x) == b"\0\0\0\0"
@@ -250,8 +250,10 @@ def test_int16_out_of_range(processor, value):
 
 
 @SETTINGS
-@given(st.sampled_from([Processor.INTEL, Processor.MIPS]),
-       st.lists(st.floats(width=32, allow_nan=False), min_size=1, max_size=10))
+@given(
+    st.sampled_from([Processor.INTEL, Processor.MIPS]),
+    st.lists(st.floats(width=32, allow_nan=False), min_size=1, max_size=10),
+)
 def test_ieee_float32(processor, values):
     c = codec(processor)
     raw = struct.pack(f"{INT_FORMAT[processor]}{len(values)}f", *values)
@@ -306,7 +308,7 @@ def strided_case(draw):
 def _naive(c, kind, data, offset, rows, stride, columns):
     size = ITEMSIZE[kind]
     decode = {"int16": c.int16, "uint16": c.uint16, "float32": c.float32}[kind]
-    out = [decode(data[offset + r * stride: offset + r * stride + columns * size]) for r in range(rows)]
+    out = [decode(data[offset + r * stride : offset + r * stride + columns * size]) for r in range(rows)]
     dtype = {"int16": np.int16, "uint16": np.uint16, "float32": np.float32}[kind]
     return np.array(out, dtype=dtype).reshape(rows, columns)
 

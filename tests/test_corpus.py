@@ -45,13 +45,17 @@ def test_corpus_file_tiles_and_round_trips(name):
 def test_corpus_files_are_the_generated_ones():
     for name, entry in MANIFEST.items():
         import hashlib
+
         assert hashlib.sha256((CORPUS / name).read_bytes()).hexdigest() == entry["sha256"], name
     assert sorted(p.name for p in CORPUS.glob("*.c3d")) == sorted(MANIFEST)
 
 
 def test_generator_is_deterministic(tmp_path):
-    subprocess.run([sys.executable, str(REPO / "tools" / "make_corpus.py"), "--out", str(tmp_path)], check=True,
-                   capture_output=True)
+    subprocess.run(
+        [sys.executable, str(REPO / "tools" / "make_corpus.py"), "--out", str(tmp_path)],
+        check=True,
+        capture_output=True,
+    )
     assert json.loads((tmp_path / "MANIFEST.json").read_text()) == MANIFEST
 
 
@@ -64,6 +68,7 @@ def test_every_rule_has_a_file_with_its_quirk_and_clean_files_without(code):
 
 
 def test_findings_table_is_up_to_date():
-    result = subprocess.run([sys.executable, str(REPO / "tools" / "findings_table.py"), "--check"],
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, str(REPO / "tools" / "findings_table.py"), "--check"], capture_output=True, text=True
+    )
     assert result.returncode == 0, result.stderr

@@ -31,12 +31,11 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from conftest import CORPUS_DIR, REPO, corpus_files, requires_corpus
 
 from c3dfix.cli import main
 from c3dfix.corpus import regressions, snapshot
 from c3dfix.reader import read
-
-from conftest import CORPUS_DIR, REPO, corpus_files, requires_corpus
 
 SYNTHETIC = REPO / "corpus"
 BASELINE = SYNTHETIC / "c3dfix-baseline.json"
@@ -57,7 +56,7 @@ def cli(capsys, *argv) -> tuple[int, str, str]:
 
 
 def regression_lines(out: str) -> list[str]:
-    return [line[len("REGRESSION "):] for line in out.splitlines() if line.startswith("REGRESSION ")]
+    return [line[len("REGRESSION ") :] for line in out.splitlines() if line.startswith("REGRESSION ")]
 
 
 def check_count_line(out: str, files: int, found: int) -> None:
@@ -74,10 +73,12 @@ def corpus_copy(tmp_path) -> Path:
 
 # --- the committed baselines ---------------------------------------------------------------
 
+
 def test_repo_corpus_matches_its_committed_baseline():
     """The suite runs `c3dfix corpus corpus/` against corpus/c3dfix-baseline.json."""
-    result = subprocess.run([PYTHON, "-m", "c3dfix", "corpus", "corpus/"], cwd=REPO, capture_output=True,
-                            text=True, timeout=300)
+    result = subprocess.run(
+        [PYTHON, "-m", "c3dfix", "corpus", "corpus/"], cwd=REPO, capture_output=True, text=True, timeout=300
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "REGRESSION" not in result.stdout
     check_count_line(result.stdout, len(MANIFEST), 0)
@@ -124,7 +125,7 @@ def test_baseline_option_and_jobs(tmp_path, corpus_copy, capsys):
 
 
 def test_corpus_of_a_missing_directory_is_exit_2(tmp_path, capsys):
-    code, out, err = cli(capsys, "corpus", tmp_path / "missing")
+    code, _out, err = cli(capsys, "corpus", tmp_path / "missing")
     assert code == 2 and "is not a directory" in err
 
 
@@ -135,8 +136,21 @@ def test_real_corpus_matches_its_committed_baseline():
     assert REAL_BASELINE.is_file(), "tests/baselines/real-corpus.json is missing: generate it (module docstring)"
     baseline = json.loads(REAL_BASELINE.read_text())
     assert sorted(baseline) == sorted(p.relative_to(CORPUS_DIR).as_posix() for p in corpus_files())
-    result = subprocess.run([PYTHON, "-m", "c3dfix", "corpus", str(CORPUS_DIR), "--baseline", str(REAL_BASELINE),
-                             ], cwd=REPO, capture_output=True, text=True, timeout=600)
+    result = subprocess.run(
+        [
+            PYTHON,
+            "-m",
+            "c3dfix",
+            "corpus",
+            str(CORPUS_DIR),
+            "--baseline",
+            str(REAL_BASELINE),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert result.returncode == 0, result.stdout[-5000:] + result.stderr
     check_count_line(result.stdout, len(baseline), 0)
 
@@ -154,9 +168,16 @@ def test_real_baseline_is_well_formed():
 
 # --- what a snapshot holds -----------------------------------------------------------------
 
-SAMPLE = ["clean_intel_float.c3d", "clean_dec_int.c3d", "clean_mips_float.c3d", "header_first_frame_zero.c3d",
-          "combo_mips_swapped_truncated.c3d", "nan_coordinates.c3d", "point_count_mismatch.c3d",
-          "analog_format_unsigned.c3d"]
+SAMPLE = [
+    "clean_intel_float.c3d",
+    "clean_dec_int.c3d",
+    "clean_mips_float.c3d",
+    "header_first_frame_zero.c3d",
+    "combo_mips_swapped_truncated.c3d",
+    "nan_coordinates.c3d",
+    "point_count_mismatch.c3d",
+    "analog_format_unsigned.c3d",
+]
 
 
 @pytest.mark.parametrize("name", SAMPLE)
@@ -187,6 +208,7 @@ def test_snapshot_agrees_with_the_batch_report(tmp_path, capsys):
 
 # --- injected regressions ------------------------------------------------------------------
 
+
 def flip(path: Path, offset: int, value: int) -> None:
     data = bytearray(path.read_bytes())
     assert data[offset] != value
@@ -211,7 +233,7 @@ def lose_finding_byte(d: Path) -> str:
     """The first frame 0 -> 1 in the file built to show HEADER_FIRST_FRAME_ZERO: finding lost."""
     path = d / "header_first_frame_zero.c3d"
     word = 6
-    assert path.read_bytes()[word:word + 2] == b"\0\0"
+    assert path.read_bytes()[word : word + 2] == b"\0\0"
     flip(path, word, 1)
     return "header_first_frame_zero.c3d"
 
@@ -267,7 +289,7 @@ def test_injected_regression_is_printed_with_exit_1(corpus_copy, capsys, kind):
     found = regression_lines(out)
     assert found, out
     assert all(line.startswith(f"{name}: ") for line in found), found  # nothing else is blamed
-    messages = [line[len(name) + 2:] for line in found]
+    messages = [line[len(name) + 2 :] for line in found]
     for pattern in expected:
         assert any(re.search(pattern, m) for m in messages), (pattern, messages)
     if kind == "canonical only":
@@ -277,8 +299,11 @@ def test_injected_regression_is_printed_with_exit_1(corpus_copy, capsys, kind):
 
 
 def test_all_injections_at_once_are_all_printed(corpus_copy, capsys):
-    names = {kind: inject(corpus_copy) for kind, (inject, _) in INJECTIONS.items()
-             if kind not in ("canonical only", "truncated to 300 bytes")}  # same files as others
+    names = {
+        kind: inject(corpus_copy)
+        for kind, (inject, _) in INJECTIONS.items()
+        if kind not in ("canonical only", "truncated to 300 bytes")
+    }  # same files as others
     code, out, _ = cli(capsys, "corpus", corpus_copy)
     assert code == 1
     blamed = {line.split(": ", 1)[0] for line in regression_lines(out)}
@@ -313,9 +338,12 @@ def test_random_byte_changes_are_caught_whenever_findings_or_data_change(tmp_pat
         current = snapshot(str(path))
         found = regressions({name: baseline[name]}, {name: current})
         old = baseline[name]
-        changed = (current["status"] != old["status"] or current.get("findings", {}) != old["findings"]
-                   or current.get("data_digest") != old["data_digest"]
-                   or current.get("canonical_sha256") != old["canonical_sha256"])
+        changed = (
+            current["status"] != old["status"]
+            or current.get("findings", {}) != old["findings"]
+            or current.get("data_digest") != old["data_digest"]
+            or current.get("canonical_sha256") != old["canonical_sha256"]
+        )
         assert bool(found) == changed, (name, offset, found, current)
         if current["status"] != "unreadable":
             c3d = read(bytes(data))

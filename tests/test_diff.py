@@ -39,12 +39,12 @@ import subprocess
 import sys
 import time
 from collections import Counter, defaultdict
-from functools import lru_cache
+from functools import cache, lru_cache
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import pytest
+from conftest import CORPUS_DIR, CORPUS_PRESENT, REPO, SKIP_NO_CORPUS, corpus_files, corpus_id
 from hypothesis import HealthCheck, assume, given, note, settings
 from hypothesis import strategies as st
 
@@ -59,39 +59,58 @@ from c3dfix.header import MAX_EVENTS
 from c3dfix.model import C3DFile
 from c3dfix.parameters import name_key
 from c3dfix.records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, GroupRecord, ParameterRecord
-from conftest import CORPUS_DIR, CORPUS_PRESENT, REPO, SKIP_NO_CORPUS, corpus_files, corpus_id
 
 SYNTHETIC_DIR = REPO / "corpus"
 SYNTHETIC = sorted(SYNTHETIC_DIR.glob("*.c3d"))
 TARGETS = {"intel": Processor.INTEL, "dec": Processor.DEC, "mips": Processor.MIPS}
 
 EXAMPLES = int(os.environ.get("C3DFIX_DIFF_EXAMPLES", "30"))
-FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=False,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
-                                       HealthCheck.data_too_large])
+FUZZ = settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=False,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large],
+)
 
 # Files the hypothesis tests edit: the six clean synthetic files (every processor, both
 # storages) and, when the real corpus is there, a spread of small real files.
 SYNTHETIC_CLEAN = [SYNTHETIC_DIR / f"clean_{p}_{s}.c3d" for p in ("intel", "dec", "mips") for s in ("int", "float")]
 # quirky originals whose canonical layout differs from theirs: names must still be matched
-SYNTHETIC_QUIRKY = [SYNTHETIC_DIR / name for name in (
-    "duplicate_parameter.c3d", "duplicate_group_name.c3d", "orphan_parameters.c3d", "params_before_group.c3d",
-    "record_slack.c3d", "description_length_missing.c3d", "junk_after_terminator.c3d", "name_lowercase.c3d",
-    "analog_calibration_short.c3d", "required_missing.c3d", "long_frames.c3d", "truncated.c3d")]
-REAL_SAMPLES = ["Biomechanical-ToolKit__BTKData/Eb015pi.c3d",      # intel, int, 3 events
-                "Biomechanical-ToolKit__BTKData/Eb015sr.c3d",      # mips, float, 3 events
-                "Biomechanical-ToolKit__BTKData/Eb015vi.c3d",      # dec, int, 3 events
-                "Biomechanical-ToolKit__BTKData/Dec_real.c3d",     # dec, float, 9 events
-                "biomechanics-foundation__c3dio/2198928.c3d",      # dec, int, 6 events
-                "biomechanics-foundation__c3dio/Gait_with_EMG.c3d",  # intel, float, Vicon
-                "pyomeca__ezc3d-testFiles/FP_Type3.c3d",           # intel, float, force plates
-                "qualisys__cgm2-web-report-uploader/ClinicalGaitExample__Static_-_CGM2_1.c3d",
-                "biomechanics-foundation__c3dio/kyowadengyo.c3d",  # dec, int, channels with SCALE 0
-                "pyomeca__ezc3d-testFiles/C3DRotationExample.c3d"]  # ROTATION block after the data
-INJECT_FILES = [str(p) for p in SYNTHETIC_CLEAN + SYNTHETIC_QUIRKY] + \
-    [str(CORPUS_DIR / rel) for rel in REAL_SAMPLES if (CORPUS_DIR / rel).is_file()]
+SYNTHETIC_QUIRKY = [
+    SYNTHETIC_DIR / name
+    for name in (
+        "duplicate_parameter.c3d",
+        "duplicate_group_name.c3d",
+        "orphan_parameters.c3d",
+        "params_before_group.c3d",
+        "record_slack.c3d",
+        "description_length_missing.c3d",
+        "junk_after_terminator.c3d",
+        "name_lowercase.c3d",
+        "analog_calibration_short.c3d",
+        "required_missing.c3d",
+        "long_frames.c3d",
+        "truncated.c3d",
+    )
+]
+REAL_SAMPLES = [
+    "Biomechanical-ToolKit__BTKData/Eb015pi.c3d",  # intel, int, 3 events
+    "Biomechanical-ToolKit__BTKData/Eb015sr.c3d",  # mips, float, 3 events
+    "Biomechanical-ToolKit__BTKData/Eb015vi.c3d",  # dec, int, 3 events
+    "Biomechanical-ToolKit__BTKData/Dec_real.c3d",  # dec, float, 9 events
+    "biomechanics-foundation__c3dio/2198928.c3d",  # dec, int, 6 events
+    "biomechanics-foundation__c3dio/Gait_with_EMG.c3d",  # intel, float, Vicon
+    "pyomeca__ezc3d-testFiles/FP_Type3.c3d",  # intel, float, force plates
+    "qualisys__cgm2-web-report-uploader/ClinicalGaitExample__Static_-_CGM2_1.c3d",
+    "biomechanics-foundation__c3dio/kyowadengyo.c3d",  # dec, int, channels with SCALE 0
+    "pyomeca__ezc3d-testFiles/C3DRotationExample.c3d",
+]  # ROTATION block after the data
+INJECT_FILES = [str(p) for p in SYNTHETIC_CLEAN + SYNTHETIC_QUIRKY] + [
+    str(CORPUS_DIR / rel) for rel in REAL_SAMPLES if (CORPUS_DIR / rel).is_file()
+]
 
 # --- loading and caching --------------------------------------------------------------------
+
 
 @lru_cache(maxsize=16)
 def _original(path: str) -> C3DFile:
@@ -128,7 +147,7 @@ def wheres(report) -> list[tuple[str, str]]:
     return [(d.where, d.what) for d in report.differences]
 
 
-def assert_found(report, where: str, what: Optional[str] = None) -> None:
+def assert_found(report, where: str, what: str | None = None) -> None:
     """Not equivalent, and a difference at ``where`` (of kind ``what``)."""
     summary = report.summary()
     assert not report.equivalent, f"loss at {where} not detected:\n{summary}"
@@ -146,6 +165,7 @@ def range_at(report, offset: int):
 
 # --- 1. clean: canonical rewrites are equivalent -------------------------------------------
 
+
 @dataclasses.dataclass(frozen=True)
 class Survey:
     """What the parametrizations need to know of a file, read once at collection."""
@@ -154,7 +174,7 @@ class Survey:
     frames: int
 
 
-@lru_cache(maxsize=None)
+@cache
 def survey(path: Path) -> Survey:
     f = c3dfix.read(path)
     g = f.geometry
@@ -166,8 +186,9 @@ def _clean_cases(paths: list[Path], label) -> list:
     return [pytest.param(str(path), target, id=f"{label(path)}-{target}") for path in paths for target in TARGETS]
 
 
-REAL_CLEAN_CASES = _clean_cases(corpus_files(), corpus_id) or \
-    [pytest.param(None, None, marks=pytest.mark.skip(reason=SKIP_NO_CORPUS), id="no-corpus")]
+REAL_CLEAN_CASES = _clean_cases(corpus_files(), corpus_id) or [
+    pytest.param(None, None, marks=pytest.mark.skip(reason=SKIP_NO_CORPUS), id="no-corpus")
+]
 SYNTHETIC_CLEAN_CASES = _clean_cases(SYNTHETIC, lambda p: p.name)
 
 
@@ -206,9 +227,10 @@ def test_clean_skips_are_only_unrepresentable_values():
 
 # --- 2. self: the lossless bytes keep every byte -------------------------------------------
 
-ALL_FILES = [pytest.param(str(p), id=p.name) for p in SYNTHETIC] + \
-    ([pytest.param(str(p), id=corpus_id(p)) for p in corpus_files()] or
-     [pytest.param(None, marks=pytest.mark.skip(reason=SKIP_NO_CORPUS), id="no-corpus")])
+ALL_FILES = [pytest.param(str(p), id=p.name) for p in SYNTHETIC] + (
+    [pytest.param(str(p), id=corpus_id(p)) for p in corpus_files()]
+    or [pytest.param(None, marks=pytest.mark.skip(reason=SKIP_NO_CORPUS), id="no-corpus")]
+)
 
 
 @pytest.mark.parametrize("path", ALL_FILES)
@@ -222,6 +244,7 @@ def test_self_every_byte_kept(path):
 
 
 # --- editing canonical bytes -----------------------------------------------------------------
+
 
 def records_of(c: C3DFile) -> list:
     return [s for s in c.spans if isinstance(s, (GroupRecord, ParameterRecord))]
@@ -252,22 +275,26 @@ def rebuild(c: C3DFile, records: list) -> bytes:
         if pointer is not None and pointer.type_code == TYPE_INT16:
             values = codec.uint16(pointer.record.data).astype(np.int64)
             values[0] = data_start
-            records = [dataclasses.replace(r, data=memoryview(codec.encode_int16(values)))
-                       if r.offset == pointer.record.offset and isinstance(r, ParameterRecord) else r for r in records]
+            records = [
+                dataclasses.replace(r, data=memoryview(codec.encode_int16(values)))
+                if r.offset == pointer.record.offset and isinstance(r, ParameterRecord)
+                else r
+                for r in records
+            ]
             body = body_of(records)
     section = bytes([buf[start], buf[start + 1], blocks, buf[start + 3]]) + body
-    return bytes(head) + section.ljust(blocks * BLOCK, b"\0") + buf[start + old_blocks * BLOCK:]
+    return bytes(head) + section.ljust(blocks * BLOCK, b"\0") + buf[start + old_blocks * BLOCK :]
 
 
 @dataclasses.dataclass
 class Pair:
     """A parameter (or group) of B's canonical file and its counterpart in A."""
 
-    b: object           # Parameter or Group of the canonical file
-    a: object           # Parameter or Group of the original
-    where: str          # how the diff names it
-    key: str            # GROUP:NAME or GROUP, as name keys
-    files: tuple        # both C3DFiles: parameters hold their groups weakly, the files hold them
+    b: object  # Parameter or Group of the canonical file
+    a: object  # Parameter or Group of the original
+    where: str  # how the diff names it
+    key: str  # GROUP:NAME or GROUP, as name keys
+    files: tuple  # both C3DFiles: parameters hold their groups weakly, the files hold them
 
 
 def _unique_params(c: C3DFile, original: bool) -> dict:
@@ -321,6 +348,7 @@ def test_rebuild_reproduces_canonical_bytes():
 
 # --- 3a. parameter and group losses ------------------------------------------------------------
 
+
 @FUZZ
 @given(st.data())
 def test_dropped_parameter_is_found(data):
@@ -331,8 +359,9 @@ def test_dropped_parameter_is_found(data):
     report = diff(_original(path), b)
     assert_found(report, pair.where, "missing in B")
     assert_tiles(report, _original(path).size)
-    assert range_at(report, pair.a.record.data_offset if len(pair.a.record.data) else pair.a.record.offset).klass \
-        == LOST
+    assert (
+        range_at(report, pair.a.record.data_offset if len(pair.a.record.data) else pair.a.record.offset).klass == LOST
+    )
 
 
 @FUZZ
@@ -342,8 +371,11 @@ def test_dropped_group_is_found(data):
     c = _canonical_file(path)
     pair = pick(data, group_pairs(path), "group")
     gid = pair.b.record.id
-    kept = [r for r in records_of(c) if r is not pair.b.record
-            and not (isinstance(r, ParameterRecord) and r.group_id == gid)]
+    kept = [
+        r
+        for r in records_of(c)
+        if r is not pair.b.record and not (isinstance(r, ParameterRecord) and r.group_id == gid)
+    ]
     assume(kept)
     report = diff(_original(path), rebuild(c, kept))
     assert_found(report, pair.where, "missing in B")
@@ -403,7 +435,7 @@ def test_scalar_dimensions_to_one_is_found(data):
     assert range_at(report, pair.a.record.data_offset - 1).klass == LOST  # the dimension-count byte
 
 
-def _retyped(record: ParameterRecord, type_code: int) -> Optional[ParameterRecord]:
+def _retyped(record: ParameterRecord, type_code: int) -> ParameterRecord | None:
     """``record`` with ``type_code`` over the same value bytes, the first dimension scaled to fit."""
     old, new = abs(record.type_code), abs(type_code)
     dims = record.dimensions
@@ -427,8 +459,11 @@ def test_type_change_is_found(data):
     path = data.draw(files)
     pair = pick(data, param_pairs(path), "parameter")  # rule-derived ones too: no rule excuses a type change
     record = pair.b.record
-    options = [t for t in (TYPE_CHAR, TYPE_BYTE, TYPE_INT16, TYPE_FLOAT)
-               if t != record.type_code and _retyped(record, t) is not None]
+    options = [
+        t
+        for t in (TYPE_CHAR, TYPE_BYTE, TYPE_INT16, TYPE_FLOAT)
+        if t != record.type_code and _retyped(record, t) is not None
+    ]
     assume(options)
     new_type = pick(data, options, "type")
     c = _canonical_file(path)
@@ -451,7 +486,7 @@ def test_swapped_point_labels_are_found(data):
     width = labels.dimensions[0]
     b = bytearray(c.buffer)
     at = labels.record.data_offset
-    b[at + i * width:at + (i + 1) * width], b[at + j * width:at + (j + 1) * width] = raw[j], raw[i]
+    b[at + i * width : at + (i + 1) * width], b[at + j * width : at + (j + 1) * width] = raw[j], raw[i]
     report = diff(_original(path), bytes(b))
     assert_found(report, "POINT:LABELS", "value")
     original = _original(path)["POINT:LABELS"].record
@@ -499,6 +534,7 @@ def test_header_event_time_change_is_found(data):
 
 # --- 3c. one bit of one sample --------------------------------------------------------------------
 
+
 def _storage_files(storage: str, need: str) -> list[str]:
     out = []
     for p in INJECT_FILES:
@@ -519,7 +555,7 @@ def _flip(c: C3DFile, offset: int, bit: int) -> bytes:
 def _word(c: C3DFile, buf: bytes, offset: int):
     """The frame word of ``buf`` (laid out as ``c``) at ``offset``, decoded exactly."""
     g = c.geometry
-    raw = buf[offset:offset + g.word_size]
+    raw = buf[offset : offset + g.word_size]
     return float(c.codec.float64(raw)[0]) if g.float_storage else int(c.codec.uint16(raw)[0])
 
 
@@ -579,9 +615,16 @@ def test_analog_sample_bit_flip_is_found(storage, data):
 
 # --- 3d. a frame less -------------------------------------------------------------------------------
 
+
 def _framed_files() -> list[str]:
-    return [p for p in INJECT_FILES if (g := _canonical_file(p).geometry) is not None and g.frames >= 2
-            and g.frame_size and not any(s.kind == "tail" for s in _canonical_file(p).spans)]
+    return [
+        p
+        for p in INJECT_FILES
+        if (g := _canonical_file(p).geometry) is not None
+        and g.frames >= 2
+        and g.frame_size
+        and not any(s.kind == "tail" for s in _canonical_file(p).spans)
+    ]
 
 
 @pytest.mark.parametrize("consistent", [False, True], ids=["bytes-cut", "counts-updated"])
@@ -595,7 +638,7 @@ def test_truncated_frame_is_found(consistent, data):
     g = c.geometry
     k = data.draw(st.integers(0, g.frames - 1), label="frame")
     buf = bytearray(c.buffer)
-    cut = buf[:g.start + k * g.frame_size] + buf[g.start + (k + 1) * g.frame_size:g.end]  # padding dropped too
+    cut = buf[: g.start + k * g.frame_size] + buf[g.start + (k + 1) * g.frame_size : g.end]  # padding dropped too
     counter = "POINT:FRAMES"
     if consistent:
         codec = c.codec
@@ -604,12 +647,12 @@ def test_truncated_frame_is_found(consistent, data):
             long_frames = c.get(counter)
             assume(long_frames is not None and long_frames.type_code == TYPE_FLOAT)
             at = long_frames.record.data_offset
-            cut[at:at + 4] = codec.encode_float32(g.frames - 1)
+            cut[at : at + 4] = codec.encode_float32(g.frames - 1)
         else:
             cut[8:10] = codec.encode_int16(codec.uint16_at(cut, 8) - 1)
             at = c[counter].record.data_offset
             assert c[counter].type_code == TYPE_INT16
-            cut[at:at + 2] = codec.encode_int16(codec.uint16_at(cut, at) - 1)
+            cut[at : at + 2] = codec.encode_int16(codec.uint16_at(cut, at) - 1)
     report = diff(_original(path), bytes(cut))
     assert_found(report, "structure", "frames")
     hit = next(d for d in report.differences if d.where == "structure" and d.what == "frames")
@@ -624,8 +667,11 @@ def test_truncated_frame_is_found(consistent, data):
 # --- 4. the command line ------------------------------------------------------------------------
 
 RANGE_LINE = re.compile(r"^\s+(\d+)\s+(\d+)\s+(kept|re-encoded|rewritten|discarded|lost)\s+(\S.*)$")
-CLI_FILES = [SYNTHETIC_DIR / "clean_intel_float.c3d", SYNTHETIC_DIR / "clean_dec_int.c3d",
-             SYNTHETIC_DIR / "orphan_parameters.c3d"]
+CLI_FILES = [
+    SYNTHETIC_DIR / "clean_intel_float.c3d",
+    SYNTHETIC_DIR / "clean_dec_int.c3d",
+    SYNTHETIC_DIR / "orphan_parameters.c3d",
+]
 
 
 def _lossy_copy(path: Path) -> bytes:
@@ -668,7 +714,9 @@ def test_cli_json(path, tmp_path, capsys):
         report = json.loads(capsys.readouterr().out)
         assert report["equivalent"] is (code == 0)
         assert report["a_size"] == size and report["b_size"] == len(data)
-        assert report["accounted"] == size == sum(report["counts"].values()) == sum(r["length"] for r in report["ranges"])
+        assert (
+            report["accounted"] == size == sum(report["counts"].values()) == sum(r["length"] for r in report["ranges"])
+        )
         assert set(report["counts"]) == set(CLASSES)
         if code:
             assert any(d["where"] == "POINT:RATE" and d["what"] == "missing in B" for d in report["differences"])
@@ -704,8 +752,13 @@ def test_cli_process_exit_codes(tmp_path, not_c3d):
     same.write_bytes(_canonical_bytes(str(path)))
     lossy.write_bytes(_lossy_copy(path))
     for b, code in ((same, 0), (lossy, 1), (not_c3d, 2)):
-        done = subprocess.run([sys.executable, "-m", "c3dfix", "diff", str(path), str(b)], capture_output=True,
-                              text=True, cwd=REPO, timeout=120)
+        done = subprocess.run(
+            [sys.executable, "-m", "c3dfix", "diff", str(path), str(b)],
+            capture_output=True,
+            text=True,
+            cwd=REPO,
+            timeout=120,
+        )
         assert done.returncode == code, (b, done.stdout, done.stderr)
 
 
@@ -723,9 +776,13 @@ def test_cli_tolerance(tmp_path, capsys):
 
 # --- 5. tolerance of a storage conversion ---------------------------------------------------------
 
+
 def _files_stored(float_storage: bool) -> list:
-    return [pytest.param(str(path), id=_short(str(path))) for path in SYNTHETIC + corpus_files()
-            if survey(path).frames and survey(path).float_storage == float_storage]
+    return [
+        pytest.param(str(path), id=_short(str(path)))
+        for path in SYNTHETIC + corpus_files()
+        if survey(path).frames and survey(path).float_storage == float_storage
+    ]
 
 
 def _max_error(a: C3DFile, b: C3DFile) -> float:
@@ -785,8 +842,15 @@ def test_clean_standard_ids(path):
 
 # --- regressions: the harness's former blind spots, each by a minimal reproducer -----------
 
-def tiny(float_storage: bool = True, processor: Processor = Processor.INTEL, analog_scale: float = 1.0,
-         events=(("EV1", 0.5),), extra: tuple = (), nan: bool = True) -> bytes:
+
+def tiny(
+    float_storage: bool = True,
+    processor: Processor = Processor.INTEL,
+    analog_scale: float = 1.0,
+    events=(("EV1", 0.5),),
+    extra: tuple = (),
+    nan: bool = True,
+) -> bytes:
     """A 4-frame file: 3 points (coordinate x of point 0 in frame 0 is 0.0, point 1 of
     frame 1 is invalid, y of point 2 in frame 2 is NaN in float storage unless not ``nan``), 2 analog channels
     x 2 samples, the given header events and ``extra`` groups."""
@@ -798,10 +862,21 @@ def tiny(float_storage: bool = True, processor: Processor = Processor.INTEL, ana
     word4 = np.full((frames, points), 0x0105)
     word4[1, 1] = -1
     analog = np.arange(frames * samples * channels, dtype=float).reshape(frames * samples, channels) + 1
-    groups = standard_groups(points, channels, frames, float_storage=float_storage, analog_scale=analog_scale,
-                             samples_per_frame=samples) + list(extra)
-    return bytes(compose(groups, processor, float_storage=float_storage, coordinates=coordinates, word4=word4,
-                         analog=analog, samples_per_frame=samples, events=events))
+    groups = standard_groups(
+        points, channels, frames, float_storage=float_storage, analog_scale=analog_scale, samples_per_frame=samples
+    ) + list(extra)
+    return bytes(
+        compose(
+            groups,
+            processor,
+            float_storage=float_storage,
+            coordinates=coordinates,
+            word4=word4,
+            analog=analog,
+            samples_per_frame=samples,
+            events=events,
+        )
+    )
 
 
 def _tiny_pair(**kwargs) -> tuple[C3DFile, C3DFile]:
@@ -834,10 +909,21 @@ def test_dec_rewrite_of_negative_zero_parameter_is_reencoded():
     assert range_at(report, a["SUBJECT:ORIGIN"].record.data_offset).klass == LOST
 
 
-@pytest.mark.parametrize("key,edit", [
-    ("POINT:USED", "dims"), ("POINT:FRAMES", "dims"), ("POINT:SCALE", "dims"), ("ANALOG:USED", "dims"),
-    ("POINT:DATA_START", "dims"), ("POINT:USED", "byte"), ("POINT:FRAMES", "byte"), ("ANALOG:USED", "byte"),
-    ("POINT:DATA_START", "byte"), ("ANALOG:OFFSET", "byte")])
+@pytest.mark.parametrize(
+    "key,edit",
+    [
+        ("POINT:USED", "dims"),
+        ("POINT:FRAMES", "dims"),
+        ("POINT:SCALE", "dims"),
+        ("ANALOG:USED", "dims"),
+        ("POINT:DATA_START", "dims"),
+        ("POINT:USED", "byte"),
+        ("POINT:FRAMES", "byte"),
+        ("ANALOG:USED", "byte"),
+        ("POINT:DATA_START", "byte"),
+        ("ANALOG:OFFSET", "byte"),
+    ],
+)
 def test_type_or_dimensions_of_rule_derived_parameters_are_found(key, edit):
     """A rule that derives a value (header sync, data start, analog padding) excuses no other
     change of its type or dimensions."""
@@ -848,16 +934,24 @@ def test_type_or_dimensions_of_rule_derived_parameters_are_found(key, edit):
     assert_found(report, key, "dimensions" if edit == "dims" else "type")
 
 
-@pytest.mark.parametrize("field,offset,value", [
-    ("first_frame", 6, 100), ("last_frame", 8, 3), ("analog_per_frame", 4, 9), ("frame_rate", 20, 12.5),
-    ("scale", 12, -12.5)])
+@pytest.mark.parametrize(
+    "field,offset,value",
+    [
+        ("first_frame", 6, 100),
+        ("last_frame", 8, 3),
+        ("analog_per_frame", 4, 9),
+        ("frame_rate", 20, 12.5),
+        ("scale", 12, -12.5),
+    ],
+)
 def test_header_words_hold_what_the_rule_derives(field, offset, value):
     """A structural header word of B that is not what B's own model derives is a difference
     and its bytes are lost."""
     a, c = _tiny_pair()
     b = bytearray(c.buffer)
-    b[offset:offset + (4 if isinstance(value, float) else 2)] = \
+    b[offset : offset + (4 if isinstance(value, float) else 2)] = (
         c.codec.encode_float32(value) if isinstance(value, float) else c.codec.encode_int16(value)
+    )
     assert c3dfix.read(bytes(b)).header.values[field] == value
     report = diff(a, bytes(b))
     assert not report.equivalent, f"header {field} changed to {value} unnoticed:\n{report.summary()}"
@@ -889,9 +983,16 @@ def _flip_tiny(case: str) -> tuple[C3DFile, bytes, int]:
     return a, bytes(b), offset - c.geometry.start + a.geometry.start if offset >= c.geometry.start else offset
 
 
-@pytest.mark.parametrize("case", ["float: sign of a 0.0 coordinate", "float: word 4 of an invalid point",
-                                  "int: word 4 of an invalid point", "int: analog sample of a SCALE 0 channel",
-                                  "float: sign of a 0.0 event time"])
+@pytest.mark.parametrize(
+    "case",
+    [
+        "float: sign of a 0.0 coordinate",
+        "float: word 4 of an invalid point",
+        "int: word 4 of an invalid point",
+        "int: analog sample of a SCALE 0 channel",
+        "float: sign of a 0.0 event time",
+    ],
+)
 def test_bit_changes_the_decoded_values_hide_are_found(case):
     """Frames (and event times) are compared by their stored bits, not by what the model
     makes of them."""
@@ -901,8 +1002,14 @@ def test_bit_changes_the_decoded_values_hide_are_found(case):
     assert range_at(report, offset).klass == LOST
 
 
-@pytest.mark.parametrize("case", ["float: NaN payload of a coordinate", "float: NaN payload of an event time",
-                                  "DEC float: fraction bit of a 0.0 coordinate"])
+@pytest.mark.parametrize(
+    "case",
+    [
+        "float: NaN payload of a coordinate",
+        "float: NaN payload of an event time",
+        "DEC float: fraction bit of a 0.0 coordinate",
+    ],
+)
 def test_same_processor_bit_change_of_an_equal_value_is_found(case):
     if case.startswith("DEC"):  # DEC -> DEC: a "dirty zero" (exponent 0, fraction not 0) decodes as 0.0 too
         a = c3dfix.read(tiny(processor=Processor.DEC, nan=False))
@@ -956,7 +1063,7 @@ def test_unused_event_slot_is_compared():
     a, c = _tiny_pair()
     assert len(c.header.events) == 1
     b = bytearray(c.buffer)
-    b[EVENT_TIMES + 4:EVENT_TIMES + 8] = c.codec.encode_float32(7.0)  # slot 2 of 18
+    b[EVENT_TIMES + 4 : EVENT_TIMES + 8] = c.codec.encode_float32(7.0)  # slot 2 of 18
     report = diff(a, bytes(b))
     assert_found(report, "header event 2", "label, time or status")
     assert range_at(report, EVENT_TIMES + 4).klass == LOST, range_at(report, EVENT_TIMES + 4)
@@ -979,7 +1086,7 @@ def test_rotation_data_start_is_checked(edit):
     record = c["ROTATION:DATA_START"].record
     if edit == "value":
         b = bytearray(c.buffer)
-        b[record.data_offset:record.data_offset + 2] = c.codec.encode_int16(11)
+        b[record.data_offset : record.data_offset + 2] = c.codec.encode_int16(11)
         b = bytes(b)
     else:
         b = rebuild(c, [dataclasses.replace(record, dimensions=(1,)) if r is record else r for r in records_of(c)])
@@ -993,7 +1100,7 @@ def test_truncated_long_file_keeps_its_present_frames():
     c = _canonical_file(str(SYNTHETIC_DIR / "long_frames.c3d"))
     g = c.geometry
     assert g.frames == 70000
-    b = c3dfix.read(bytes(c.buffer)[:g.end - g.frame_size])
+    b = c3dfix.read(bytes(c.buffer)[: g.end - g.frame_size])
     assert b.frame_count == 69999, [f.message for f in b.findings]
 
 

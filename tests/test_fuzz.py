@@ -15,13 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import CORPUS_DIR, CORPUS_PRESENT
 
 import c3dfix
-from c3dfix.builder import compose, scalar, standard_groups
+from c3dfix.builder import compose, standard_groups
 from c3dfix.records import TYPE_FLOAT, TYPE_INT16
 from c3dfix.repair import repair
-
-from conftest import CORPUS_DIR, CORPUS_PRESENT
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tools"))
@@ -42,8 +41,12 @@ def test_fuzz_inputs_are_reproducible():
     pool = fuzz.load_seeds([("corpus", REPO / "corpus")])
     source, data = fuzz.mutant(pool, 5, 17)
     assert fuzz.mutate(source, 5, 17) == data
-    recipe = {"seed_file": source.label, "seed_sha256": __import__("hashlib").sha256(source.data).hexdigest(),
-              "seed": 5, "index": 17}
+    recipe = {
+        "seed_file": source.label,
+        "seed_sha256": __import__("hashlib").sha256(source.data).hexdigest(),
+        "seed": 5,
+        "index": 17,
+    }
     assert fuzz.replay(recipe, SEED_DIRECTORIES) == data
 
 
@@ -63,8 +66,14 @@ def _hostile(changes: dict, points: int = 2, channels: int = 1, frames: int = 4)
             if (group.name, p.name) in changes:
                 p.type_code, p.dimensions, p.value = changes[(group.name, p.name)]
     rng = np.random.default_rng(0)
-    return bytes(compose(groups, coordinates=rng.uniform(-1, 1, (frames, points, 3)),
-                         word4=np.zeros((frames, points)), analog=rng.uniform(-1, 1, (frames, channels))))
+    return bytes(
+        compose(
+            groups,
+            coordinates=rng.uniform(-1, 1, (frames, points, 3)),
+            word4=np.zeros((frames, points)),
+            analog=rng.uniform(-1, 1, (frames, channels)),
+        )
+    )
 
 
 def _bounded(data: bytes, seconds: float = 3.0, factor: int = 20) -> c3dfix.C3DFile:
@@ -86,7 +95,7 @@ def _bounded(data: bytes, seconds: float = 3.0, factor: int = 20) -> c3dfix.C3DF
 
 
 def test_two_to_the_31_frames_allocates_nothing_for_them():
-    f = _bounded(_hostile({("POINT", "FRAMES"): (TYPE_FLOAT, (), np.array([2.0 ** 31]))}))
+    f = _bounded(_hostile({("POINT", "FRAMES"): (TYPE_FLOAT, (), np.array([2.0**31]))}))
     assert f.frame_count == 4
 
 
@@ -97,14 +106,24 @@ def test_trial_fields_claiming_billions_of_frames():
     trial.add("ACTUAL_START_FIELD", TYPE_INT16, (2,), np.array([1, 0]))
     trial.add("ACTUAL_END_FIELD", TYPE_INT16, (2,), np.array([65535, 32767]))
     rng = np.random.default_rng(1)
-    data = bytes(compose(groups + [trial], coordinates=rng.uniform(-1, 1, (4, 2, 3)), word4=np.zeros((4, 2)),
-                         analog=rng.uniform(-1, 1, (4, 1))))
+    data = bytes(
+        compose(
+            groups + [trial],
+            coordinates=rng.uniform(-1, 1, (4, 2, 3)),
+            word4=np.zeros((4, 2)),
+            analog=rng.uniform(-1, 1, (4, 1)),
+        )
+    )
     assert _bounded(data).frame_count == 4
 
 
 def test_huge_point_and_channel_counts():
-    data = _hostile({("POINT", "USED"): (TYPE_INT16, (), np.array([65535])),
-                     ("ANALOG", "USED"): (TYPE_INT16, (), np.array([65535]))})
+    data = _hostile(
+        {
+            ("POINT", "USED"): (TYPE_INT16, (), np.array([65535])),
+            ("ANALOG", "USED"): (TYPE_INT16, (), np.array([65535])),
+        }
+    )
     _bounded(data)
 
 
@@ -115,7 +134,7 @@ def test_parameter_claiming_255_to_the_7_elements():
     record = f["POINT:UNITS"].record  # char [2]: rewrite its dimension count and sizes in place
     at = record.next_field_offset + 3
     data[at] = 7
-    data[at + 1:at + 8] = bytes([255] * 7)
+    data[at + 1 : at + 8] = bytes([255] * 7)
     f = _bounded(bytes(data))
     assert f.point_count in (0, 1)
 

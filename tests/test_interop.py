@@ -47,9 +47,8 @@ import tempfile
 import time
 import warnings
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import pytest
@@ -58,13 +57,14 @@ ezc3d = pytest.importorskip("ezc3d")
 c3d = pytest.importorskip("c3d")
 
 import peer_readers  # noqa: E402
+from conftest import CORPUS_DIR, CORPUS_PRESENT, SKIP_NO_CORPUS, corpus_files, corpus_id  # noqa: E402
+
 import c3dfix  # noqa: E402
 from c3dfix import builder  # noqa: E402
 from c3dfix.canonical import canonical  # noqa: E402
 from c3dfix.codecs import Processor  # noqa: E402
 from c3dfix.datasection import Word4Kind  # noqa: E402
 from c3dfix.records import TYPE_FLOAT, TYPE_INT16  # noqa: E402
-from conftest import CORPUS_DIR, CORPUS_PRESENT, SKIP_NO_CORPUS, corpus_files, corpus_id  # noqa: E402
 
 FILES = [corpus_id(p) for p in corpus_files()]
 needs_corpus = pytest.mark.skipif(not CORPUS_PRESENT, reason=SKIP_NO_CORPUS)
@@ -76,46 +76,66 @@ KTK = "kineticstoolkit__kineticstoolkit/"
 
 # === what still fails after repair, and exactly why ================================================
 # ezc3d: file -> (exception type, start of message, the trigger in our output)
-R_EZ_DESCRIPTION = ("a description of 128..255 bytes: ezc3d reads the description-length byte as a signed int8 "
-                    "(Parameter.cpp: readInt(..., 1 byte)), casts the negative length to unsigned and allocates "
-                    "~4 GiB (std::bad_alloc; 255 -> segfault).  The spec allows 0..255 (§4.3), c3dfix copies the "
-                    "description verbatim (C5).  BKINtechnologies: EXPERIMENT:SESSION's description has 163 bytes (the "
-                    "only description >= 128 bytes in the corpus) -- test_ezc3d_signed_description_length.  Peer bug.")
-R_EZ_OFFSET_REAL = ("ANALOG:OFFSET is stored as real (type 4) and c3dfix keeps the type (C5); ezc3d requires an "
-                    "INT (valuesAsInt) -- test_ezc3d_rejects_real_offset_and_frames.  Owner option: re-type an "
-                    "all-integral real ANALOG:OFFSET to int16 as a named repair (V-05), as the writer already does "
-                    "for POINT:DATA_START (C8).")
-R_EZ_FRAMES_REAL = ("POINT:FRAMES is stored as real [1] (151.0) and c3dfix keeps the type (C5); ezc3d requires an "
-                    "INT -- test_ezc3d_rejects_real_offset_and_frames.  Owner option: re-type an integral real "
-                    "POINT:FRAMES to int16 (V-05).")
+R_EZ_DESCRIPTION = (
+    "a description of 128..255 bytes: ezc3d reads the description-length byte as a signed int8 "
+    "(Parameter.cpp: readInt(..., 1 byte)), casts the negative length to unsigned and allocates "
+    "~4 GiB (std::bad_alloc; 255 -> segfault).  The spec allows 0..255 (§4.3), c3dfix copies the "
+    "description verbatim (C5).  BKINtechnologies: EXPERIMENT:SESSION's description has 163 bytes (the "
+    "only description >= 128 bytes in the corpus) -- test_ezc3d_signed_description_length.  Peer bug."
+)
+R_EZ_OFFSET_REAL = (
+    "ANALOG:OFFSET is stored as real (type 4) and c3dfix keeps the type (C5); ezc3d requires an "
+    "INT (valuesAsInt) -- test_ezc3d_rejects_real_offset_and_frames.  Owner option: re-type an "
+    "all-integral real ANALOG:OFFSET to int16 as a named repair (V-05), as the writer already does "
+    "for POINT:DATA_START (C8)."
+)
+R_EZ_FRAMES_REAL = (
+    "POINT:FRAMES is stored as real [1] (151.0) and c3dfix keeps the type (C5); ezc3d requires an "
+    "INT -- test_ezc3d_rejects_real_offset_and_frames.  Owner option: re-type an integral real "
+    "POINT:FRAMES to int16 (V-05)."
+)
 EZC3D_FAILS: dict[str, tuple[str, str, str]] = {
     BTK + "BKINtechnologies.c3d": ("RuntimeError", "std::bad_alloc", R_EZ_DESCRIPTION),
     BTK + "golfswing.c3d": ("ValueError", "OFFSET parameter is not an INT", R_EZ_OFFSET_REAL),
     C3DIO + "short-copy.c3d": ("ValueError", "FRAMES parameter is not an INT", R_EZ_FRAMES_REAL),
 }
 
-R_PY_DUPLICATE = ("the file repeats a parameter name in one group and the canonical form keeps every record "
-                  "(nothing dropped); py-c3d raises KeyError on any repeated name -- "
-                  "test_pyc3d_rejects_duplicate_parameters.  No lossless fix exists.")
-R_PY_SCALAR_OFFSET = ("ANALOG:OFFSET is a scalar (0 dimensions) and c3dfix keeps d = 0 (C5: no scalar/[1] "
-                      "normalisation); py-c3d's int16_array asserts dimensions -- test_pyc3d_scalar_scale_offset.")
-R_PY_SCALAR_SCALE = ("ANALOG:SCALE is a scalar (0 dimensions) and c3dfix keeps d = 0 (C5); py-c3d's float_array "
-                     "asserts dimensions -- test_pyc3d_scalar_scale_offset.")
-R_PY_2D_TRIAL = ("TRIAL:ACTUAL_START_FIELD has 2-D dimensions ([1, 2] or [2, 1]), kept by c3dfix (C5); py-c3d "
-                 "does int(words[0]) on a row of its uint16_array, a TypeError with numpy 2.4 (int() of a 1-D array) -- "
-                 "test_pyc3d_two_dimensional_actual_start_field.  Peer bug.")
-R_PY_REAL_OFFSET = ("ANALOG:OFFSET is stored as real [8] and kept (C5); py-c3d reads its 32 bytes as 16 int16 and "
-                    "cannot reshape them to [8].  The raw file 'read' only because py-c3d stopped at the 3 declared "
-                    "parameter blocks and never saw the ANALOG group; the repaired file declares its blocks "
-                    "exactly, so py-c3d now sees the real OFFSET -- test_pyc3d_rejects_real_offset.  Owner option "
-                    "as for ezc3d: re-type integral real OFFSET to int16.")
-R_PY_EVART = ("header word 10 = 17 (the data has 17 samples per frame) but ANALOG:RATE 1000 / POINT:RATE 60 = "
-              "16.67: c3dfix keeps ANALOG:RATE (spec D-08 'keep ANALOG:RATE, repair may set it to POINT:RATE x S'); "
-              "py-c3d asserts word 10 == ANALOG:RATE / POINT:RATE.  Owner option: repair sets ANALOG:RATE = 1020 "
-              "(PARAMETER_SYNCED) -- test_pyc3d_asserts_word10_equals_rate_ratio.")
-R_PY_RATE_ZERO = ("POINT:RATE 0 (and header rate 0) with no ANALOG:RATE: py-c3d computes analog_per_frame = "
-                  "int(0 / 0) in read_frames even without analog channels.  Only an invented rate would help; the "
-                  "raw file failed earlier (processor byte 0).")
+R_PY_DUPLICATE = (
+    "the file repeats a parameter name in one group and the canonical form keeps every record "
+    "(nothing dropped); py-c3d raises KeyError on any repeated name -- "
+    "test_pyc3d_rejects_duplicate_parameters.  No lossless fix exists."
+)
+R_PY_SCALAR_OFFSET = (
+    "ANALOG:OFFSET is a scalar (0 dimensions) and c3dfix keeps d = 0 (C5: no scalar/[1] "
+    "normalisation); py-c3d's int16_array asserts dimensions -- test_pyc3d_scalar_scale_offset."
+)
+R_PY_SCALAR_SCALE = (
+    "ANALOG:SCALE is a scalar (0 dimensions) and c3dfix keeps d = 0 (C5); py-c3d's float_array "
+    "asserts dimensions -- test_pyc3d_scalar_scale_offset."
+)
+R_PY_2D_TRIAL = (
+    "TRIAL:ACTUAL_START_FIELD has 2-D dimensions ([1, 2] or [2, 1]), kept by c3dfix (C5); py-c3d "
+    "does int(words[0]) on a row of its uint16_array, a TypeError with numpy 2.4 (int() of a 1-D array) -- "
+    "test_pyc3d_two_dimensional_actual_start_field.  Peer bug."
+)
+R_PY_REAL_OFFSET = (
+    "ANALOG:OFFSET is stored as real [8] and kept (C5); py-c3d reads its 32 bytes as 16 int16 and "
+    "cannot reshape them to [8].  The raw file 'read' only because py-c3d stopped at the 3 declared "
+    "parameter blocks and never saw the ANALOG group; the repaired file declares its blocks "
+    "exactly, so py-c3d now sees the real OFFSET -- test_pyc3d_rejects_real_offset.  Owner option "
+    "as for ezc3d: re-type integral real OFFSET to int16."
+)
+R_PY_EVART = (
+    "header word 10 = 17 (the data has 17 samples per frame) but ANALOG:RATE 1000 / POINT:RATE 60 = "
+    "16.67: c3dfix keeps ANALOG:RATE (spec D-08 'keep ANALOG:RATE, repair may set it to POINT:RATE x S'); "
+    "py-c3d asserts word 10 == ANALOG:RATE / POINT:RATE.  Owner option: repair sets ANALOG:RATE = 1020 "
+    "(PARAMETER_SYNCED) -- test_pyc3d_asserts_word10_equals_rate_ratio."
+)
+R_PY_RATE_ZERO = (
+    "POINT:RATE 0 (and header rate 0) with no ANALOG:RATE: py-c3d computes analog_per_frame = "
+    "int(0 / 0) in read_frames even without analog channels.  Only an invented rate would help; the "
+    "raw file failed earlier (processor byte 0)."
+)
 # Fixed by the owner's writer changes and now read by py-c3d (no longer in PYC3D_FAILS):
 # * surenkum__c3d_to_xyz/01_01.c3d -- "inconsistent analog rate! 1 header != 600.0 analog-fps": with no analog
 #   channels header word 10 is now ANALOG:RATE / POINT:RATE = 600 / 120 = 5 (test_pyc3d_word10_is_the_rate_ratio);
@@ -124,24 +144,55 @@ R_PY_RATE_ZERO = ("POINT:RATE 0 (and header rate 0) with no ANALOG:RATE: py-c3d 
 #   (PARAMETER_NOT_ADDED), so py-c3d uses its defaults 1 / 0, as c3dfix does
 #   (test_pyc3d_reads_more_than_255_channels_without_scale_offset).
 PYC3D_FAILS: dict[str, tuple[str, str, str]] = {
-    **{BTK + name: ("KeyError", "'Parameter already exists with key BODYMASS'", R_PY_DUPLICATE)
-       for name in ("PiG_Calibration-FlatFoot-Full.c3d", "PiG_Calibration-FlatFoot-Hole.c3d",
-                    "PiG_Calibration-FlatFoot-One.c3d", "PiG_Motion-FlatFoot-One.c3d", "static_01.c3d")},
+    **{
+        BTK + name: ("KeyError", "'Parameter already exists with key BODYMASS'", R_PY_DUPLICATE)
+        for name in (
+            "PiG_Calibration-FlatFoot-Full.c3d",
+            "PiG_Calibration-FlatFoot-Hole.c3d",
+            "PiG_Calibration-FlatFoot-One.c3d",
+            "PiG_Motion-FlatFoot-One.c3d",
+            "static_01.c3d",
+        )
+    },
     C3DIO + "bigparlove.c3d": ("KeyError", "'Parameter already exists with key MARKERDIAMETER'", R_PY_DUPLICATE),
-    **{rel: ("AssertionError", "OFFSET: cannot get value as <class 'numpy.int16'> array!", R_PY_SCALAR_OFFSET)
-       for rel in (C3DIO + "AlbertoINT.c3d", C3DIO + "AlbertoREAL.c3d", C3DIO + "Basketball.c3d",
-                   "ORB-HD__c3dfile/slackline0000_all.c3d")},
-    **{KTK + f"kinematics_racing_{name}.c3d": ("AssertionError",
-                                               "SCALE: cannot get value as <class 'numpy.float32'> array!",
-                                               R_PY_SCALAR_SCALE)
-       for name in ("full", "probing_acromion_R", "probing_olecrane_R", "probing_radial_styloid_R", "propulsion",
-                    "static")},
-    **{rel: ("TypeError", "only 0-dimensional arrays can be converted to Python scalars", R_PY_2D_TRIAL)
-       for rel in (C3DIO + "ART-Human_hands_real_no6dof.c3d", C3DIO + "ART-Human_real.c3d",
-                   EZT + "C3DRotationExample.c3d")},
+    **{
+        rel: ("AssertionError", "OFFSET: cannot get value as <class 'numpy.int16'> array!", R_PY_SCALAR_OFFSET)
+        for rel in (
+            C3DIO + "AlbertoINT.c3d",
+            C3DIO + "AlbertoREAL.c3d",
+            C3DIO + "Basketball.c3d",
+            "ORB-HD__c3dfile/slackline0000_all.c3d",
+        )
+    },
+    **{
+        KTK + f"kinematics_racing_{name}.c3d": (
+            "AssertionError",
+            "SCALE: cannot get value as <class 'numpy.float32'> array!",
+            R_PY_SCALAR_SCALE,
+        )
+        for name in (
+            "full",
+            "probing_acromion_R",
+            "probing_olecrane_R",
+            "probing_radial_styloid_R",
+            "propulsion",
+            "static",
+        )
+    },
+    **{
+        rel: ("TypeError", "only 0-dimensional arrays can be converted to Python scalars", R_PY_2D_TRIAL)
+        for rel in (
+            C3DIO + "ART-Human_hands_real_no6dof.c3d",
+            C3DIO + "ART-Human_real.c3d",
+            EZT + "C3DRotationExample.c3d",
+        )
+    },
     BTK + "golfswing.c3d": ("ValueError", "cannot reshape array of size 16 into shape (8,)", R_PY_REAL_OFFSET),
-    C3DIO + "evart.c3d": ("AssertionError", "inconsistent analog rate! 17 header != 1000.0 analog-fps / 60.0",
-                          R_PY_EVART),
+    C3DIO + "evart.c3d": (
+        "AssertionError",
+        "inconsistent analog rate! 17 header != 1000.0 analog-fps / 60.0",
+        R_PY_EVART,
+    ),
     C3DIO + "simple.c3d": ("ValueError", "cannot convert float NaN to integer", R_PY_RATE_ZERO),
 }
 
@@ -153,33 +204,46 @@ Q_EZ_OFFSET = "ezc3d |OFFSET| in float32"
 Q_PY_UNSIGNED = "py-c3d word 4 = 65535.0 valid"
 Q_PY_HALVES = "py-c3d word 4 halves invalid"
 Q_PY_OFFSET = "py-c3d OFFSET signed without FORMAT UNSIGNED"
-MARKER_65535 = (BTK + "FunctionalLHip.c3d", C3DIO + "128analogchannels.c3d", C3DIO + "16bitanalog.c3d",
-                C3DIO + "Capture0002.c3d", C3DIO + "Capture0003.c3d", C3DIO + "Capture0004.c3d",
-                C3DIO + "Standing_Hybrid_2.c3d", C3DIO + "Vicon_analysis.c3d",
-                *(C3DIO + f"Walking_Hybrid_1_{i}.c3d" for i in range(1, 6)))
+MARKER_65535 = (
+    BTK + "FunctionalLHip.c3d",
+    C3DIO + "128analogchannels.c3d",
+    C3DIO + "16bitanalog.c3d",
+    C3DIO + "Capture0002.c3d",
+    C3DIO + "Capture0003.c3d",
+    C3DIO + "Capture0004.c3d",
+    C3DIO + "Standing_Hybrid_2.c3d",
+    C3DIO + "Vicon_analysis.c3d",
+    *(C3DIO + f"Walking_Hybrid_1_{i}.c3d" for i in range(1, 6)),
+)
 WORD4_HALVES = (C3DIO + "admarche2.c3d", C3DIO + "marche281.c3d")
 KNOWN_QUIRKS: dict[str, set[str]] = {}
 for _rel in MARKER_65535:
     KNOWN_QUIRKS.setdefault(_rel, set()).update({Q_EZ_UNSIGNED, Q_PY_UNSIGNED})
 for _rel in WORD4_HALVES:
     KNOWN_QUIRKS.setdefault(_rel, set()).update({Q_EZ_HALVES, Q_PY_HALVES})
-for _rel in (BTK + "shd01.c3d", C3DIO + "128analogchannels.c3d",
-             "Open3DMotionGroup__Open3DMotion/gait-bilateral-2005-amtix2.c3d"):
+for _rel in (
+    BTK + "shd01.c3d",
+    C3DIO + "128analogchannels.c3d",
+    "Open3DMotionGroup__Open3DMotion/gait-bilateral-2005-amtix2.c3d",
+):
     KNOWN_QUIRKS.setdefault(_rel, set()).add(Q_EZ_OFFSET)
 for _rel in (BTK + "Analysis.c3d", C3DIO + "16bitanalog.c3d"):
     KNOWN_QUIRKS.setdefault(_rel, set()).add(Q_PY_OFFSET)
 
 # Remaining value disagreements, by (file, peer, aspect) -> reason.
-R_EZ_EVART = ("ANALOG:RATE 1000 / POINT:RATE 60 is kept (spec D-08) while the data hold 17 samples per frame "
-              "(header word 10 = 17); ezc3d derives the samples per frame from the rates, int(16.67) = 16, reads "
-              "(4 x 22 + 28 x 16)-word frames and so decodes shifted points and 3888 instead of 4131 analog "
-              "samples.  Owner option: set ANALOG:RATE = POINT:RATE x 17 = 1020 (PARAMETER_SYNCED) -- "
-              "test_ezc3d_truncates_the_rate_ratio")
+R_EZ_EVART = (
+    "ANALOG:RATE 1000 / POINT:RATE 60 is kept (spec D-08) while the data hold 17 samples per frame "
+    "(header word 10 = 17); ezc3d derives the samples per frame from the rates, int(16.67) = 16, reads "
+    "(4 x 22 + 28 x 16)-word frames and so decodes shifted points and 3888 instead of 4131 analog "
+    "samples.  Owner option: set ANALOG:RATE = POINT:RATE x 17 = 1020 (PARAMETER_SYNCED) -- "
+    "test_ezc3d_truncates_the_rate_ratio"
+)
 EXCLUDED: dict[tuple[str, str, str], str] = {
-    (C3DIO + "evart.c3d", "ezc3d", aspect): R_EZ_EVART for aspect in ("points", "residual", "analog")}
+    (C3DIO + "evart.c3d", "ezc3d", aspect): R_EZ_EVART for aspect in ("points", "residual", "analog")
+}
 
 # --- tolerances (as in test_peers) ------------------------------------------------------------------
-XYZ_RTOL, XYZ_ATOL = 1e-6, 1e-6   # float32 (c3dfix, py-c3d) vs float64 (ezc3d) rounding of int16 x scale
+XYZ_RTOL, XYZ_ATOL = 1e-6, 1e-6  # float32 (c3dfix, py-c3d) vs float64 (ezc3d) rounding of int16 x scale
 ANALOG_RTOL, ANALOG_ATOL = 1e-9, 1e-9
 
 # === the canonical files ============================================================================
@@ -194,7 +258,7 @@ def _workdir() -> Path:
     return _WORK["dir"]
 
 
-@lru_cache(maxsize=None)
+@cache
 def canonical_files() -> dict[str, tuple[Path, frozenset]]:
     """rel -> (canonical file, keys of the parameters a finding says were rewritten or added).  Written for
     every file at once, then the ezc3d workers start on all of them."""
@@ -204,8 +268,11 @@ def canonical_files() -> dict[str, tuple[Path, frozenset]]:
         result = canonical(source)
         path = _workdir() / f"{index:03d}.c3d"
         path.write_bytes(result.data)
-        named = frozenset(finding.message.split()[0] for finding in result.findings
-                          if finding.code in ("PARAMETER_SYNCED", "PARAMETER_PADDED", "PARAMETER_ADDED"))
+        named = frozenset(
+            finding.message.split()[0]
+            for finding in result.findings
+            if finding.code in ("PARAMETER_SYNCED", "PARAMETER_PADDED", "PARAMETER_ADDED")
+        )
         out[rel] = (path, named)
         del source
     EZ_POOL.start([(rel, path) for rel, (path, _) in out.items()])
@@ -254,13 +321,13 @@ class EzPool:
 
     def __init__(self, workers: int = 2) -> None:
         self.workers = workers
-        self.jobs: dict[str, Path] = {}        # rel -> result pickle
+        self.jobs: dict[str, Path] = {}  # rel -> result pickle
         self.queues: list[list[tuple[str, Path]]] = []
-        self.processes: list[Optional[subprocess.Popen]] = []
+        self.processes: list[subprocess.Popen | None] = []
         self.crashes: dict[str, dict] = {}
 
     def start(self, files: list[tuple[str, Path]]) -> None:
-        chunks = [files[i::self.workers] for i in range(self.workers)]
+        chunks = [files[i :: self.workers] for i in range(self.workers)]
         for chunk in chunks:
             self.queues.append(chunk)
             self.processes.append(None)
@@ -271,15 +338,21 @@ class EzPool:
         atexit.register(self.stop)
 
     def _spawn(self, index: int) -> None:
-        pending = [(rel, path) for rel, path in self.queues[index]
-                   if not self.jobs[rel].exists() and rel not in self.crashes]
+        pending = [
+            (rel, path) for rel, path in self.queues[index] if not self.jobs[rel].exists() and rel not in self.crashes
+        ]
         if not pending:
             self.processes[index] = None
             return
-        log = _workdir() / f"worker{index}.log"   # a file, not a pipe: a chatty worker must never block
+        log = _workdir() / f"worker{index}.log"  # a file, not a pipe: a chatty worker must never block
         with log.open("ab") as stderr:
-            process = subprocess.Popen([sys.executable, "-c", WORKER, str(WORKER_MEMORY)], stdin=subprocess.PIPE,
-                                       stdout=subprocess.DEVNULL, stderr=stderr, text=True)
+            process = subprocess.Popen(
+                [sys.executable, "-c", WORKER, str(WORKER_MEMORY)],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.DEVNULL,
+                stderr=stderr,
+                text=True,
+            )
         process.stdin.write("".join(f"{path}\t{self.jobs[rel]}\n" for rel, path in pending))
         process.stdin.close()
         self.processes[index] = process
@@ -292,13 +365,16 @@ class EzPool:
             process = self.processes[index]
             if process is not None and process.poll() is not None:
                 # the worker died: the first file of its queue without a result is the one it died on
-                failed = next((r for r, _ in self.queues[index] if not self.jobs[r].exists()
-                               and r not in self.crashes), None)
+                failed = next(
+                    (r for r, _ in self.queues[index] if not self.jobs[r].exists() and r not in self.crashes), None
+                )
                 if failed is not None:
                     log = _workdir() / f"worker{index}.log"
-                    self.crashes[failed] = {"ok": False, "type": "Crash",
-                                            "message": f"exit code {process.returncode}: "
-                                                       f"{log.read_text(errors='replace')[-300:]}"}
+                    self.crashes[failed] = {
+                        "ok": False,
+                        "type": "Crash",
+                        "message": f"exit code {process.returncode}: {log.read_text(errors='replace')[-300:]}",
+                    }
                 self._spawn(index)
                 continue
             if time.monotonic() > deadline:
@@ -322,8 +398,13 @@ EZ_POOL = EzPool()
 def ezc3d_subprocess(path: Path) -> dict:
     """ezc3d on one file in a capped subprocess (for the minimal reproducers)."""
     target = Path(str(path) + ".ez")
-    run = subprocess.run([sys.executable, "-c", WORKER, str(WORKER_MEMORY)], input=f"{path}\t{target}\n",
-                         capture_output=True, text=True, timeout=120)
+    run = subprocess.run(
+        [sys.executable, "-c", WORKER, str(WORKER_MEMORY)],
+        input=f"{path}\t{target}\n",
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     if not target.exists():
         return {"ok": False, "type": "Crash", "message": f"exit code {run.returncode}"}
     with target.open("rb") as handle:
@@ -339,7 +420,7 @@ def read_pyc3d(path: Path) -> dict:
             reader = c3d.Reader(handle)
             frames = list(reader.read_frames())
             params = pyc3d_parameters(reader)
-    except Exception as error:  # noqa: BLE001 - the failure is the result
+    except Exception as error:
         return {"ok": False, "type": type(error).__name__, "message": str(error)}
     count = frames[0][1].shape[0] if frames else 0
     points = np.stack([f[1] for f in frames]) if frames else np.zeros((0, count, 5), np.float32)
@@ -356,9 +437,9 @@ def pyc3d_parameters(reader) -> dict[str, tuple[int, object]]:
 # === comparisons =======================================================================================
 @dataclass
 class Outcome:
-    problems: dict[str, list[str]] = field(default_factory=dict)   # aspect -> problems (empty = agreement)
-    error: Optional[tuple[str, str]] = None                         # the peer's exception (type, message)
-    quirks: set[str] = field(default_factory=set)                   # documented peer bugs compared around
+    problems: dict[str, list[str]] = field(default_factory=dict)  # aspect -> problems (empty = agreement)
+    error: tuple[str, str] | None = None  # the peer's exception (type, message)
+    quirks: set[str] = field(default_factory=set)  # documented peer bugs compared around
 
 
 def _scale(f) -> float:
@@ -375,8 +456,11 @@ def _expected_parameters(f, g, rewritten: frozenset):
             key = f"{group.name}:{name}"
             mine = g[key]
             original = f.get(key)
-            if original is not None and f"{group.name}:{name}".upper() not in {k.upper() for k in rewritten} \
-                    and not any(key.upper().startswith(k.upper()) and key[len(k):].isdigit() for k in rewritten):
+            if (
+                original is not None
+                and f"{group.name}:{name}".upper() not in {k.upper() for k in rewritten}
+                and not any(key.upper().startswith(k.upper()) and key[len(k) :].isdigit() for k in rewritten)
+            ):
                 yield key, original
             else:
                 yield key, mine
@@ -391,14 +475,17 @@ def compare_ezc3d(f, g, rewritten: frozenset, ez: dict) -> Outcome:
     out.problems["read"] = []
     xyz = ez["xyz"]
     shape_ok = xyz.shape[:2] == (f.frame_count, f.point_count)
-    out.problems["frames"] = [] if shape_ok else [f"ezc3d {xyz.shape[0]} frames x {xyz.shape[1]} points, c3dfix "
-                                                  f"{f.frame_count} x {f.point_count}"]
+    out.problems["frames"] = (
+        []
+        if shape_ok
+        else [f"ezc3d {xyz.shape[0]} frames x {xyz.shape[1]} points, c3dfix {f.frame_count} x {f.point_count}"]
+    )
     if shape_ok:
         pts = f.points
         kind = f.decoded_points.word4_kind
         valid = pts[..., 3] >= 0
         ez_valid = ~np.isnan(xyz).any(-1)
-        unsigned = (kind == Word4Kind.UNSIGNED) & ~valid    # ezc3d: a word 4 >= 0 as float is valid
+        unsigned = (kind == Word4Kind.UNSIGNED) & ~valid  # ezc3d: a word 4 >= 0 as float is valid
         if unsigned.any():
             out.quirks.add(Q_EZ_UNSIGNED)
         expected_valid = valid | unsigned
@@ -414,7 +501,7 @@ def compare_ezc3d(f, g, rewritten: frozenset, ez: dict) -> Outcome:
         halves = (kind == Word4Kind.HALVES) & valid
         if halves.any():
             out.quirks.add(Q_EZ_HALVES)
-        low = (f.decoded_points.word4.astype(np.int64) & 0xFF)
+        low = f.decoded_points.word4.astype(np.int64) & 0xFF
         expected_residual = np.where(halves, 0.0, f.camera_masks.astype(np.float64) * magnitude)
         expected_cameras = np.where(halves, 0, low & 0x7F)
         check = valid & ez_valid
@@ -423,8 +510,11 @@ def compare_ezc3d(f, g, rewritten: frozenset, ez: dict) -> Outcome:
         bad = check & ~(res_ok & cam_ok)
         if check.any() and (f.camera_masks[check].any() or (low[check] & 0x7F).any()):
             out.quirks.add(Q_EZ_SWAP)
-        out.problems["residual"] = [f"{int(bad.sum())} valid points where ezc3d's residual/camera differ from "
-                                    f"the swapped-byte model"] if bad.any() else []
+        out.problems["residual"] = (
+            [f"{int(bad.sum())} valid points where ezc3d's residual/camera differ from the swapped-byte model"]
+            if bad.any()
+            else []
+        )
     else:
         out.problems["points"] = out.problems["residual"] = ["frame/point layout differs"]
     out.problems["analog"] = _analog_ezc3d(f, g, ez["analog"], out)
@@ -444,14 +534,17 @@ def _analog_ezc3d(f, g, theirs: np.ndarray, out: Outcome) -> list[str]:
     # ezc3d's model: float32(raw - |int16 OFFSET|) x SCALE x GEN_SCALE
     cal = g.calibration
     offsets = np.abs(np.array([int(np.int16(np.uint16(int(o) & 0xFFFF))) for o in cal.offsets], dtype=np.float64))
-    model = (f.analog_raw.astype(np.float64) - offsets).astype(np.float32).astype(np.float64) * \
-        (cal.scales.astype(np.float32).astype(np.float64) * cal.gen_scale)
+    model = (f.analog_raw.astype(np.float64) - offsets).astype(np.float32).astype(np.float64) * (
+        cal.scales.astype(np.float32).astype(np.float64) * cal.gen_scale
+    )
     if np.allclose(model, theirs, rtol=ANALOG_RTOL, atol=ANALOG_ATOL, equal_nan=True):
         out.quirks.add(Q_EZ_OFFSET)
         return []
     diff = np.abs(mine - theirs)
-    return [f"ezc3d analog differs in {int((diff > ANALOG_ATOL).any(axis=0).sum())} channels, max |diff| "
-            f"{np.nanmax(diff):.6g}"]
+    return [
+        f"ezc3d analog differs in {int((diff > ANALOG_ATOL).any(axis=0).sum())} channels, max |diff| "
+        f"{np.nanmax(diff):.6g}"
+    ]
 
 
 def _parameters_ezc3d(f, g, rewritten: frozenset, params: dict) -> dict[str, str]:
@@ -472,10 +565,13 @@ def _parameters_ezc3d(f, g, rewritten: frozenset, params: dict) -> dict[str, str
         value = np.asarray(value)
         expected_shape = tuple(p.dimensions) if p.dimensions else (1,)
         mine = p.floats() if p.type_name == "float" else p.ints().astype(np.float64)
-        if value.shape != expected_shape or not np.array_equal(value.reshape(-1, order="F").astype(np.float64),
-                                                               mine.reshape(-1), equal_nan=True):
-            problems[key] = (f"ezc3d {value.shape} {value.reshape(-1)[:4]}, c3dfix {p.type_name} "
-                             f"{list(p.dimensions)} {mine.reshape(-1)[:4]}")
+        if value.shape != expected_shape or not np.array_equal(
+            value.reshape(-1, order="F").astype(np.float64), mine.reshape(-1), equal_nan=True
+        ):
+            problems[key] = (
+                f"ezc3d {value.shape} {value.reshape(-1)[:4]}, c3dfix {p.type_name} "
+                f"{list(p.dimensions)} {mine.reshape(-1)[:4]}"
+            )
     return problems
 
 
@@ -491,14 +587,18 @@ def compare_pyc3d(f, g, rewritten: frozenset, py: dict) -> Outcome:
     out.problems["read"] = []
     points = py["points"]
     shape_ok = points.shape[:2] == (f.frame_count, f.point_count)
-    out.problems["frames"] = [] if shape_ok else [f"py-c3d {points.shape[0]} frames x {points.shape[1]} points, "
-                                                  f"c3dfix {f.frame_count} x {f.point_count}"]
+    out.problems["frames"] = (
+        []
+        if shape_ok
+        else [f"py-c3d {points.shape[0]} frames x {points.shape[1]} points, c3dfix {f.frame_count} x {f.point_count}"]
+    )
     if shape_ok:
         pts = f.points
         finite = np.isfinite(pts[..., :3]).all(-1)
         ok = np.isclose(points[..., :3], pts[..., :3], rtol=XYZ_RTOL, atol=XYZ_ATOL).all(-1)
-        out.problems["points"] = [f"x, y, z differ in {int((finite & ~ok).sum())} points"] \
-            if (finite & ~ok).any() else []
+        out.problems["points"] = (
+            [f"x, y, z differ in {int((finite & ~ok).sum())} points"] if (finite & ~ok).any() else []
+        )
         kind = f.decoded_points.word4_kind
         valid = pts[..., 3] >= 0
         magnitude = np.float32(_scale(g))
@@ -514,8 +614,9 @@ def compare_pyc3d(f, g, rewritten: frozenset, py: dict) -> Outcome:
             residual[halves], cameras[halves] = -1.0, 0
         problems = []
         if not np.allclose(points[..., 3], residual, rtol=1e-6, atol=0):
-            problems.append(f"residual differs in {int((~np.isclose(points[..., 3], residual, rtol=1e-6)).sum())} "
-                            f"points")
+            problems.append(
+                f"residual differs in {int((~np.isclose(points[..., 3], residual, rtol=1e-6)).sum())} points"
+            )
         check = points[..., 3] >= 0
         if not np.array_equal(points[..., 4][check], cameras[check]):
             problems.append("camera byte differs")
@@ -540,16 +641,21 @@ def _analog_pyc3d(f, g, theirs: np.ndarray, out: Outcome) -> list[str]:
     cal = g.calibration
     fmt = g.get("ANALOG:FORMAT")
     unsigned = fmt is not None and fmt.is_char and fmt.strings() and fmt.strings()[0].strip().upper() == "UNSIGNED"
-    offsets = np.array([(int(o) & 0xFFFF) if unsigned else int(np.int16(np.uint16(int(o) & 0xFFFF)))
-                        for o in cal.offsets], dtype=np.float64)
-    model = (f.analog_raw.astype(np.float64) - offsets) * (cal.scales.astype(np.float32).astype(np.float64)
-                                                           * cal.gen_scale)
+    offsets = np.array(
+        [(int(o) & 0xFFFF) if unsigned else int(np.int16(np.uint16(int(o) & 0xFFFF))) for o in cal.offsets],
+        dtype=np.float64,
+    )
+    model = (f.analog_raw.astype(np.float64) - offsets) * (
+        cal.scales.astype(np.float32).astype(np.float64) * cal.gen_scale
+    )
     if np.allclose(model, theirs, rtol=ANALOG_RTOL, atol=ANALOG_ATOL, equal_nan=True):
         out.quirks.add(Q_PY_OFFSET)
         return []
     diff = np.abs(mine - theirs)
-    return [f"py-c3d analog differs in {int((diff > ANALOG_ATOL).any(axis=0).sum())} channels, max |diff| "
-            f"{np.nanmax(diff):.6g}"]
+    return [
+        f"py-c3d analog differs in {int((diff > ANALOG_ATOL).any(axis=0).sum())} channels, max |diff| "
+        f"{np.nanmax(diff):.6g}"
+    ]
 
 
 def _parameters_pyc3d(f, g, rewritten: frozenset, params: dict) -> dict[str, str]:
@@ -569,12 +675,14 @@ def _parameters_pyc3d(f, g, rewritten: frozenset, params: dict) -> dict[str, str
             expected_shape = tuple(p.dimensions) if p.dimensions else (1,)
             mine = np.asarray(p.value, dtype=np.float64).reshape(expected_shape)
             if value.shape != expected_shape or not np.array_equal(mine, value.astype(np.float64), equal_nan=True):
-                problems[key] = (f"py-c3d {value.shape} {value.reshape(-1)[:4]}, c3dfix {p.type_name} "
-                                 f"{list(p.dimensions)} {mine.reshape(-1)[:4]}")
+                problems[key] = (
+                    f"py-c3d {value.shape} {value.reshape(-1)[:4]}, c3dfix {p.type_name} "
+                    f"{list(p.dimensions)} {mine.reshape(-1)[:4]}"
+                )
     return problems
 
 
-@lru_cache(maxsize=None)
+@cache
 def outcome(rel: str) -> dict[str, Outcome]:
     """Both peers on the canonical file of ``rel``, compared with c3dfix's reading of the original."""
     path, rewritten = canonical_files()[rel]
@@ -582,15 +690,23 @@ def outcome(rel: str) -> dict[str, Outcome]:
         warnings.simplefilter("ignore", RuntimeWarning)
         f = c3dfix.read(CORPUS_DIR / rel)
         g = c3dfix.read(path)
-        return {"pyc3d": compare_pyc3d(f, g, rewritten, read_pyc3d(path)),
-                "ezc3d": compare_ezc3d(f, g, rewritten, EZ_POOL.result(rel))}
+        return {
+            "pyc3d": compare_pyc3d(f, g, rewritten, read_pyc3d(path)),
+            "ezc3d": compare_ezc3d(f, g, rewritten, EZ_POOL.result(rel)),
+        }
 
 
 def read_marks(rel: str, failures: dict, peer: str):
     if rel in failures:
         etype, message, reason = failures[rel]
-        return [pytest.param(rel, marks=pytest.mark.xfail(strict=True, raises=AssertionError,
-                                                          reason=f"{peer} raises {etype}: {message} -- {reason}"))]
+        return [
+            pytest.param(
+                rel,
+                marks=pytest.mark.xfail(
+                    strict=True, raises=AssertionError, reason=f"{peer} raises {etype}: {message} -- {reason}"
+                ),
+            )
+        ]
     return [rel]
 
 
@@ -626,10 +742,16 @@ def test_failures_are_the_documented_ones(peer):
     a fixed one, shows up here by name)."""
     failures = EZC3D_FAILS if peer == "ezc3d" else PYC3D_FAILS
     seen = {rel: outcome(rel)[peer].error for rel in FILES if outcome(rel)[peer].error is not None}
-    wrong = {rel: seen[rel] for rel in seen if rel in failures and
-             (seen[rel][0], seen[rel][1][:len(failures[rel][1])]) != failures[rel][:2]}
-    assert set(seen) == set(failures) and not wrong, {"unexpected": sorted(set(seen) - set(failures)),
-                                                      "now read": sorted(set(failures) - set(seen)), "wrong": wrong}
+    wrong = {
+        rel: seen[rel]
+        for rel in seen
+        if rel in failures and (seen[rel][0], seen[rel][1][: len(failures[rel][1])]) != failures[rel][:2]
+    }
+    assert set(seen) == set(failures) and not wrong, {
+        "unexpected": sorted(set(seen) - set(failures)),
+        "now read": sorted(set(failures) - set(seen)),
+        "wrong": wrong,
+    }
 
 
 def _each(aspect_list):
@@ -637,8 +759,7 @@ def _each(aspect_list):
 
 
 @needs_corpus
-@pytest.mark.parametrize("rel,peer,aspect", _each(("frames", "points", "residual", "analog")),
-                         ids=lambda v: v)
+@pytest.mark.parametrize("rel,peer,aspect", _each(("frames", "points", "residual", "analog")), ids=lambda v: v)
 def test_repaired_data_matches_original(rel, peer, aspect):
     """Frames, points (validity, x, y, z), residual/camera bytes and analog of the repaired file, read by the
     peer, equal c3dfix's reading of the original (around the documented peer bugs)."""
@@ -654,8 +775,11 @@ def test_repaired_parameters_match_original(rel, peer):
     result = outcome(rel)[peer]
     if result.error is not None:
         pytest.skip(f"{peer} cannot read the repaired file")
-    problems = {aspect: p for aspect, p in result.problems.items()
-                if aspect.startswith("param:") and p and (rel, peer, aspect) not in EXCLUDED}
+    problems = {
+        aspect: p
+        for aspect, p in result.problems.items()
+        if aspect.startswith("param:") and p and (rel, peer, aspect) not in EXCLUDED
+    }
     assert not problems, f"{rel}: {peer}: {problems}"
 
 
@@ -690,15 +814,17 @@ def _compose(tmp_path, name: str, extra=(), channels: int = 0, **kwargs) -> Path
     for group in extra:
         groups.append(group)
     analog = np.arange(3 * channels, dtype=np.float64).reshape(3, channels) if channels else None
-    data = bytes(builder.compose(groups, coordinates=np.arange(18, dtype=np.float64).reshape(3, 2, 3),
-                                 word4=np.zeros((3, 2)), analog=analog))
+    data = bytes(
+        builder.compose(
+            groups, coordinates=np.arange(18, dtype=np.float64).reshape(3, 2, 3), word4=np.zeros((3, 2)), analog=analog
+        )
+    )
     path = tmp_path / f"{name}.c3d"
     path.write_bytes(canonical(c3dfix.read(data)).data)
     return path
 
 
-@pytest.mark.parametrize("length,expected", [(127, None), (128, "RuntimeError"), (163, "RuntimeError"),
-                                             (255, "Crash")])
+@pytest.mark.parametrize("length,expected", [(127, None), (128, "RuntimeError"), (163, "RuntimeError"), (255, "Crash")])
 def test_ezc3d_signed_description_length(tmp_path, length, expected):
     """A parameter description of 128..255 bytes (legal, spec §4.3) breaks ezc3d: bad_alloc (-> 'not standard'
     without the memory cap), a segfault at 255.  py-c3d reads it.  Trigger in BKINtechnologies."""
@@ -718,8 +844,9 @@ def test_ezc3d_rejects_real_offset_and_frames(tmp_path):
     analog = groups[1]
     offset = next(p for p in analog.params if p.name == "OFFSET")
     offset.type_code = TYPE_FLOAT
-    data = bytes(builder.compose(groups, coordinates=np.ones((3, 2, 3)), word4=np.zeros((3, 2)),
-                                 analog=np.ones((3, 2))))
+    data = bytes(
+        builder.compose(groups, coordinates=np.ones((3, 2, 3)), word4=np.zeros((3, 2)), analog=np.ones((3, 2)))
+    )
     path = tmp_path / "real_offset.c3d"
     path.write_bytes(canonical(c3dfix.read(data)).data)
     assert c3dfix.read(path)["ANALOG:OFFSET"].type_name == "float"
@@ -748,16 +875,22 @@ def test_pyc3d_rejects_duplicate_parameters(tmp_path):
     assert (result["type"], result["message"]) == ("KeyError", "'Parameter already exists with key BODYMASS'")
 
 
-@pytest.mark.parametrize("name,message", [("OFFSET", "OFFSET: cannot get value as <class 'numpy.int16'> array!"),
-                                          ("SCALE", "SCALE: cannot get value as <class 'numpy.float32'> array!")])
+@pytest.mark.parametrize(
+    "name,message",
+    [
+        ("OFFSET", "OFFSET: cannot get value as <class 'numpy.int16'> array!"),
+        ("SCALE", "SCALE: cannot get value as <class 'numpy.float32'> array!"),
+    ],
+)
 def test_pyc3d_scalar_scale_offset(tmp_path, name, message):
     """ANALOG:SCALE or OFFSET with 0 dimensions (one channel) stays d = 0 in the canonical form; py-c3d's array
     getters assert non-empty dimensions."""
     groups = builder.standard_groups(2, 1, 3)
     param = next(p for p in groups[1].params if p.name == name)
     param.dimensions, param.value = (), np.asarray(param.value).reshape(())
-    data = bytes(builder.compose(groups, coordinates=np.ones((3, 2, 3)), word4=np.zeros((3, 2)),
-                                 analog=np.ones((3, 1))))
+    data = bytes(
+        builder.compose(groups, coordinates=np.ones((3, 2, 3)), word4=np.zeros((3, 2)), analog=np.ones((3, 1)))
+    )
     path = tmp_path / f"scalar_{name}.c3d"
     path.write_bytes(canonical(c3dfix.read(data)).data)
     assert c3dfix.read(path)[f"ANALOG:{name}"].dimensions == ()
@@ -823,8 +956,9 @@ def test_pyc3d_reads_01_01_after_repair():
     assert raw["ok"] is False and raw["message"].startswith("inconsistent analog rate! 1 header != 600.0 analog-fps")
     source = c3dfix.read(CORPUS_DIR / rel)
     result = canonical(source)
-    assert [x.message for x in result.findings if x.code == "HEADER_SYNCED" and "samples_per_frame" in x.message] \
-        == ["header analog_samples_per_frame 1 -> 5"]
+    assert [x.message for x in result.findings if x.code == "HEADER_SYNCED" and "samples_per_frame" in x.message] == [
+        "header analog_samples_per_frame 1 -> 5"
+    ]
     path, _ = canonical_files()[rel]
     assert path.read_bytes() == result.data
     out = c3dfix.read(path)
@@ -840,8 +974,16 @@ def test_pyc3d_asserts_word10_equals_rate_ratio(tmp_path):
     test_pyc3d_word10_is_the_rate_ratio)."""
     groups = builder.standard_groups(2, 2, 3, point_rate=60.0, samples_per_frame=17)
     next(p for p in groups[1].params if p.name == "RATE").value = np.array([1000.0])
-    data = bytes(builder.compose(groups, point_rate=60.0, samples_per_frame=17, coordinates=np.ones((3, 2, 3)),
-                                 word4=np.zeros((3, 2)), analog=np.ones((51, 2))))
+    data = bytes(
+        builder.compose(
+            groups,
+            point_rate=60.0,
+            samples_per_frame=17,
+            coordinates=np.ones((3, 2, 3)),
+            word4=np.zeros((3, 2)),
+            analog=np.ones((51, 2)),
+        )
+    )
     path = tmp_path / "evart_like.c3d"
     path.write_bytes(canonical(c3dfix.read(data)).data)
     assert c3dfix.read(path).header.analog_samples_per_frame == 17
@@ -856,8 +998,16 @@ def test_ezc3d_truncates_the_rate_ratio(tmp_path):
     groups = builder.standard_groups(2, 2, 3, point_rate=60.0, samples_per_frame=17)
     rate = next(p for p in groups[1].params if p.name == "RATE")
     rate.value = np.array([1000.0])
-    data = bytes(builder.compose(groups, point_rate=60.0, samples_per_frame=17, coordinates=np.ones((3, 2, 3)),
-                                 word4=np.zeros((3, 2)), analog=np.ones((51, 2))))
+    data = bytes(
+        builder.compose(
+            groups,
+            point_rate=60.0,
+            samples_per_frame=17,
+            coordinates=np.ones((3, 2, 3)),
+            word4=np.zeros((3, 2)),
+            analog=np.ones((51, 2)),
+        )
+    )
     source = c3dfix.read(data)
     assert source.samples_per_frame == 17
     path = tmp_path / "evart_like.c3d"
@@ -875,17 +1025,19 @@ def test_pyc3d_reads_more_than_255_channels_without_scale_offset(tmp_path):
     its defaults 1 / 0 -- the same analog values as c3dfix."""
     channels = 300
     groups = builder.standard_groups(1, channels, 2)
-    groups[1].params = [p for p in groups[1].params if p.name not in ("SCALE", "OFFSET", "LABELS", "DESCRIPTIONS",
-                                                                      "UNITS")]
+    groups[1].params = [
+        p for p in groups[1].params if p.name not in ("SCALE", "OFFSET", "LABELS", "DESCRIPTIONS", "UNITS")
+    ]
     analog = np.arange(2 * channels, dtype=np.float64).reshape(2, channels)
     data = bytes(builder.compose(groups, coordinates=np.ones((2, 1, 3)), word4=np.zeros((2, 1)), analog=analog))
     raw = tmp_path / "raw.c3d"
     raw.write_bytes(data)
     assert read_pyc3d(raw)["ok"]
     result = canonical(c3dfix.read(data))
-    assert [(x.code, x.severity, x.message) for x in result.findings if x.code == "PARAMETER_NOT_ADDED"] == \
-        [("PARAMETER_NOT_ADDED", "info", f"ANALOG:{name} missing for {channels} channels")
-         for name in ("SCALE", "OFFSET")]
+    assert [(x.code, x.severity, x.message) for x in result.findings if x.code == "PARAMETER_NOT_ADDED"] == [
+        ("PARAMETER_NOT_ADDED", "info", f"ANALOG:{name} missing for {channels} channels")
+        for name in ("SCALE", "OFFSET")
+    ]
     path = tmp_path / "repaired.c3d"
     path.write_bytes(result.data)
     out = c3dfix.read(path)
@@ -901,8 +1053,9 @@ def test_pyc3d_rejects_real_offset(tmp_path):
     groups = builder.standard_groups(2, 8, 3)
     offset = next(p for p in groups[1].params if p.name == "OFFSET")
     offset.type_code = TYPE_FLOAT
-    data = bytes(builder.compose(groups, coordinates=np.ones((3, 2, 3)), word4=np.zeros((3, 2)),
-                                 analog=np.ones((3, 8))))
+    data = bytes(
+        builder.compose(groups, coordinates=np.ones((3, 2, 3)), word4=np.zeros((3, 2)), analog=np.ones((3, 8)))
+    )
     path = tmp_path / "real_offset.c3d"
     path.write_bytes(canonical(c3dfix.read(data)).data)
     py = read_pyc3d(path)
@@ -947,7 +1100,7 @@ def test_ezc3d_reads_the_converted_rotation_block(tmp_path):
     raw += np.array(values, dtype="<f4").tobytes()
     raw += bytes(-len(raw) % 512)
     at = c3dfix.read(bytes(raw))["ROTATION:DATA_START"].record.data_offset
-    raw[at:at + 2] = np.array([block], dtype="<u2").tobytes()
+    raw[at : at + 2] = np.array([block], dtype="<u2").tobytes()
     intel, dec = tmp_path / "rotation_intel.c3d", tmp_path / "rotation_dec.c3d"
     intel.write_bytes(bytes(raw))
     dec.write_bytes(canonical(c3dfix.read(bytes(raw)), Processor.DEC).data)

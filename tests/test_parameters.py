@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import assemble_file, floats, group_bytes, int16s, param_bytes
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import c3dfix
-from conftest import assemble_file, floats, group_bytes, int16s, param_bytes
 from c3dfix import ParameterTypeError
 from c3dfix.chain import walk_chain
-from c3dfix.codecs import Processor, codec
+from c3dfix.codecs import codec
 from c3dfix.parameters import build_groups, decode_text, name_key
 
 PROCESSORS = [84, 85, 86]
@@ -32,14 +32,20 @@ def groups_of(records, processor=84):
 
 # --- shapes: FORTRAN order -------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("processor", PROCESSORS)
 def test_data_limits_3x2_is_min_xyz_then_max_xyz(processor):
     values = [1.0, 2.0, 3.0, 10.0, 20.0, 30.0]  # MinX MinY MinZ MaxX MaxY MaxZ
-    f = read([group_bytes(b"SEG", 1, b""), param_bytes(b"DATA_LIMITS", 1, 4, (3, 2), floats(values, processor),
-                                                       processor=processor)], processor)
+    f = read(
+        [
+            group_bytes(b"SEG", 1, b""),
+            param_bytes(b"DATA_LIMITS", 1, 4, (3, 2), floats(values, processor), processor=processor),
+        ],
+        processor,
+    )
     limits = f["SEG:DATA_LIMITS"].value
     assert limits.shape == (3, 2)
-    assert limits[:, 0].tolist() == [1.0, 2.0, 3.0]     # minimum x, y, z
+    assert limits[:, 0].tolist() == [1.0, 2.0, 3.0]  # minimum x, y, z
     assert limits[:, 1].tolist() == [10.0, 20.0, 30.0]  # maximum x, y, z
     assert limits[1, 1] == 20.0
     assert f["SEG:DATA_LIMITS"].floats().tolist() == values  # flat, in stored order
@@ -48,13 +54,17 @@ def test_data_limits_3x2_is_min_xyz_then_max_xyz(processor):
 def test_corners_3x4xn():
     plates = 2
     flat = list(range(3 * 4 * plates))
-    f = read([group_bytes(b"FORCE_PLATFORM", 1), param_bytes(b"CORNERS", 1, 4, (3, 4, plates),
-                                                             floats([float(v) for v in flat]))])
+    f = read(
+        [
+            group_bytes(b"FORCE_PLATFORM", 1),
+            param_bytes(b"CORNERS", 1, 4, (3, 4, plates), floats([float(v) for v in flat])),
+        ]
+    )
     corners = f["FORCE_PLATFORM:CORNERS"].value
     assert corners.shape == (3, 4, 2)
-    assert corners[:, 0, 0].tolist() == [0, 1, 2]      # x, y, z of corner 1 of plate 1
-    assert corners[:, 1, 0].tolist() == [3, 4, 5]      # corner 2 of plate 1
-    assert corners[:, 0, 1].tolist() == [12, 13, 14]   # corner 1 of plate 2
+    assert corners[:, 0, 0].tolist() == [0, 1, 2]  # x, y, z of corner 1 of plate 1
+    assert corners[:, 1, 0].tolist() == [3, 4, 5]  # corner 2 of plate 1
+    assert corners[:, 0, 1].tolist() == [12, 13, 14]  # corner 1 of plate 2
     np.testing.assert_array_equal(corners, np.array(flat, dtype=float).reshape((3, 4, 2), order="F"))
 
 
@@ -63,9 +73,13 @@ def test_corners_3x4xn():
 def test_numeric_value_is_fortran_ordered(dims, processor):
     count = int(np.prod(dims))
     flat = [i - count // 2 for i in range(count)]
-    groups, _ = groups_of([group_bytes(b"G", 1, processor=processor),
-                           param_bytes(b"P", 1, 2, tuple(dims), int16s(flat, processor), processor=processor)],
-                          processor)
+    groups, _ = groups_of(
+        [
+            group_bytes(b"G", 1, processor=processor),
+            param_bytes(b"P", 1, 2, tuple(dims), int16s(flat, processor), processor=processor),
+        ],
+        processor,
+    )
     value = groups["G"]["P"].value
     assert value.shape == tuple(dims)
     np.testing.assert_array_equal(value, np.array(flat).reshape(dims, order="F"))
@@ -73,10 +87,14 @@ def test_numeric_value_is_fortran_ordered(dims, processor):
 
 
 def test_scalar_and_one_element_shapes():
-    groups, _ = groups_of([group_bytes(b"POINT", 1),
-                           param_bytes(b"USED", 1, 2, (), int16s([5])),
-                           param_bytes(b"DATA_START", 1, 2, (1,), int16s([11])),
-                           param_bytes(b"EMPTY", 1, 4, (3, 0), b"")])
+    groups, _ = groups_of(
+        [
+            group_bytes(b"POINT", 1),
+            param_bytes(b"USED", 1, 2, (), int16s([5])),
+            param_bytes(b"DATA_START", 1, 2, (1,), int16s([11])),
+            param_bytes(b"EMPTY", 1, 4, (3, 0), b""),
+        ]
+    )
     point = groups["POINT"]
     assert point["USED"].value.shape == () and int(point["USED"].value) == 5
     assert point["DATA_START"].value.shape == (1,) and point["DATA_START"].dimensions == (1,)
@@ -84,11 +102,14 @@ def test_scalar_and_one_element_shapes():
     assert point["EMPTY"].value.shape == (3, 0)
 
 
-@pytest.mark.parametrize("type_code, raw, expected", [
-    (1, b"\x05\xfb", [5, -5]),
-    (2, int16s([300, -300]), [300, -300]),
-    (4, floats([1.5, -2.25]), [1.5, -2.25]),
-])
+@pytest.mark.parametrize(
+    "type_code, raw, expected",
+    [
+        (1, b"\x05\xfb", [5, -5]),
+        (2, int16s([300, -300]), [300, -300]),
+        (4, floats([1.5, -2.25]), [1.5, -2.25]),
+    ],
+)
 def test_numeric_types(type_code, raw, expected):
     groups, _ = groups_of([group_bytes(b"G", 1), param_bytes(b"P", 1, type_code, (2,), raw)])
     p = groups["G"]["P"]
@@ -99,21 +120,27 @@ def test_numeric_types(type_code, raw, expected):
 
 # --- characters -------------------------------------------------------------------------------
 
+
 def test_char_array_strings_and_raw_strings():
     raw = b"LASI" + b"C\0\0\0" + b" TE0" + b"    "
     f = read([group_bytes(b"POINT", 1), param_bytes(b"LABELS", 1, -1, (4, 4), raw)])
     labels = f["POINT:LABELS"]
     assert labels.is_char and labels.type_name == "char"
-    assert labels.strings() == ["LASI", "C", " TE0", ""]        # trailing blanks/NULs stripped, leading kept
+    assert labels.strings() == ["LASI", "C", " TE0", ""]  # trailing blanks/NULs stripped, leading kept
     assert labels.value == ["LASI", "C", " TE0", ""]
     assert labels.raw_strings() == [b"LASI", b"C\0\0\0", b" TE0", b"    "]
     assert b"".join(labels.raw_strings()) == raw
 
 
 def test_single_string():
-    groups, _ = groups_of([group_bytes(b"POINT", 1), param_bytes(b"UNITS", 1, -1, (4,), b"mm  "),
-                           param_bytes(b"X_SCREEN", 1, -1, (), b"X"),
-                           param_bytes(b"FORMAT", 1, -1, (8,), b"UNSIGNED")])
+    groups, _ = groups_of(
+        [
+            group_bytes(b"POINT", 1),
+            param_bytes(b"UNITS", 1, -1, (4,), b"mm  "),
+            param_bytes(b"X_SCREEN", 1, -1, (), b"X"),
+            param_bytes(b"FORMAT", 1, -1, (8,), b"UNSIGNED"),
+        ]
+    )
     point = groups["POINT"]
     assert point["UNITS"].value == "mm" and point["UNITS"].string() == "mm"
     assert point["UNITS"].raw_strings() == [b"mm  "]
@@ -122,8 +149,13 @@ def test_single_string():
 
 
 def test_char_array_with_zero_dimensions():
-    groups, _ = groups_of([group_bytes(b"POINT", 1), param_bytes(b"DESCRIPTIONS", 1, -1, (0, 5), b""),
-                           param_bytes(b"LABELS", 1, -1, (32, 0), b"")])
+    groups, _ = groups_of(
+        [
+            group_bytes(b"POINT", 1),
+            param_bytes(b"DESCRIPTIONS", 1, -1, (0, 5), b""),
+            param_bytes(b"LABELS", 1, -1, (32, 0), b""),
+        ]
+    )
     assert groups["POINT"]["DESCRIPTIONS"].strings() == [""] * 5  # Optotrak: zero-length strings
     assert groups["POINT"]["LABELS"].strings() == []
 
@@ -134,10 +166,11 @@ def test_char_array_3d_is_a_flat_list():
 
 
 def test_text_decoding_utf8_then_latin1():
-    assert decode_text("µ°".encode("utf-8")) == "µ°"
+    assert decode_text("µ°".encode()) == "µ°"
     assert decode_text(b"Fu\xdf") == "Fuß"  # Latin-1 fallback (SIMI descriptions)
-    groups, _ = groups_of([group_bytes(b"G", 1, b"gr\xfc\xdf"),
-                           param_bytes(b"P", 1, -1, (3,), b"\xb0C ", "°".encode())])
+    groups, _ = groups_of(
+        [group_bytes(b"G", 1, b"gr\xfc\xdf"), param_bytes(b"P", 1, -1, (3,), b"\xb0C ", "°".encode())]
+    )
     assert groups["G"].description == "grüß"
     assert groups["G"]["P"].string() == "°C"
     assert groups["G"]["P"].description == "°"
@@ -145,16 +178,21 @@ def test_text_decoding_utf8_then_latin1():
 
 # --- typed getters ----------------------------------------------------------------------------
 
+
 def typed_group():
-    groups, _ = groups_of([group_bytes(b"G", 1),
-                           param_bytes(b"TEXT", 1, -1, (3,), b"abc"),
-                           param_bytes(b"HALF", 1, 4, (), floats([2.5])),
-                           param_bytes(b"WHOLE", 1, 4, (), floats([151.0])),
-                           param_bytes(b"NAN", 1, 4, (), floats([float("nan")])),
-                           param_bytes(b"INT", 1, 2, (), int16s([-1])),
-                           param_bytes(b"BYTE", 1, 1, (), b"\xc8"),
-                           param_bytes(b"EMPTY", 1, 2, (0,), b""),
-                           param_bytes(b"TWO", 1, -1, (2, 2), b"abcd")])
+    groups, _ = groups_of(
+        [
+            group_bytes(b"G", 1),
+            param_bytes(b"TEXT", 1, -1, (3,), b"abc"),
+            param_bytes(b"HALF", 1, 4, (), floats([2.5])),
+            param_bytes(b"WHOLE", 1, 4, (), floats([151.0])),
+            param_bytes(b"NAN", 1, 4, (), floats([float("nan")])),
+            param_bytes(b"INT", 1, 2, (), int16s([-1])),
+            param_bytes(b"BYTE", 1, 1, (), b"\xc8"),
+            param_bytes(b"EMPTY", 1, 2, (0,), b""),
+            param_bytes(b"TWO", 1, -1, (2, 2), b"abcd"),
+        ]
+    )
     return groups["G"]
 
 
@@ -215,9 +253,13 @@ def test_unsigned_reading():
 
 @pytest.mark.parametrize("processor", PROCESSORS)
 def test_unsigned_reading_in_every_processor(processor):
-    groups, _ = groups_of([group_bytes(b"POINT", 1, processor=processor),
-                           param_bytes(b"FRAMES", 1, 2, (), int16s([40000], processor), processor=processor)],
-                          processor)
+    groups, _ = groups_of(
+        [
+            group_bytes(b"POINT", 1, processor=processor),
+            param_bytes(b"FRAMES", 1, 2, (), int16s([40000], processor), processor=processor),
+        ],
+        processor,
+    )
     frames = groups["POINT"]["FRAMES"]
     assert frames.int_value() == 40000 - 65536
     assert frames.int_value(unsigned=True) == 40000
@@ -225,9 +267,14 @@ def test_unsigned_reading_in_every_processor(processor):
 
 # --- structure of a parameter ------------------------------------------------------------------
 
+
 def test_parameter_structure():
-    f = read([group_bytes(b"POINT", 1, b"3-D point parameters"),
-              param_bytes(b"RATE", 1, 4, (), floats([50.0]), b"* Video data frame rate", locked=True)])
+    f = read(
+        [
+            group_bytes(b"POINT", 1, b"3-D point parameters"),
+            param_bytes(b"RATE", 1, 4, (), floats([50.0]), b"* Video data frame rate", locked=True),
+        ]
+    )
     rate = f["POINT:RATE"]
     assert rate.name == "RATE" and rate.locked and rate.type_code == 4 and rate.dimensions == ()
     assert rate.description == "* Video data frame rate"
@@ -243,14 +290,19 @@ def test_parameter_structure():
 
 # --- lookup --------------------------------------------------------------------------------------
 
+
 def test_lookup_by_key_when_no_exact_match():
-    groups, _ = groups_of([group_bytes(b"Point", 1),
-                           param_bytes(b"Rate ", 1, 4, (), floats([50.0])),
-                           param_bytes(b"l_heel", 1, 2, (), int16s([1])),
-                           param_bytes(b"USED\0", 1, 2, (), int16s([2]))])
+    groups, _ = groups_of(
+        [
+            group_bytes(b"Point", 1),
+            param_bytes(b"Rate ", 1, 4, (), floats([50.0])),
+            param_bytes(b"l_heel", 1, 2, (), int16s([1])),
+            param_bytes(b"USED\0", 1, 2, (), int16s([2])),
+        ]
+    )
     assert groups["POINT"].name == "Point" and groups["point"].name == "Point"
     point = groups["POINT"]
-    assert point["RATE"].name == "Rate "   # key: trailing blanks dropped, upper-cased
+    assert point["RATE"].name == "Rate "  # key: trailing blanks dropped, upper-cased
     assert point["rate"].name == "Rate "
     assert point["L_HEEL"].int_value() == 1
     assert point["USED"].name == "USED\0"
@@ -260,33 +312,46 @@ def test_lookup_by_key_when_no_exact_match():
 
 
 def test_exact_name_first_then_key():
-    groups, _ = groups_of([group_bytes(b"G", 1),
-                           param_bytes(b"Rate", 1, 2, (), int16s([1])),
-                           param_bytes(b"RATE", 1, 2, (), int16s([2])),
-                           param_bytes(b"rate", 1, 2, (), int16s([3]))])
+    groups, _ = groups_of(
+        [
+            group_bytes(b"G", 1),
+            param_bytes(b"Rate", 1, 2, (), int16s([1])),
+            param_bytes(b"RATE", 1, 2, (), int16s([2])),
+            param_bytes(b"rate", 1, 2, (), int16s([3])),
+        ]
+    )
     g = groups["G"]
-    assert g["Rate"].int_value() == 1      # an exact match beats the later key matches
+    assert g["Rate"].int_value() == 1  # an exact match beats the later key matches
     assert g["RATE"].int_value() == 2
     assert g["rate"].int_value() == 3
-    assert g["RATE "].int_value() == 3     # no exact match: key matches, last wins
+    assert g["RATE "].int_value() == 3  # no exact match: key matches, last wins
     assert [p.int_value() for p in g.params.all("RATE ")] == [1, 2, 3]
 
 
 def test_names_are_never_truncated_to_six_characters():
-    groups, _ = groups_of([group_bytes(b"G", 1),
-                           param_bytes(b"ACTUAL_START_FIELD", 1, 2, (2,), int16s([1, 0])),
-                           param_bytes(b"ACTUAL_END_FIELD", 1, 2, (2,), int16s([9, 0]))])
+    groups, _ = groups_of(
+        [
+            group_bytes(b"G", 1),
+            param_bytes(b"ACTUAL_START_FIELD", 1, 2, (2,), int16s([1, 0])),
+            param_bytes(b"ACTUAL_END_FIELD", 1, 2, (2,), int16s([9, 0])),
+        ]
+    )
     assert groups["G"].get("ACTUAL") is None
     assert groups["G"]["ACTUAL_END_FIELD"].ints().tolist() == [9, 0]
 
 
 # --- duplicates, order, orphans ------------------------------------------------------------------
 
+
 def test_duplicate_parameters_last_wins_and_all_lists_every_one():
-    f = read([group_bytes(b"PROCESSING", 10),
-              param_bytes(b"Bodymass", 10, 4, (), floats([70.0])),
-              param_bytes(b"Height", 10, 4, (), floats([1800.0])),
-              param_bytes(b"Bodymass", 10, 4, (), floats([71.5]))])
+    f = read(
+        [
+            group_bytes(b"PROCESSING", 10),
+            param_bytes(b"Bodymass", 10, 4, (), floats([70.0])),
+            param_bytes(b"Height", 10, 4, (), floats([1800.0])),
+            param_bytes(b"Bodymass", 10, 4, (), floats([71.5])),
+        ]
+    )
     group = f.groups["PROCESSING"]
     assert f["PROCESSING:Bodymass"].float_value() == 71.5
     assert [p.float_value() for p in group.params.all("Bodymass")] == [70.0, 71.5]
@@ -298,12 +363,16 @@ def test_duplicate_parameters_last_wins_and_all_lists_every_one():
 
 def test_duplicate_group_names_merge():
     """PiG / bigparlove: PROCESSING as ID 10 and 11."""
-    f = read([group_bytes(b"PROCESSING", 10, b"first"),
-              param_bytes(b"A", 10, 2, (), int16s([1])),
-              param_bytes(b"B", 10, 2, (), int16s([2])),
-              group_bytes(b"PROCESSING", 11, b"second"),
-              param_bytes(b"B", 11, 2, (), int16s([20])),
-              param_bytes(b"C", 11, 2, (), int16s([30]))])
+    f = read(
+        [
+            group_bytes(b"PROCESSING", 10, b"first"),
+            param_bytes(b"A", 10, 2, (), int16s([1])),
+            param_bytes(b"B", 10, 2, (), int16s([2])),
+            group_bytes(b"PROCESSING", 11, b"second"),
+            param_bytes(b"B", 11, 2, (), int16s([20])),
+            param_bytes(b"C", 11, 2, (), int16s([30])),
+        ]
+    )
     assert len(f.groups) == 2 and [g.id for g in f.groups] == [10, 11]
     merged = f.groups["PROCESSING"]
     assert sorted(merged.params.names()) == ["A", "B", "B", "C"]
@@ -311,24 +380,33 @@ def test_duplicate_group_names_merge():
     assert f["PROCESSING:C"].int_value() == 30
     assert f["PROCESSING:B"].int_value() == 20  # the last B in file order
     assert [p.int_value() for p in merged.params.all("B")] == [2, 20]
-    assert f["PROCESSING:C"].group.id == 11      # each parameter still knows its own group record
+    assert f["PROCESSING:C"].group.id == 11  # each parameter still knows its own group record
 
 
 def test_duplicate_group_names_merge_in_file_order():
-    groups, _ = groups_of([group_bytes(b"PROCESSING", 10), group_bytes(b"PROCESSING", 11),
-                           param_bytes(b"X", 10, 2, (), int16s([1])),
-                           param_bytes(b"X", 11, 2, (), int16s([2])),
-                           param_bytes(b"X", 10, 2, (), int16s([3]))])
+    groups, _ = groups_of(
+        [
+            group_bytes(b"PROCESSING", 10),
+            group_bytes(b"PROCESSING", 11),
+            param_bytes(b"X", 10, 2, (), int16s([1])),
+            param_bytes(b"X", 11, 2, (), int16s([2])),
+            param_bytes(b"X", 10, 2, (), int16s([3])),
+        ]
+    )
     merged = groups["PROCESSING"]
     assert [p.int_value() for p in merged.params.all("X")] == [1, 2, 3]
     assert merged["X"].int_value() == 3
 
 
 def test_parameters_before_their_group():
-    groups, parameters = groups_of([param_bytes(b"USED", 1, 2, (), int16s([4])),
-                                    param_bytes(b"RATE", 1, 4, (), floats([60.0])),
-                                    group_bytes(b"POINT", 1, b"points"),
-                                    param_bytes(b"SCALE", 1, 4, (), floats([-1.0]))])
+    groups, parameters = groups_of(
+        [
+            param_bytes(b"USED", 1, 2, (), int16s([4])),
+            param_bytes(b"RATE", 1, 4, (), floats([60.0])),
+            group_bytes(b"POINT", 1, b"points"),
+            param_bytes(b"SCALE", 1, 4, (), floats([-1.0])),
+        ]
+    )
     assert len(groups) == 1
     point = groups["POINT"]
     assert not point.synthetic
@@ -338,17 +416,27 @@ def test_parameters_before_their_group():
 
 
 def test_parameters_before_their_group_in_a_file():
-    f = read([param_bytes(b"USED", 1, 2, (), int16s([0])), group_bytes(b"POINT", 1, b"points"),
-              param_bytes(b"RATE", 1, 4, (), floats([60.0]))])
+    f = read(
+        [
+            param_bytes(b"USED", 1, 2, (), int16s([0])),
+            group_bytes(b"POINT", 1, b"points"),
+            param_bytes(b"RATE", 1, 4, (), floats([60.0])),
+        ]
+    )
     assert f["POINT:USED"].int_value() == 0 and f["POINT:RATE"].float_value() == 60.0
     assert "PARAM_BEFORE_GROUP" in [x.code for x in f.findings]
 
 
 def test_orphan_parameters_get_a_synthetic_group():
     """TYPE-2.C3D: SUBJECTS parameters under ID 7 with no group record."""
-    groups, parameters = groups_of([group_bytes(b"POINT", 1), param_bytes(b"USED", 1, 2, (), int16s([1])),
-                                    param_bytes(b"IS_STATIC", 7, 2, (), int16s([0])),
-                                    param_bytes(b"NAMES", 7, -1, (4, 1), b"Bob ")])
+    groups, parameters = groups_of(
+        [
+            group_bytes(b"POINT", 1),
+            param_bytes(b"USED", 1, 2, (), int16s([1])),
+            param_bytes(b"IS_STATIC", 7, 2, (), int16s([0])),
+            param_bytes(b"NAMES", 7, -1, (4, 1), b"Bob "),
+        ]
+    )
     assert len(groups) == 2
     orphans = [g for g in groups if g.synthetic]
     assert len(orphans) == 1
@@ -363,8 +451,13 @@ def test_orphan_parameters_get_a_synthetic_group():
 
 
 def test_orphans_in_a_file_are_kept_and_reported():
-    data = assemble_file([group_bytes(b"POINT", 1), param_bytes(b"USED", 1, 2, (), int16s([0])),
-                          param_bytes(b"IS_STATIC", 7, 2, (), int16s([0]))])
+    data = assemble_file(
+        [
+            group_bytes(b"POINT", 1),
+            param_bytes(b"USED", 1, 2, (), int16s([0])),
+            param_bytes(b"IS_STATIC", 7, 2, (), int16s([0])),
+        ]
+    )
     f = c3dfix.read(data)
     assert f.to_bytes() == data
     assert f["<orphans of group id 7>:IS_STATIC"].int_value() == 0
@@ -372,25 +465,37 @@ def test_orphans_in_a_file_are_kept_and_reported():
 
 
 def test_duplicate_group_ids_attach_to_the_nearest_preceding_group():
-    groups, _ = groups_of([group_bytes(b"FIRST", 3), param_bytes(b"A", 3, 2, (), int16s([1])),
-                           group_bytes(b"SECOND", 3), param_bytes(b"B", 3, 2, (), int16s([2]))])
+    groups, _ = groups_of(
+        [
+            group_bytes(b"FIRST", 3),
+            param_bytes(b"A", 3, 2, (), int16s([1])),
+            group_bytes(b"SECOND", 3),
+            param_bytes(b"B", 3, 2, (), int16s([2])),
+        ]
+    )
     assert groups["FIRST"].params.names() == ["A"]
     assert groups["SECOND"].params.names() == ["B"]
 
 
 def test_locked_group_and_parameter_flags():
-    groups, _ = groups_of([group_bytes(b"ANALOG", 2, locked=True), param_bytes(b"USED", 2, 2, (), int16s([0]),
-                                                                               locked=True),
-                           param_bytes(b"LABELS", 2, -1, (1, 0), b"")])
+    groups, _ = groups_of(
+        [
+            group_bytes(b"ANALOG", 2, locked=True),
+            param_bytes(b"USED", 2, 2, (), int16s([0]), locked=True),
+            param_bytes(b"LABELS", 2, -1, (1, 0), b""),
+        ]
+    )
     analog = groups["ANALOG"]
     assert analog.locked and analog["USED"].locked and not analog["LABELS"].locked
 
 
 @pytest.mark.parametrize("processor", PROCESSORS)
 def test_values_are_the_same_in_every_processor(processor):
-    records = [group_bytes(b"G", 1, processor=processor),
-               param_bytes(b"F", 1, 4, (2,), floats([-0.0833333, 2.72], processor), processor=processor),
-               param_bytes(b"I", 1, 2, (3,), int16s([-32768, 0, 32767], processor), processor=processor)]
+    records = [
+        group_bytes(b"G", 1, processor=processor),
+        param_bytes(b"F", 1, 4, (2,), floats([-0.0833333, 2.72], processor), processor=processor),
+        param_bytes(b"I", 1, 2, (3,), int16s([-32768, 0, 32767], processor), processor=processor),
+    ]
     groups, _ = groups_of(records, processor)
     assert groups["G"]["F"].floats().tolist() == [float(np.float32(-0.0833333)), float(np.float32(2.72))]
     assert groups["G"]["I"].ints().tolist() == [-32768, 0, 32767]

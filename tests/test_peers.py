@@ -38,9 +38,8 @@ import struct
 import subprocess
 import sys
 import warnings
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import pytest
@@ -53,14 +52,18 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from peer_readers import pyc3d_parameters  # noqa: E402
+
 import c3dfix  # noqa: E402
 
 CORPUS = Path(__file__).resolve().parents[1].parent / "shared" / "corpus" / "real"
 CORPUS_PRESENT = CORPUS.is_dir()
 pytestmark = pytest.mark.skipif(not CORPUS_PRESENT, reason=f"real corpus not found at {CORPUS}")
 
-FILES = sorted(p.relative_to(CORPUS).as_posix() for p in CORPUS.rglob("*")
-               if p.is_file() and p.suffix.lower() == ".c3d") if CORPUS_PRESENT else []
+FILES = (
+    sorted(p.relative_to(CORPUS).as_posix() for p in CORPUS.rglob("*") if p.is_file() and p.suffix.lower() == ".c3d")
+    if CORPUS_PRESENT
+    else []
+)
 
 BTK = "Biomechanical-ToolKit__BTKData/"
 C3DIO = "biomechanics-foundation__c3dio/"
@@ -101,18 +104,30 @@ PYC3D_FAILS: dict[str, tuple[str, str, str]] = {
     BTK + "PiG_Motion-FlatFoot-One.c3d": DUP_BODYMASS,
     BTK + "static_01.c3d": DUP_BODYMASS,
     C3DIO + "bigparlove.c3d": ("Reader", "KeyError", "'Parameter already exists with key MARKERDIAMETER'"),
-    BTK + "MotionMonitorC3D.c3d": ("Reader", "AssertionError", "inconsistent analog count! 16 header != 16 analog "
-                                                               "used * 7 per-frame"),
-    C3DIO + "evart.c3d": ("Reader", "AssertionError", "inconsistent analog rate! 17 header != 1000.0 analog-fps / "
-                                                      "60.0 point-fps"),
-    "surenkum__c3d_to_xyz/01_01.c3d": ("Reader", "AssertionError", "inconsistent analog rate! 1 header != 600.0 "
-                                                                   "analog-fps / 120.0 point-fps"),
+    BTK + "MotionMonitorC3D.c3d": (
+        "Reader",
+        "AssertionError",
+        "inconsistent analog count! 16 header != 16 analog used * 7 per-frame",
+    ),
+    C3DIO + "evart.c3d": (
+        "Reader",
+        "AssertionError",
+        "inconsistent analog rate! 17 header != 1000.0 analog-fps / 60.0 point-fps",
+    ),
+    "surenkum__c3d_to_xyz/01_01.c3d": (
+        "Reader",
+        "AssertionError",
+        "inconsistent analog rate! 1 header != 600.0 analog-fps / 120.0 point-fps",
+    ),
     C3DIO + "kyowadengyo.c3d": ("Reader", "AssertionError", "inconsistent point count! 11 header != 12 POINT:USED"),
     BTK + "bad_parameter_section.c3d": ("Reader", "ValueError", "read length must be non-negative or -1"),
     BTK + "mocap36.c3d": ("Reader", "error", "unpack requires a buffer of 1 bytes"),
     C3DIO + "short-copy.c3d": ("Reader", "error", "unpack requires a buffer of 1 bytes"),
-    C3DIO + "Mega_Electronics_Isokinetic_EMG_Angle_Torque_Sample_File.c3d": ("Reader", "ValueError",
-                                                                             "buffer is smaller than requested size"),
+    C3DIO + "Mega_Electronics_Isokinetic_EMG_Angle_Torque_Sample_File.c3d": (
+        "Reader",
+        "ValueError",
+        "buffer is smaller than requested size",
+    ),
     C3DIO + "simple.c3d": ("Reader", "UnboundLocalError", "cannot access local variable 'float_unpack'"),
     C3DIO + "AlbertoINT.c3d": OFFSET_INT16,
     C3DIO + "AlbertoREAL.c3d": OFFSET_INT16,
@@ -131,10 +146,17 @@ PYC3D_FAILS: dict[str, tuple[str, str, str]] = {
 }
 
 # --- files where a peer and c3dfix disagree on purpose ----------------------------------------------
-MARKER_65535 = (BTK + "FunctionalLHip.c3d", C3DIO + "128analogchannels.c3d", C3DIO + "16bitanalog.c3d",
-                C3DIO + "Capture0002.c3d", C3DIO + "Capture0003.c3d", C3DIO + "Capture0004.c3d",
-                C3DIO + "Standing_Hybrid_2.c3d", C3DIO + "Vicon_analysis.c3d",
-                *(C3DIO + f"Walking_Hybrid_1_{i}.c3d" for i in range(1, 6)))
+MARKER_65535 = (
+    BTK + "FunctionalLHip.c3d",
+    C3DIO + "128analogchannels.c3d",
+    C3DIO + "16bitanalog.c3d",
+    C3DIO + "Capture0002.c3d",
+    C3DIO + "Capture0003.c3d",
+    C3DIO + "Capture0004.c3d",
+    C3DIO + "Standing_Hybrid_2.c3d",
+    C3DIO + "Vicon_analysis.c3d",
+    *(C3DIO + f"Walking_Hybrid_1_{i}.c3d" for i in range(1, 6)),
+)
 WORD4_HALVES = (C3DIO + "admarche2.c3d", C3DIO + "marche281.c3d")
 PHOENIX = {  # file -> (POINT:FRAMES as stored, header first frame, header last frame): spec D-10
     BTK + "golfswing.c3d": (515, 1, 514),
@@ -144,45 +166,78 @@ PHOENIX = {  # file -> (POINT:FRAMES as stored, header first frame, header last 
 PYC3D_DEC_ZERO = {  # DEC files: float scalars 0.0 that py-c3d turns into -2**127
     BTK + "Eb015vi.c3d": ("SUBJECT:TARGET_RADIUS",),
     BTK + "sub_labels.c3d": ("POINT:MOVIE_DELAY",),
-    C3DIO + "2198928.c3d": ("POINT:MOVIE_DELAY", "SEG:ACC_FACTOR", "SEG:MAX_NOISE_FACTOR", "SEG:INTERSECTION_LIMIT",
-                            "SEG:RESIDUAL_ERROR_FACTOR", "SEG:PREDICTION_ERROR"),
+    C3DIO + "2198928.c3d": (
+        "POINT:MOVIE_DELAY",
+        "SEG:ACC_FACTOR",
+        "SEG:MAX_NOISE_FACTOR",
+        "SEG:INTERSECTION_LIMIT",
+        "SEG:RESIDUAL_ERROR_FACTOR",
+        "SEG:PREDICTION_ERROR",
+    ),
 }
-_ANALOG_PARAMS = tuple(f"ANALOG:{n}" for n in ("USED", "GEN_SCALE", "RATE", "SCALE", "GAIN", "OFFSET", "UNITS",
-                                              "LABELS", "DESCRIPTIONS"))
+_ANALOG_PARAMS = tuple(
+    f"ANALOG:{n}" for n in ("USED", "GEN_SCALE", "RATE", "SCALE", "GAIN", "OFFSET", "UNITS", "LABELS", "DESCRIPTIONS")
+)
 _FP_PARAMS = tuple(f"FORCE_PLATFORMS:{n}" for n in ("USED", "ZERO", "TYPE", "CORNERS", "ORIGIN", "CHANNEL"))
 PYC3D_UNSEEN = {  # Phoenix files: parameters stored after the 3 declared parameter blocks, unseen by py-c3d
     BTK + "golfswing.c3d": ("POINT:DESCRIPTIONS", *_ANALOG_PARAMS),
     C3DIO + "golfswing1.c3d": ("POINT:DESCRIPTIONS", *_ANALOG_PARAMS, *_FP_PARAMS),
     C3DIO + "Dance1.c3d": ("POINT:DESCRIPTIONS", *_ANALOG_PARAMS, *_FP_PARAMS),
 }
-R_65535 = ("word 4 = 65535.0 is the unsigned reading of -1, i.e. an invalid point (spec §5.2); c3dfix marks "
-           "it invalid, the peer calls it a valid point at the origin -- test_peers_call_65535_marker_valid")
-R_HALVES = ("word 4 stored as two int16 halves 0x7F00 (bytes 00 7F 00 7F = 1.708e38, spec D-06): c3dfix reads "
-            "valid points, residual 0, cameras 0x7F -- test_word4_halves_admarche2_marche281")
-R_TYPE1 = ("ezc3d sets ANALOG:USED to 0 (no ANALOG:RATE) and reads 448-byte frames; the file holds 6 channels "
-           "(472-byte frames fit it to the block padding) -- test_ezc3d_drops_analog_channels_of_type1")
-R_EVART = ("ezc3d uses 16 samples per frame (1000/60 truncated); header word 10 says 17 and only 17 fits the "
-           "file (spec §5.4, D-08) -- test_ezc3d_samples_per_frame_16_on_evart")
-R_KYOWA = ("ezc3d uses POINT:USED 12; header word 2 says 11 and only 11 points fit all 152 frames into the file "
-           "(spec X-04) -- test_kyowadengyo_point_count")
-R_GHOST = ("POINT:FRAMES 0, header frames 1..0, header word 9 = 0: ezc3d returns one all-zero frame; c3dfix "
-           "reads the 4731 whole frames at POINT:DATA_START (spec D-09) -- test_ghostly_2024_frame_count")
-R_FRAMES_REWRITE = ("ezc3d rewrites POINT:FRAMES to the frame count it decodes; c3dfix reports the parameter as "
-                    "stored (and decodes the same frame count) -- test_ezc3d_rewrites_point_frames")
-R_ABS_UNSIGNED = ("ezc3d takes |int16 OFFSET| where ANALOG:FORMAT = UNSIGNED needs the uint16 reading (spec §5.3) "
-                  "-- test_ezc3d_takes_abs_of_unsigned_offset")
-R_ABS_SIGNED = ("ANALOG:FORMAT = SIGNED but OFFSET 0x8000 on constant samples of 32768: c3dfix reads the offset "
-                "unsigned from the data (D-11), py-c3d trusts FORMAT and is 65536 counts off -- "
-                "test_pyc3d_reads_0x8000_offsets_signed_against_the_data")
-R_PY_16BIT = ("no ANALOG:FORMAT, OFFSET 0x8000 on samples around 32768: c3dfix and ezc3d use +32768 (spec D-11), "
-              "py-c3d -32768 -- test_pyc3d_reads_0x8000_offsets_signed_without_format")
-R_AMTIX = ("ezc3d subtracts the offset in float32 (non-integral float samples), c3dfix in float64 "
-           "-- test_ezc3d_float32_offset_subtraction")
-R_PY_BLOCKS = ("py-c3d stops after the 3 parameter blocks the section header declares and never sees the ANALOG "
-               "group, so its analog values are uncalibrated (GEN_SCALE 1 instead of -1) "
-               "-- test_pyc3d_stops_at_declared_parameter_blocks")
-R_PY_UNSEEN = ("stored after the 3 parameter blocks the section header declares, where py-c3d stops reading "
-               "(spec §4.6) -- test_pyc3d_stops_at_declared_parameter_blocks")
+R_65535 = (
+    "word 4 = 65535.0 is the unsigned reading of -1, i.e. an invalid point (spec §5.2); c3dfix marks "
+    "it invalid, the peer calls it a valid point at the origin -- test_peers_call_65535_marker_valid"
+)
+R_HALVES = (
+    "word 4 stored as two int16 halves 0x7F00 (bytes 00 7F 00 7F = 1.708e38, spec D-06): c3dfix reads "
+    "valid points, residual 0, cameras 0x7F -- test_word4_halves_admarche2_marche281"
+)
+R_TYPE1 = (
+    "ezc3d sets ANALOG:USED to 0 (no ANALOG:RATE) and reads 448-byte frames; the file holds 6 channels "
+    "(472-byte frames fit it to the block padding) -- test_ezc3d_drops_analog_channels_of_type1"
+)
+R_EVART = (
+    "ezc3d uses 16 samples per frame (1000/60 truncated); header word 10 says 17 and only 17 fits the "
+    "file (spec §5.4, D-08) -- test_ezc3d_samples_per_frame_16_on_evart"
+)
+R_KYOWA = (
+    "ezc3d uses POINT:USED 12; header word 2 says 11 and only 11 points fit all 152 frames into the file "
+    "(spec X-04) -- test_kyowadengyo_point_count"
+)
+R_GHOST = (
+    "POINT:FRAMES 0, header frames 1..0, header word 9 = 0: ezc3d returns one all-zero frame; c3dfix "
+    "reads the 4731 whole frames at POINT:DATA_START (spec D-09) -- test_ghostly_2024_frame_count"
+)
+R_FRAMES_REWRITE = (
+    "ezc3d rewrites POINT:FRAMES to the frame count it decodes; c3dfix reports the parameter as "
+    "stored (and decodes the same frame count) -- test_ezc3d_rewrites_point_frames"
+)
+R_ABS_UNSIGNED = (
+    "ezc3d takes |int16 OFFSET| where ANALOG:FORMAT = UNSIGNED needs the uint16 reading (spec §5.3) "
+    "-- test_ezc3d_takes_abs_of_unsigned_offset"
+)
+R_ABS_SIGNED = (
+    "ANALOG:FORMAT = SIGNED but OFFSET 0x8000 on constant samples of 32768: c3dfix reads the offset "
+    "unsigned from the data (D-11), py-c3d trusts FORMAT and is 65536 counts off -- "
+    "test_pyc3d_reads_0x8000_offsets_signed_against_the_data"
+)
+R_PY_16BIT = (
+    "no ANALOG:FORMAT, OFFSET 0x8000 on samples around 32768: c3dfix and ezc3d use +32768 (spec D-11), "
+    "py-c3d -32768 -- test_pyc3d_reads_0x8000_offsets_signed_without_format"
+)
+R_AMTIX = (
+    "ezc3d subtracts the offset in float32 (non-integral float samples), c3dfix in float64 "
+    "-- test_ezc3d_float32_offset_subtraction"
+)
+R_PY_BLOCKS = (
+    "py-c3d stops after the 3 parameter blocks the section header declares and never sees the ANALOG "
+    "group, so its analog values are uncalibrated (GEN_SCALE 1 instead of -1) "
+    "-- test_pyc3d_stops_at_declared_parameter_blocks"
+)
+R_PY_UNSEEN = (
+    "stored after the 3 parameter blocks the section header declares, where py-c3d stops reading "
+    "(spec §4.6) -- test_pyc3d_stops_at_declared_parameter_blocks"
+)
 
 EXCLUDED: dict[tuple[str, str, str], str] = {}
 for _rel in MARKER_65535:
@@ -207,8 +262,9 @@ for _rel, _keys in PYC3D_UNSEEN.items():
         EXCLUDED[(_rel, "pyc3d", f"param:{_key}")] = R_PY_UNSEEN
 for _rel, _keys in PYC3D_DEC_ZERO.items():
     for _key in _keys:
-        EXCLUDED[(_rel, "pyc3d", f"param:{_key}")] = ("DEC float scalar 0.0: py-c3d's float_value returns -2**127 "
-                                                      "-- test_pyc3d_dec_zero_scalar_becomes_huge")
+        EXCLUDED[(_rel, "pyc3d", f"param:{_key}")] = (
+            "DEC float scalar 0.0: py-c3d's float_value returns -2**127 -- test_pyc3d_dec_zero_scalar_becomes_huge"
+        )
 for _rel in (BTK + "shd01.c3d", C3DIO + "128analogchannels.c3d"):
     EXCLUDED[(_rel, "ezc3d", "analog")] = R_ABS_UNSIGNED
 EXCLUDED[(BTK + "Analysis.c3d", "pyc3d", "analog")] = R_ABS_SIGNED
@@ -223,7 +279,7 @@ for _rel, (_stage, _type, _message) in PYC3D_FAILS.items():
 PINNED = {rel for rel, _, _ in EXCLUDED} | {BTK + f"Eb015{k}.c3d" for k in ("pi", "pr", "vi")} | {GHOSTLY_2023}
 
 # --- tolerances ----------------------------------------------------------------------------------
-XYZ_RTOL, XYZ_ATOL = 1e-6, 1e-6        # float32 (c3dfix) vs float64 (ezc3d) rounding of int16 x scale
+XYZ_RTOL, XYZ_ATOL = 1e-6, 1e-6  # float32 (c3dfix) vs float64 (ezc3d) rounding of int16 x scale
 RES_RTOL = 1e-6
 ANALOG_RTOL, ANALOG_ATOL = 1e-9, 1e-9  # both compute in float64; only the multiplication order differs
 
@@ -233,23 +289,24 @@ class EzData:
     """What ezc3d returned, in c3dfix's orientation: (frames, points, ...) and (samples, channels)."""
 
     def __init__(self, c) -> None:
-        points = c["data"]["points"]                                    # (4, points, frames)
+        points = c["data"]["points"]  # (4, points, frames)
         self.xyz = np.ascontiguousarray(points[:3].transpose(2, 1, 0))  # (frames, points, 3)
         frames, count = self.xyz.shape[:2]
         meta = c["data"].get("meta_points") or {}
         residuals = meta.get("residuals")
-        self.residuals = (residuals[0].T if residuals is not None and residuals.size
-                          else np.zeros((frames, count)))
+        self.residuals = residuals[0].T if residuals is not None and residuals.size else np.zeros((frames, count))
         cameras = meta.get("camera_masks")
         if cameras is not None and cameras.size:
-            bits = (np.asarray(cameras).transpose(2, 1, 0).astype(np.int64) << np.arange(cameras.shape[0]))
+            bits = np.asarray(cameras).transpose(2, 1, 0).astype(np.int64) << np.arange(cameras.shape[0])
             self.cameras = bits.sum(-1)
         else:
             self.cameras = np.zeros((frames, count), dtype=np.int64)
-        self.analog = np.ascontiguousarray(c["data"]["analogs"][0].T)   # (samples, channels)
+        self.analog = np.ascontiguousarray(c["data"]["analogs"][0].T)  # (samples, channels)
         self.header = {k: dict(v) for k, v in c["header"].items()}
-        self.params = {g: {n: (p["type"], p["value"]) for n, p in group.items() if n != "__METADATA__"}
-                       for g, group in c["parameters"].items()}
+        self.params = {
+            g: {n: (p["type"], p["value"]) for n, p in group.items() if n != "__METADATA__"}
+            for g, group in c["parameters"].items()
+        }
 
     @property
     def frame_count(self) -> int:
@@ -277,7 +334,7 @@ class PyData:
                 self.stage = None
                 self.gen_scale = reader.get("ANALOG:GEN_SCALE")
                 self.params = pyc3d_parameters(reader)
-        except Exception as error:  # noqa: BLE001 - the failure is the result
+        except Exception as error:
             self.error = error
             return
         count = frames[0][1].shape[0] if frames else 0
@@ -325,11 +382,15 @@ def start_ezc3d_probes() -> None:
         return
     for rel in EZC3D_FAILS:
         if (CORPUS / rel).is_file():
-            _PROBES[rel] = subprocess.Popen([sys.executable, "-c", PROBE, str(CORPUS / rel), str(PROBE_MEMORY)],
-                                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            _PROBES[rel] = subprocess.Popen(
+                [sys.executable, "-c", PROBE, str(CORPUS / rel), str(PROBE_MEMORY)],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
 
 
-@lru_cache(maxsize=None)
+@cache
 def ezc3d_probe(rel: str) -> dict:
     start_ezc3d_probes()
     process = _PROBES[rel]
@@ -353,14 +414,14 @@ class Decoded:
         self.rel = rel
         self.path = CORPUS / rel
         self.fix = c3dfix.read(self.path)
-        self.ez: Optional[EzData] = None
-        self.ez_error: Optional[BaseException] = None
+        self.ez: EzData | None = None
+        self.ez_error: BaseException | None = None
         if rel not in EZC3D_FAILS:
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     self.ez = EzData(ezc3d.c3d(str(self.path)))
-            except Exception as error:  # noqa: BLE001
+            except Exception as error:
                 self.ez_error = error
         self.py = PyData(self.path)
 
@@ -400,8 +461,11 @@ def compare_ezc3d(d: Decoded) -> dict[str, list[str]]:
         return out
     out["read"] = []
     shape_ok = ez.xyz.shape[:2] == (f.frame_count, f.point_count)
-    out["frames"] = [] if shape_ok else [f"ezc3d {ez.xyz.shape[0]} frames x {ez.xyz.shape[1]} points, c3dfix "
-                                         f"{f.frame_count} x {f.point_count}"]
+    out["frames"] = (
+        []
+        if shape_ok
+        else [f"ezc3d {ez.xyz.shape[0]} frames x {ez.xyz.shape[1]} points, c3dfix {f.frame_count} x {f.point_count}"]
+    )
     if not shape_ok:
         out["points"] = out["residual"] = ["frame/point layout differs"]
     else:
@@ -409,8 +473,10 @@ def compare_ezc3d(d: Decoded) -> dict[str, list[str]]:
         valid = pts[..., 3] >= 0
         problems = []
         if not np.array_equal(valid, ez.valid):
-            problems.append(f"validity differs: {int((valid & ~ez.valid).sum())} valid only in c3dfix, "
-                            f"{int((ez.valid & ~valid).sum())} valid only in ezc3d")
+            problems.append(
+                f"validity differs: {int((valid & ~ez.valid).sum())} valid only in c3dfix, "
+                f"{int((ez.valid & ~valid).sum())} valid only in ezc3d"
+            )
         both = valid & ez.valid
         if both.any() and not np.allclose(pts[..., :3][both], ez.xyz[both], rtol=XYZ_RTOL, atol=XYZ_ATOL):
             bad = ~np.isclose(pts[..., :3][both], ez.xyz[both], rtol=XYZ_RTOL, atol=XYZ_ATOL)
@@ -418,14 +484,23 @@ def compare_ezc3d(d: Decoded) -> dict[str, list[str]]:
         out["points"] = problems
         # ezc3d: residual = high byte (c3dfix camera mask) x |scale|, cameras = low byte (c3dfix residual byte)
         magnitude = _scale_magnitude(f)
-        low = np.rint(pts[..., 3].astype(np.float64) / magnitude).astype(np.int64) if magnitude else \
-            np.zeros(valid.shape, np.int64)
+        low = (
+            np.rint(pts[..., 3].astype(np.float64) / magnitude).astype(np.int64)
+            if magnitude
+            else np.zeros(valid.shape, np.int64)
+        )
         expected_residual = f.camera_masks.astype(np.float64) * magnitude
         res_ok = np.isclose(ez.residuals, expected_residual, rtol=RES_RTOL, atol=1e-9)
         cam_ok = ez.cameras == (low & 0x7F)
         bad = both & ~(res_ok & cam_ok)
-        out["residual"] = [f"{int(bad.sum())} valid points where ezc3d residual != c3dfix high byte x |scale| or "
-                           f"ezc3d cameras != c3dfix low byte"] if bad.any() else []
+        out["residual"] = (
+            [
+                f"{int(bad.sum())} valid points where ezc3d residual != c3dfix high byte x |scale| or "
+                f"ezc3d cameras != c3dfix low byte"
+            ]
+            if bad.any()
+            else []
+        )
     out["analog"] = _compare_analog(f.analog, ez.analog, "ezc3d")
     for key, problem in _compare_parameters(f, ez).items():
         out[f"param:{key}"] = [problem]
@@ -470,14 +545,16 @@ def _compare_parameters(f, ez: EzData) -> dict[str, str]:
             value = np.asarray(value)
             expected_shape = tuple(p.dimensions) if p.dimensions else (1,)
             mine = p.floats() if p.type_name == "float" else p.ints().astype(np.float64)
-            same = (value.shape == expected_shape and
-                    np.array_equal(value.reshape(-1, order="F").astype(np.float64), mine.reshape(-1),
-                                   equal_nan=True) and
-                    np.array_equal(np.asarray(p.value, dtype=np.float64).reshape(expected_shape), value,
-                                   equal_nan=True))
+            same = (
+                value.shape == expected_shape
+                and np.array_equal(value.reshape(-1, order="F").astype(np.float64), mine.reshape(-1), equal_nan=True)
+                and np.array_equal(np.asarray(p.value, dtype=np.float64).reshape(expected_shape), value, equal_nan=True)
+            )
             if not same:
-                problems[key] = f"ezc3d {value.shape} {value.reshape(-1)[:4]}, c3dfix {p.type_name} " \
-                                f"{list(p.dimensions)} {mine.reshape(-1)[:4]}"
+                problems[key] = (
+                    f"ezc3d {value.shape} {value.reshape(-1)[:4]}, c3dfix {p.type_name} "
+                    f"{list(p.dimensions)} {mine.reshape(-1)[:4]}"
+                )
     return problems
 
 
@@ -487,8 +564,14 @@ def compare_pyc3d(d: Decoded) -> dict[str, list[str]]:
         return {"read": [f"py-c3d {py.stage} raised {type(py.error).__name__}: {py.error}"]}
     out: dict[str, list[str]] = {"read": []}
     shape_ok = py.points.shape[:2] == (f.frame_count, f.point_count)
-    out["frames"] = [] if shape_ok else [f"py-c3d {py.points.shape[0]} frames x {py.points.shape[1]} points, "
-                                         f"c3dfix {f.frame_count} x {f.point_count}"]
+    out["frames"] = (
+        []
+        if shape_ok
+        else [
+            f"py-c3d {py.points.shape[0]} frames x {py.points.shape[1]} points, "
+            f"c3dfix {f.frame_count} x {f.point_count}"
+        ]
+    )
     if not shape_ok:
         out["points"] = out["residual"] = ["frame/point layout differs"]
     else:
@@ -534,10 +617,11 @@ def _compare_parameters_pyc3d(f, py: PyData) -> dict[str, str]:
             else:
                 expected_shape = tuple(p.dimensions) if p.dimensions else (1,)
                 mine = np.asarray(p.value, dtype=np.float64).reshape(expected_shape)
-                if value.shape != expected_shape or not np.array_equal(mine, value.astype(np.float64),
-                                                                      equal_nan=True):
-                    problems[key] = f"py-c3d {value.shape} {value.reshape(-1)[:4]}, c3dfix {p.type_name} " \
-                                    f"{list(p.dimensions)} {mine.reshape(-1)[:4]}"
+                if value.shape != expected_shape or not np.array_equal(mine, value.astype(np.float64), equal_nan=True):
+                    problems[key] = (
+                        f"py-c3d {value.shape} {value.reshape(-1)[:4]}, c3dfix {p.type_name} "
+                        f"{list(p.dimensions)} {mine.reshape(-1)[:4]}"
+                    )
     return problems
 
 
@@ -548,18 +632,20 @@ def check_c3dfix(d: Decoded) -> list[str]:
         problems.append(f"points {f.points.shape} {f.points.dtype}")
     if not (f.camera_masks.shape == (f.frame_count, f.point_count) and f.camera_masks.dtype == np.uint8):
         problems.append(f"camera_masks {f.camera_masks.shape} {f.camera_masks.dtype}")
-    if not (f.analog.shape == f.analog_raw.shape == (f.frame_count * f.samples_per_frame, f.analog_channels)
-            and f.analog.dtype == np.float64):
+    if not (
+        f.analog.shape == f.analog_raw.shape == (f.frame_count * f.samples_per_frame, f.analog_channels)
+        and f.analog.dtype == np.float64
+    ):
         problems.append(f"analog {f.analog.shape} {f.analog.dtype}, raw {f.analog_raw.shape}")
     return problems
 
 
-@lru_cache(maxsize=None)
+@cache
 def outcomes(rel: str) -> dict[str, object]:
     """Every comparison for one file, computed once (the big arrays are dropped unless the file is PINNED)."""
     try:
         d = decoded(rel)
-    except Exception as error:  # noqa: BLE001 - c3dfix itself failed
+    except Exception as error:
         return {"c3dfix": [f"c3dfix.read raised {type(error).__name__}: {error}"], "ezc3d": {}, "pyc3d": {}}
     return {"c3dfix": check_c3dfix(d), "ezc3d": compare_ezc3d(d), "pyc3d": compare_pyc3d(d)}
 
@@ -578,8 +664,9 @@ def problems_of(rel: str, reader: str, aspect: str) -> list[str]:
 
 def check(rel: str, reader: str, aspect: str) -> None:
     if (rel, reader, "read") in EXCLUDED:
-        pytest.skip(f"{reader} cannot read this file ({EXCLUDED[(rel, reader, 'read')]}); "
-                    "pinned by test_reader_failures")
+        pytest.skip(
+            f"{reader} cannot read this file ({EXCLUDED[(rel, reader, 'read')]}); pinned by test_reader_failures"
+        )
     if (rel, reader, aspect) in EXCLUDED:
         pytest.skip(f"pinned peer disagreement: {EXCLUDED[(rel, reader, aspect)]}")
     problems = problems_of(rel, reader, aspect)
@@ -621,7 +708,7 @@ def frame_words(rel: str, start: int, points: int, analog_words: int, frames: in
     assert processor in (84, 85), "MIPS files are not decoded here"
     width = 4 * points + analog_words
     size = 4 if real else 2
-    raw = file_bytes(rel)[start:start + frames * width * size]
+    raw = file_bytes(rel)[start : start + frames * width * size]
     if real:
         values = vax_to_ieee(raw) if processor == 85 else np.frombuffer(raw, dtype="<f4")
     else:
@@ -640,7 +727,7 @@ def fits(size: int, end: int) -> str:
     return f"{size - end} bytes unexplained"
 
 
-EZ_FILES = [rel for rel in FILES if (rel, "ezc3d", "read") not in EXCLUDED]   # the others: test_reader_failures
+EZ_FILES = [rel for rel in FILES if (rel, "ezc3d", "read") not in EXCLUDED]  # the others: test_reader_failures
 PY_FILES = [rel for rel in FILES if (rel, "pyc3d", "read") not in EXCLUDED]
 
 
@@ -679,10 +766,12 @@ def test_parameters_match_ezc3d(rel):
     """Every c3dfix parameter (last record of a name wins) has ezc3d's value, except pinned ones."""
     if (rel, "ezc3d", "read") in EXCLUDED:
         pytest.skip(f"ezc3d cannot read this file ({EXCLUDED[(rel, 'ezc3d', 'read')]})")
-    differing = {aspect: problem for aspect, problem in outcomes(rel)["ezc3d"].items()
-                 if aspect.startswith("param:") and problem}
-    pinned = {aspect for (r, reader, aspect) in EXCLUDED if r == rel and reader == "ezc3d"
-              and aspect.startswith("param:")}
+    differing = {
+        aspect: problem for aspect, problem in outcomes(rel)["ezc3d"].items() if aspect.startswith("param:") and problem
+    }
+    pinned = {
+        aspect for (r, reader, aspect) in EXCLUDED if r == rel and reader == "ezc3d" and aspect.startswith("param:")
+    }
     unexpected = {a: p for a, p in differing.items() if a not in pinned}
     assert not unexpected, f"{rel}: parameters differ from ezc3d: {unexpected}"
 
@@ -691,10 +780,12 @@ def test_parameters_match_ezc3d(rel):
 def test_parameters_match_pyc3d(rel):
     """Every c3dfix parameter of a named group has py-c3d's value (numbers, and chars byte for byte); this is
     the only peer check of parameters in the MIPS files, which ezc3d rejects."""
-    differing = {aspect: problem for aspect, problem in outcomes(rel)["pyc3d"].items()
-                 if aspect.startswith("param:") and problem}
-    pinned = {aspect for (r, reader, aspect) in EXCLUDED if r == rel and reader == "pyc3d"
-              and aspect.startswith("param:")}
+    differing = {
+        aspect: problem for aspect, problem in outcomes(rel)["pyc3d"].items() if aspect.startswith("param:") and problem
+    }
+    pinned = {
+        aspect for (r, reader, aspect) in EXCLUDED if r == rel and reader == "pyc3d" and aspect.startswith("param:")
+    }
     unexpected = {a: p for a, p in differing.items() if a not in pinned}
     assert not unexpected, f"{rel}: parameters differ from py-c3d: {unexpected}"
 
@@ -731,19 +822,22 @@ def test_ezc3d_residual_camera_bytes_swapped(name):
     f = d.fix
     start = (first_int(f, "POINT:DATA_START") - 1) * 512
     raw = file_bytes(rel)
-    word = struct.unpack("<h", raw[start + 6:start + 8])[0] if name != "Eb015pr" else \
-        struct.unpack("<f", raw[start + 12:start + 16])[0]
+    word = (
+        struct.unpack("<h", raw[start + 6 : start + 8])[0]
+        if name != "Eb015pr"
+        else struct.unpack("<f", raw[start + 12 : start + 16])[0]
+    )
     assert word == 0x3E10
     scale = np.float32(abs(first_number(f, "POINT:SCALE")))
     assert abs(float(scale) - 1 / 12) < 1e-7
     assert f.points[0, 0, 3] == pytest.approx(16 * scale, rel=1e-6)
     assert f.points[0, 0, 3] == pytest.approx(1.3333, abs=1e-4)
-    assert f.camera_masks[0, 0] == 0x3E == 0b0111110                                # cameras 2, 3, 4, 5, 6
+    assert f.camera_masks[0, 0] == 0x3E == 0b0111110  # cameras 2, 3, 4, 5, 6
     assert d.py.points[0, 0, 3] == pytest.approx(16 * scale, rel=1e-6)
     assert d.py.points[0, 0, 4] == 0x3E
     assert d.ez.residuals[0, 0] == pytest.approx(0x3E * scale, rel=1e-6)
     assert d.ez.residuals[0, 0] == pytest.approx(5.1667, abs=1e-4)
-    assert d.ez.cameras[0, 0] == 0x10 == 0b0010000                                  # "camera 5" only
+    assert d.ez.cameras[0, 0] == 0x10 == 0b0010000  # "camera 5" only
 
 
 @pytest.mark.parametrize("name,offsets", [("shd01.c3d", {0x8010}), ("128analogchannels.c3d", None)])
@@ -754,20 +848,20 @@ def test_ezc3d_takes_abs_of_unsigned_offset(name, offsets):
     d = full(rel)
     f = d.fix
     assert f["ANALOG:FORMAT"].strings()[0].strip() == "UNSIGNED"
-    signed = f["ANALOG:OFFSET"].ints().reshape(-1)[:f.analog_channels]
-    unsigned = f["ANALOG:OFFSET"].ints(unsigned=True).reshape(-1)[:f.analog_channels]
+    signed = f["ANALOG:OFFSET"].ints().reshape(-1)[: f.analog_channels]
+    unsigned = f["ANALOG:OFFSET"].ints(unsigned=True).reshape(-1)[: f.analog_channels]
     if offsets:
         assert offsets <= set(unsigned.tolist())
     high = unsigned > 32768
     assert high.any()
     # ezc3d's parameter dictionary shows the signed value, as c3dfix's int16 view does
-    assert np.array_equal(np.asarray(d.ez.params["ANALOG"]["OFFSET"][1]).reshape(-1)[:f.analog_channels], signed)
-    factor = f["ANALOG:SCALE"].floats()[:f.analog_channels] * first_number(f, "ANALOG:GEN_SCALE")
+    assert np.array_equal(np.asarray(d.ez.params["ANALOG"]["OFFSET"][1]).reshape(-1)[: f.analog_channels], signed)
+    factor = f["ANALOG:SCALE"].floats()[: f.analog_channels] * first_number(f, "ANALOG:GEN_SCALE")
     raw = f.analog_raw.astype(np.float64)
     assert np.allclose(f.analog, (raw - unsigned) * factor, rtol=1e-12, atol=1e-12)
     assert np.allclose(d.py.analog, f.analog, rtol=ANALOG_RTOL, atol=ANALOG_ATOL)
     assert np.allclose(d.ez.analog, (raw - np.abs(signed)) * factor, rtol=ANALOG_RTOL, atol=ANALOG_ATOL)
-    shift = (unsigned - np.abs(signed)) * factor              # ezc3d - c3dfix, per channel
+    shift = (unsigned - np.abs(signed)) * factor  # ezc3d - c3dfix, per channel
     assert np.allclose(d.ez.analog - f.analog, shift, rtol=1e-6, atol=1e-6)
     assert np.all(shift[high] != 0) and np.all(shift[~high] == 0)
 
@@ -795,12 +889,12 @@ def test_pyc3d_reads_0x8000_offsets_signed_without_format():
     d = full(C3DIO + "16bitanalog.c3d")
     f = d.fix
     assert f.get("ANALOG:FORMAT") is None
-    signed = f["ANALOG:OFFSET"].ints().reshape(-1)[:f.analog_channels]
+    signed = f["ANALOG:OFFSET"].ints().reshape(-1)[: f.analog_channels]
     flagged = signed == -32768
     assert flagged.any()
     counts = f.analog_raw.astype(np.float64)[:, flagged]
-    assert np.all(np.abs(counts.mean(axis=0) - 32768) < 200)     # samples near the unsigned offset
-    factor = f["ANALOG:SCALE"].floats()[:f.analog_channels] * first_number(f, "ANALOG:GEN_SCALE")
+    assert np.all(np.abs(counts.mean(axis=0) - 32768) < 200)  # samples near the unsigned offset
+    factor = f["ANALOG:SCALE"].floats()[: f.analog_channels] * first_number(f, "ANALOG:GEN_SCALE")
     assert np.allclose(f.analog[:, flagged], (counts - 32768) * factor[flagged], rtol=1e-12, atol=1e-12)
     assert np.allclose(d.ez.analog, f.analog, rtol=ANALOG_RTOL, atol=ANALOG_ATOL)
     assert np.allclose(d.py.analog[:, ~flagged], f.analog[:, ~flagged], rtol=ANALOG_RTOL, atol=ANALOG_ATOL)
@@ -814,8 +908,8 @@ def test_ezc3d_float32_offset_subtraction():
     f = d.fix
     raw = f.analog_raw
     assert raw.dtype == np.float32 and not np.all(raw == np.round(raw))
-    offset = f["ANALOG:OFFSET"].ints().reshape(-1)[:f.analog_channels].astype(np.float32)
-    factor = f["ANALOG:SCALE"].floats()[:f.analog_channels] * first_number(f, "ANALOG:GEN_SCALE")
+    offset = f["ANALOG:OFFSET"].ints().reshape(-1)[: f.analog_channels].astype(np.float32)
+    factor = f["ANALOG:SCALE"].floats()[: f.analog_channels] * first_number(f, "ANALOG:GEN_SCALE")
     assert np.array_equal(f.analog, (raw.astype(np.float64) - offset) * factor)
     assert np.allclose(d.py.analog, f.analog, rtol=ANALOG_RTOL, atol=ANALOG_ATOL)
     ez_formula = (raw - np.abs(offset)).astype(np.float32).astype(np.float64) * factor
@@ -837,7 +931,7 @@ def test_pyc3d_dec_zero_scalar_becomes_huge(rel, key):
     assert d.ez.params[group][name][1].tolist() == [0.0]
     size, value, raw = d.py.params[key.upper()]
     assert raw == b"\0\0\0\0" and size == 4
-    assert value.tolist() == [-2.0 ** 127] and value[0] == pytest.approx(-1.70141e38, rel=1e-5)
+    assert value.tolist() == [-(2.0**127)] and value[0] == pytest.approx(-1.70141e38, rel=1e-5)
 
 
 def test_pyc3d_dec_zero_scalar_intel_twin():
@@ -858,13 +952,14 @@ def test_ezc3d_samples_per_frame_16_on_evart():
     d = full(rel)
     f, ez = d.fix, d.ez
     words = header_words(rel)
-    assert words[9] == 17 and first_number(f, "ANALOG:RATE") / first_number(f, "POINT:RATE") == pytest.approx(16.667,
-                                                                                                             abs=1e-3)
+    assert words[9] == 17 and first_number(f, "ANALOG:RATE") / first_number(f, "POINT:RATE") == pytest.approx(
+        16.667, abs=1e-3
+    )
     assert (f.frame_count, f.point_count, f.analog_channels, f.samples_per_frame) == (243, 22, 28, 17)
     start = (words[8] - 1) * 512
     size = os.path.getsize(CORPUS / rel)
     assert fits(size, start + 243 * (4 * 22 + 28 * 17) * 2) == "padded"
-    assert not any(file_bytes(rel)[start + 243 * 1128:])
+    assert not any(file_bytes(rel)[start + 243 * 1128 :])
     assert fits(size, start + 243 * (4 * 22 + 28 * 16) * 2) == "13936 bytes unexplained"
     assert ez.analog.shape == (243 * 16, 28) and ez.header["analogs"]["frame_rate"] == 960.0
     assert ez.frame_count == 243
@@ -889,7 +984,7 @@ def test_peers_call_65535_marker_valid():
         start = (first_int(f, "POINT:DATA_START") - 1) * 512
         assert first_number(f, "POINT:SCALE") < 0
         words = frame_words(rel, start, f.point_count, f.analog_channels * f.samples_per_frame, f.frame_count, True)
-        points = words[:, :4 * f.point_count].reshape(f.frame_count, f.point_count, 4)
+        points = words[:, : 4 * f.point_count].reshape(f.frame_count, f.point_count, 4)
         marker = points[..., 3] == 65535.0
         assert marker.any(), rel
         assert np.all(points[..., :3][marker] == 0.0), rel
@@ -918,7 +1013,7 @@ def test_word4_halves_admarche2_marche281():
         f = d.fix
         start = (first_int(f, "POINT:DATA_START") - 1) * 512
         words = frame_words(rel, start, f.point_count, f.analog_channels * f.samples_per_frame, f.frame_count, True)
-        w4 = words[:, :4 * f.point_count].reshape(f.frame_count, f.point_count, 4)[..., 3]
+        w4 = words[:, : 4 * f.point_count].reshape(f.frame_count, f.point_count, 4)[..., 3]
         halves = np.ascontiguousarray(w4).view("<u2").reshape(*w4.shape, 2)
         as_halves = (halves == 0x7F00).all(-1)
         assert np.all(as_halves | (w4 == -1.0)) and as_halves.any(), rel
@@ -952,7 +1047,7 @@ def test_ezc3d_drops_analog_channels_of_type1():
     mine = frame_words(rel, start, 28, 6, 296, True)[:, :112].reshape(296, 28, 4)
     theirs = frame_words(rel, start, 28, 0, 296, True).reshape(296, 28, 4)
     assert set(np.unique(mine[..., 3]).tolist()) <= {0.0, -1.0}
-    assert not np.all(theirs[..., 3] == np.round(theirs[..., 3]))   # non-integral "word 4": analog samples
+    assert not np.all(theirs[..., 3] == np.round(theirs[..., 3]))  # non-integral "word 4": analog samples
     assert np.array_equal(ez.valid, theirs[..., 3] >= 0)
     assert np.array_equal(f.points[..., 3] >= 0, mine[..., 3] >= 0)
     assert np.allclose(d.py.analog, f.analog, rtol=ANALOG_RTOL, atol=ANALOG_ATOL)
@@ -994,10 +1089,11 @@ def test_phoenix_point_frames_one_too_many(rel):
     assert (words[3], words[4]) == (first, last) and first_int(f, "POINT:FRAMES") == stored
     count = last - first + 1
     assert count == stored - 1 == f.frame_count
-    frame = (4 * f.point_count + f.analog_channels * f.samples_per_frame) * (4 if first_number(f, "POINT:SCALE") < 0
-                                                                            else 2)
+    frame = (4 * f.point_count + f.analog_channels * f.samples_per_frame) * (
+        4 if first_number(f, "POINT:SCALE") < 0 else 2
+    )
     start, size = (words[8] - 1) * 512, os.path.getsize(CORPUS / rel)
-    assert first_int(f, "POINT:DATA_START") in (0, 1)     # X-01: only header word 9 locates the data
+    assert first_int(f, "POINT:DATA_START") in (0, 1)  # X-01: only header word 9 locates the data
     assert fits(size, start + count * frame) == "exact"
     assert fits(size, start + stored * frame) == "truncated"
     assert d.py.frame_count == count
@@ -1007,9 +1103,10 @@ def test_phoenix_point_frames_one_too_many(rel):
         assert d.ez.frame_count == count
 
 
-@pytest.mark.parametrize("rel,stored,decoded_frames", [(C3DIO + "golfswing1.c3d", 514, 513),
-                                                       (C3DIO + "Dance1.c3d", 499, 498),
-                                                       (EZT + "Optotrak.c3d", 1149, 29)])
+@pytest.mark.parametrize(
+    "rel,stored,decoded_frames",
+    [(C3DIO + "golfswing1.c3d", 514, 513), (C3DIO + "Dance1.c3d", 499, 498), (EZT + "Optotrak.c3d", 1149, 29)],
+)
 def test_ezc3d_rewrites_point_frames(rel, stored, decoded_frames):
     """ezc3d replaces POINT:FRAMES by the frame count it decodes (D-10 off-by-one; Optotrak is truncated,
     D-01); c3dfix keeps the stored value and decodes the same frames as ezc3d."""
@@ -1115,5 +1212,9 @@ def test_reader_failures():
     assert ez_failed == set(EZC3D_FAILS)
     assert py_failed == set(PYC3D_FAILS)
     assert not wrong
-    assert set(EZC3D_FAILS) & set(PYC3D_FAILS) == {BTK + "bad_parameter_section.c3d", BTK + "mocap36.c3d",
-                                                   C3DIO + "short-copy.c3d", C3DIO + "simple.c3d"}
+    assert set(EZC3D_FAILS) & set(PYC3D_FAILS) == {
+        BTK + "bad_parameter_section.c3d",
+        BTK + "mocap36.c3d",
+        C3DIO + "short-copy.c3d",
+        C3DIO + "simple.c3d",
+    }

@@ -36,9 +36,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, event, example, given, note, settings
 from hypothesis import strategies as st
+from strategies import DS_HEADER, DS_PARAM, TRUNCATE, FileModel, QuirkCase, quirk_cases, valid_files
 
 import c3dfix
-from c3dfix.builder import GroupSpec, ParamSpec, compose, standard_groups as builder_standard_groups
+from c3dfix.builder import GroupSpec, ParamSpec, compose
+from c3dfix.builder import standard_groups as builder_standard_groups
 from c3dfix.canonical import IDS_SEQUENTIAL, IDS_STANDARD, CanonicalError, canonical
 from c3dfix.codecs import Processor, codec
 from c3dfix.diff import LOST, diff
@@ -48,18 +50,17 @@ from c3dfix.parameters import name_key
 from c3dfix.records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, TYPE_NAMES
 from c3dfix.repair import repair
 
-from strategies import DS_HEADER, DS_PARAM, TRUNCATE, FileModel, QuirkCase, quirk_cases, valid_files
-
 HEALTH = [HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much]
 FAST = settings(deadline=None, max_examples=120, suppress_health_check=HEALTH)
 QUIRKS = settings(deadline=None, max_examples=150, suppress_health_check=HEALTH)
 SLOW = settings(deadline=None, max_examples=3000, suppress_health_check=HEALTH)
 SLOW_QUIRKS = settings(deadline=None, max_examples=5000, suppress_health_check=HEALTH)
-TARGETS = (None, Processor.INTEL, Processor.DEC, Processor.MIPS)   # None: keep the source processor
+TARGETS = (None, Processor.INTEL, Processor.DEC, Processor.MIPS)  # None: keep the source processor
 QUIET_NAN = 0x7FC00000
 
 
 # --- comparing files ---------------------------------------------------------------------------
+
 
 def _float_bits(parameter) -> np.ndarray:
     return parameter.codec.float32(parameter.record.data).view(np.uint32)
@@ -85,9 +86,13 @@ def param_table(c3d, nan_insensitive: bool = False) -> dict:
         for parameter in group.params:
             key = (name_key(group.name), name_key(parameter.name))
             assert key not in table, f"{key} twice"
-            table[key] = (TYPE_NAMES[parameter.type_code], tuple(parameter.dimensions),
-                          value_key(parameter, nan_insensitive), bytes(parameter.record.description),
-                          parameter.locked)
+            table[key] = (
+                TYPE_NAMES[parameter.type_code],
+                tuple(parameter.dimensions),
+                value_key(parameter, nan_insensitive),
+                bytes(parameter.record.description),
+                parameter.locked,
+            )
     return table
 
 
@@ -114,8 +119,13 @@ def model_param_table(model: FileModel, nan_insensitive: bool = False) -> dict:
                 if nan_insensitive:
                     bits = np.where(np.isnan(bits.view(np.float32)), QUIET_NAN, bits)
                 value = tuple(int(b) for b in bits)
-            table[(group.name, spec.name)] = (TYPE_NAMES[spec.type_code], tuple(spec.dimensions), value,
-                                              spec.description.encode("latin-1"), spec.locked)
+            table[(group.name, spec.name)] = (
+                TYPE_NAMES[spec.type_code],
+                tuple(spec.dimensions),
+                value,
+                spec.description.encode("latin-1"),
+                spec.locked,
+            )
     return table
 
 
@@ -127,8 +137,11 @@ def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
     """Equal shapes, dtypes and bytes (so -0.0 != 0.0 and NaN payloads count)."""
     if a.ndim == 2 and b.ndim == 2 and a.shape[1] == b.shape[1] == 0:
         return a.dtype == b.dtype  # no analog channels: the number of (empty) sample rows carries nothing
-    return a.shape == b.shape and a.dtype == b.dtype and np.ascontiguousarray(a).tobytes() == \
-        np.ascontiguousarray(b).tobytes()
+    return (
+        a.shape == b.shape
+        and a.dtype == b.dtype
+        and np.ascontiguousarray(a).tobytes() == np.ascontiguousarray(b).tobytes()
+    )
 
 
 def assert_same_frames(a, b, frames: int | None = None) -> None:
@@ -140,8 +153,8 @@ def assert_same_frames(a, b, frames: int | None = None) -> None:
     assert (b.point_count, b.analog_channels) == (a.point_count, a.analog_channels)
     assert same_bits(b.points, a.points[:n]), "points differ"
     assert same_bits(b.camera_masks, a.camera_masks[:n]), "camera masks differ"
-    assert same_bits(b.analog_raw, a.analog_raw[:n * s]), "analog samples differ"
-    assert same_bits(b.analog, a.analog[:n * s]), "scaled analog differs"
+    assert same_bits(b.analog_raw, a.analog_raw[: n * s]), "analog samples differ"
+    assert same_bits(b.analog, a.analog[: n * s]), "scaled analog differs"
 
 
 def header_events(c3d) -> list:
@@ -149,7 +162,7 @@ def header_events(c3d) -> list:
 
 
 def warnings_of(c3d) -> list:
-    return [f for f in c3d.findings if Severity.ORDER[f.severity] >= Severity.ORDER[Severity.WARNING]]
+    return [f for f in c3d.findings if f.severity >= Severity.WARNING]
 
 
 def known_false_positive(model: FileModel, finding) -> bool:
@@ -158,6 +171,7 @@ def known_false_positive(model: FileModel, finding) -> bool:
 
 
 # --- part 1: valid files -------------------------------------------------------------------------
+
 
 def check_lossless(model: FileModel) -> None:
     data = bytes(model.compose().data)
@@ -342,12 +356,15 @@ def known_repair_bug(case: QuirkCase) -> str:
         return "the partial last frame is all zero: test_repair_keeps_an_all_zero_partial_frame"
     if case.model.frames == 0 and ({DS_HEADER, DS_PARAM} & set(case.quirks)):
         return "no frames, zero blocks read as frames: test_zero_frames_with_a_wrong_data_start"
-    right, wrong = case.details.get(DS_HEADER, (0, 0))
+    _right, wrong = case.details.get(DS_HEADER, (0, 0))
     if 3 <= wrong <= case.details["parameter_blocks"] + 1:
         return "header word 9 inside the parameter section: test_header_data_start_inside_the_parameters"
-    right, wrong = case.details.get(DS_PARAM, (0, 0))
-    if TRUNCATE in case.details and wrong >= case.details["parameter_blocks"] + 2 and \
-            (wrong - 1) * 512 <= len(case.damaged):
+    _right, wrong = case.details.get(DS_PARAM, (0, 0))
+    if (
+        TRUNCATE in case.details
+        and wrong >= case.details["parameter_blocks"] + 2
+        and (wrong - 1) * 512 <= len(case.damaged)
+    ):
         # not a bug: once the file is truncated, both data starts leave a truncated file, and the spec
         # makes POINT:DATA_START the master copy; only the content of the skipped block could tell
         return "ambiguous: truncated, and a plausible wrong POINT:DATA_START"
@@ -409,6 +426,7 @@ def test_repair_recovers_the_original_slow(case, data):
 
 # --- bugs found by the properties above, kept as strict xfails (shrunk reproducers) -----------------
 
+
 def _read_warnings(data: bytes) -> list:
     return [(f.code, f.message) for f in warnings_of(c3dfix.read(data))]
 
@@ -417,8 +435,12 @@ def _read_warnings(data: bytes) -> list:
 def test_compose_zero_frames(points, channels):
     # shrunk from valid_files(): P=1, A=0, N=0 (strategies.FileModel.compose works around it)
     groups = builder_standard_groups(points, channels, 0)
-    compose(groups, coordinates=np.zeros((0, points, 3)), word4=np.zeros((0, points), np.int16),
-            analog=np.zeros((0, channels)))
+    compose(
+        groups,
+        coordinates=np.zeros((0, points, 3)),
+        word4=np.zeros((0, points), np.int16),
+        analog=np.zeros((0, channels)),
+    )
 
 
 @pytest.mark.parametrize("points, channels", [(1, 0), (0, 1)])
@@ -439,35 +461,45 @@ def test_analog_rate_float32_rounding_is_no_warning():
     assert _read_warnings(data) == []
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="repair refuses a file truncated inside its first frame: the canonical output has "
-                          "POINT:FRAMES 0 and keeps the partial frame as a tail one block further, so re-reading "
-                          "it takes the zero fill for 256 frames (FRAMES_ZERO_WITH_DATA) and the diff reports "
-                          "'frames: A = 0 | B = 256' and the partial frame lost")
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="repair refuses a file truncated inside its first frame: the canonical output has "
+    "POINT:FRAMES 0 and keeps the partial frame as a tail one block further, so re-reading "
+    "it takes the zero fill for 256 frames (FRAMES_ZERO_WITH_DATA) and the diff reports "
+    "'frames: A = 0 | B = 256' and the partial frame lost",
+)
 def test_repair_of_file_cut_inside_its_first_frame():
     # shrunk from test_repair_recovers_the_original: quirks=['truncated'], intel, int, P=0, A=1, S=1, N=1,
     # the file cut 1 byte into the first (2-byte) frame
-    composed = compose(builder_standard_groups(0, 1, 1, float_storage=False), float_storage=False,
-                       analog=np.zeros((1, 1)))
-    damaged = bytes(composed.data[:composed.data_offset + 1])
+    composed = compose(
+        builder_standard_groups(0, 1, 1, float_storage=False), float_storage=False, analog=np.zeros((1, 1))
+    )
+    damaged = bytes(composed.data[: composed.data_offset + 1])
     outcome = repair(c3dfix.read(damaged))
     assert outcome.output is not None, outcome.reason
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="repair refuses a truncated file whose partial last frame is all zero bytes: the "
-                          "canonical output keeps it as a tail in the block after the data, where the reader "
-                          "takes it for the one extra all-zero padding block, so the diff reports the partial "
-                          "frame as lost")
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="repair refuses a truncated file whose partial last frame is all zero bytes: the "
+    "canonical output keeps it as a tail in the block after the data, where the reader "
+    "takes it for the one extra all-zero padding block, so the diff reports the partial "
+    "frame as lost",
+)
 @pytest.mark.parametrize("points, channels", [(1, 0), (0, 1)])
 def test_repair_keeps_an_all_zero_partial_frame(points, channels):
     # shrunk from test_repair_recovers_the_original: quirks=['truncated'], intel, int, P=1, A=0, N=2, all
     # coordinates and residual words 0, the file cut 1 byte into the second frame
-    composed = compose(builder_standard_groups(points, channels, 2, float_storage=False), float_storage=False,
-                       coordinates=np.zeros((2, points, 3)) if points else None,
-                       word4=np.zeros((2, points), np.int16) if points else None,
-                       analog=np.zeros((2, channels)) if channels else None)
-    damaged = bytes(composed.data[:composed.data_offset + composed.frame_size + 1])
+    composed = compose(
+        builder_standard_groups(points, channels, 2, float_storage=False),
+        float_storage=False,
+        coordinates=np.zeros((2, points, 3)) if points else None,
+        word4=np.zeros((2, points), np.int16) if points else None,
+        analog=np.zeros((2, channels)) if channels else None,
+    )
+    damaged = bytes(composed.data[: composed.data_offset + composed.frame_size + 1])
     outcome = repair(c3dfix.read(damaged))
     assert outcome.output is not None, outcome.reason
 
@@ -476,8 +508,11 @@ def test_repair_keeps_an_all_zero_partial_frame(points, channels):
 # a finding; processor conversion quieted signalling NaNs); fixed by codecs.transcode_reals in the working
 # tree while these tests were written, so they are plain regression tests now.
 @settings(deadline=None, max_examples=20)
-@given(st.floats(-(2.0 ** -128), 2.0 ** -128, width=32, allow_subnormal=True, exclude_min=True,
-                 exclude_max=True).filter(lambda x: x != 0))
+@given(
+    st.floats(-(2.0**-128), 2.0**-128, width=32, allow_subnormal=True, exclude_min=True, exclude_max=True).filter(
+        lambda x: x != 0
+    )
+)
 @example(1e-40)
 def test_dec_conversion_refuses_what_dec_cannot_hold(value):
     groups = builder_standard_groups(0, 0, 0)
@@ -495,7 +530,7 @@ def test_signalling_nan_survives_processor_conversion(bits):
     groups.append(GroupSpec("EXTRA", 4, params=[ParamSpec("VALUE", TYPE_FLOAT, (), np.array([1.0], np.float32))]))
     composed = compose(groups)
     at = c3dfix.read(bytes(composed.data))["EXTRA:VALUE"].record.data_offset
-    composed.data[at:at + 4] = bits.to_bytes(4, "little")  # by hand: the builder encodes through float64 too
+    composed.data[at : at + 4] = bits.to_bytes(4, "little")  # by hand: the builder encodes through float64 too
     c3d = c3dfix.read(bytes(composed.data))
     assert int(_float_bits(c3d["EXTRA:VALUE"])[0]) == bits
     back = c3dfix.read(canonical(c3d, Processor.MIPS).data)
@@ -516,19 +551,27 @@ def _two_block_file(notes_at: int) -> tuple[bytes, list]:
     notes = GroupSpec("NOTES", 4, "free text")
     notes.add("TEXT", TYPE_CHAR, (100, 5), ["session notes " * 8] * 5, "Session notes")
     groups.insert(notes_at, notes)  # the records after it lie behind block 3
-    composed = compose(groups, float_storage=False, coordinates=np.full((2, 1, 3), 7.0),
-                       word4=np.zeros((2, 1), np.int16), analog=np.full((2, 1), 9.0))
+    composed = compose(
+        groups,
+        float_storage=False,
+        coordinates=np.full((2, 1, 3), 7.0),
+        word4=np.zeros((2, 1), np.int16),
+        analog=np.full((2, 1), 9.0),
+    )
     assert composed.data_offset >= 3 * 512  # records in blocks 2..3 at least, data at block 4 or later
     return bytes(composed.data), groups
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="a header word 9 that points inside the parameter section (block 3 of a 2-block section "
-                          "at block 2) bounds the record walk before the data start is reconciled: POINT:DATA_START "
-                          "(4) wins, but the records behind block 3 are read as RECORD_CROSSES_DATA, salvaged as "
-                          "bytes, and ANALOG:SCALE/OFFSET... are re-added with defaults; repair calls the result "
-                          "equivalent although parameters and scaled analog values changed; when POINT itself "
-                          "lies behind block 3, the frames are read from block 3 (inside the parameters)")
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="a header word 9 that points inside the parameter section (block 3 of a 2-block section "
+    "at block 2) bounds the record walk before the data start is reconciled: POINT:DATA_START "
+    "(4) wins, but the records behind block 3 are read as RECORD_CROSSES_DATA, salvaged as "
+    "bytes, and ANALOG:SCALE/OFFSET... are re-added with defaults; repair calls the result "
+    "equivalent although parameters and scaled analog values changed; when POINT itself "
+    "lies behind block 3, the frames are read from block 3 (inside the parameters)",
+)
 @pytest.mark.parametrize("notes_at", [1, 0], ids=["analog_behind_the_cut", "point_behind_the_cut"])
 def test_header_data_start_inside_the_parameters(notes_at):
     # shrunk from test_repair_recovers_the_original: quirks=['data_start_header'], header word 9 = 3 for data
@@ -544,14 +587,18 @@ def test_header_data_start_inside_the_parameters(notes_at):
     assert outcome.output is not None
     repaired = c3dfix.read(outcome.output)
     exempt = {("POINT", "DATA_START")}
-    assert {k: v for k, v in param_table(repaired).items() if k not in exempt} == \
-        {k: v for k, v in param_table(original).items() if k not in exempt}
+    assert {k: v for k, v in param_table(repaired).items() if k not in exempt} == {
+        k: v for k, v in param_table(original).items() if k not in exempt
+    }
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="a file with 0 frames whose header word 9 points at spare zero blocks before the real "
-                          "data start (= end of file): the reading that leaves 'trailing bytes' beats the one with "
-                          "'no data', and the zero blocks are decoded as 128 frames (FRAMES_ZERO_WITH_DATA)")
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="a file with 0 frames whose header word 9 points at spare zero blocks before the real "
+    "data start (= end of file): the reading that leaves 'trailing bytes' beats the one with "
+    "'no data', and the zero blocks are decoded as 128 frames (FRAMES_ZERO_WITH_DATA)",
+)
 def test_zero_frames_with_a_wrong_data_start():
     # shrunk from test_repair_recovers_the_original_slow: quirks=['block_count_extra_blocks', 'data_start_header'],
     # intel, int, P=1, A=0, N=0, two zero blocks inserted (data start 5 = end of file), header word 9 = 3
@@ -559,11 +606,11 @@ def test_zero_frames_with_a_wrong_data_start():
     composed = compose(builder_standard_groups(1, 0, 0, float_storage=False), float_storage=False)
     data = bytearray(composed.data)
     data[2:4] = intel.encode_int16(1)  # header word 2: one point
-    spare = len(data) // 512 + 1       # the block after the parameters: the data start so far
+    spare = len(data) // 512 + 1  # the block after the parameters: the data start so far
     data[512 + 2] += 2
-    data.extend(bytes(2 * 512))        # two spare zero blocks; the (empty) data now starts at the end
+    data.extend(bytes(2 * 512))  # two spare zero blocks; the (empty) data now starts at the end
     start = c3dfix.read(bytes(data))["POINT:DATA_START"].record.data_offset
-    data[start:start + 2] = intel.encode_int16(spare + 2)
+    data[start : start + 2] = intel.encode_int16(spare + 2)
     data[16:18] = intel.encode_int16(spare)  # header word 9 still points at the first spare block
     c3d = c3dfix.read(bytes(data))
     assert c3d.frame_count == 0, [f.message for f in c3d.findings]

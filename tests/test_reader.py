@@ -8,13 +8,12 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import compose_bytes, floats, group_bytes, param_bytes, section_bytes, u16
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import c3dfix
-from conftest import (assemble_file, compose_bytes, floats, group_bytes, int16s, param_bytes,
-                      section_bytes, u16)
-from c3dfix import C3DError, ParameterTypeError, builder
+from c3dfix import C3DError, builder
 from c3dfix.builder import ParamSpec
 from c3dfix.codecs import Processor, codec
 from c3dfix.layout import tiling_errors
@@ -24,6 +23,7 @@ PROCESSORS = list(Processor)
 
 
 # --- builder helpers --------------------------------------------------------------------------
+
 
 def _replace(group: builder.GroupSpec, name: str, type_code: int, dims, value, locked=False) -> None:
     for i, spec in enumerate(group.params):
@@ -38,9 +38,25 @@ def _fix_data_start(groups) -> None:
     _replace(groups[0], "DATA_START", TYPE_INT16, (), np.array([2 + blocks]), locked=True)
 
 
-def make_file(processor=Processor.INTEL, float_storage=True, *, frames=5, points=3, channels=2, samples=2,
-              scale=0.1, offsets=None, scales=None, gen_scale=1.0, analog_format=None, rng_seed=0,
-              coordinates=None, word4=None, analog=None, events=()):
+def make_file(
+    processor=Processor.INTEL,
+    float_storage=True,
+    *,
+    frames=5,
+    points=3,
+    channels=2,
+    samples=2,
+    scale=0.1,
+    offsets=None,
+    scales=None,
+    gen_scale=1.0,
+    analog_format=None,
+    rng_seed=0,
+    coordinates=None,
+    word4=None,
+    analog=None,
+    events=(),
+):
     """A builder-made file plus the values it was made from."""
     rng = np.random.default_rng(rng_seed)
     if coordinates is None:
@@ -56,8 +72,9 @@ def make_file(processor=Processor.INTEL, float_storage=True, *, frames=5, points
         analog = rng.integers(low, high, size=(frames * samples, channels)).astype(np.float64)
     offsets = np.zeros(channels, dtype=np.int64) if offsets is None else np.asarray(offsets)
     scales = np.ones(channels) if scales is None else np.asarray(scales, dtype=np.float64)
-    groups = builder.standard_groups(points, channels, frames, float_storage=float_storage, scale=scale,
-                                     samples_per_frame=samples)
+    groups = builder.standard_groups(
+        points, channels, frames, float_storage=float_storage, scale=scale, samples_per_frame=samples
+    )
     analog_group = groups[1]
     _replace(analog_group, "OFFSET", TYPE_INT16, (channels,), offsets)
     _replace(analog_group, "SCALE", TYPE_FLOAT, (channels,), scales)
@@ -65,11 +82,30 @@ def make_file(processor=Processor.INTEL, float_storage=True, *, frames=5, points
     if analog_format is not None:
         analog_group.add("FORMAT", TYPE_CHAR, (len(analog_format),), analog_format)
     _fix_data_start(groups)
-    data = compose_bytes(groups, processor, float_storage=float_storage, scale=scale, samples_per_frame=samples,
-                           coordinates=coordinates, word4=word4, analog=analog, events=events)
-    return data, dict(coordinates=coordinates, word4=word4, analog=analog, offsets=offsets, scales=scales,
-                      gen_scale=gen_scale, scale=scale, frames=frames, points=points, channels=channels,
-                      samples=samples)
+    data = compose_bytes(
+        groups,
+        processor,
+        float_storage=float_storage,
+        scale=scale,
+        samples_per_frame=samples,
+        coordinates=coordinates,
+        word4=word4,
+        analog=analog,
+        events=events,
+    )
+    return data, dict(
+        coordinates=coordinates,
+        word4=word4,
+        analog=analog,
+        offsets=offsets,
+        scales=scales,
+        gen_scale=gen_scale,
+        scale=scale,
+        frames=frames,
+        points=points,
+        channels=channels,
+        samples=samples,
+    )
 
 
 def expected_points(values, float_storage):
@@ -89,6 +125,7 @@ def assert_lossless(f, data):
 
 
 # --- errors ---------------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("size", [0, 1, 100, 511])
 def test_shorter_than_a_header(size):
@@ -136,13 +173,13 @@ def test_c3derror_is_public():
 
 # --- sources ----------------------------------------------------------------------------------
 
+
 def test_read_from_every_kind_of_source(tmp_path):
     data, _ = make_file()
     path = tmp_path / "walk.c3d"
     path.write_bytes(data)
     array = np.frombuffer(data, dtype=np.uint8)
-    sources = [str(path), path, data, bytearray(data), memoryview(data), memoryview(array),
-               io.BytesIO(data)]
+    sources = [str(path), path, data, bytearray(data), memoryview(data), memoryview(array), io.BytesIO(data)]
     reference = None
     for source in sources:
         f = c3dfix.read(source)
@@ -180,14 +217,22 @@ def test_write_is_lossless(tmp_path):
 
 # --- builder-made files decode to the values they were made from -------------------------------
 
+
 @pytest.mark.parametrize("float_storage", [False, True], ids=["int", "float"])
 @pytest.mark.parametrize("processor", PROCESSORS, ids=lambda p: p.label)
 def test_builder_file_decodes(processor, float_storage):
     scale = 0.25
     offsets = [100, 7]  # negative offsets in integer files: see test_negative_offset_with_bipolar_int_samples
     scales = [0.5, 2.0]
-    data, values = make_file(processor, float_storage, scale=scale, offsets=offsets, scales=scales, gen_scale=0.25,
-                             events=[("RHS", 0.5), ("LTO", 1.25)])
+    data, values = make_file(
+        processor,
+        float_storage,
+        scale=scale,
+        offsets=offsets,
+        scales=scales,
+        gen_scale=0.25,
+        events=[("RHS", 0.5), ("LTO", 1.25)],
+    )
     f = c3dfix.read(data)
     assert f.processor is processor
     assert_lossless(f, data)
@@ -237,8 +282,9 @@ def test_processors_decode_identically(processor):
 @pytest.mark.parametrize("processor", PROCESSORS, ids=lambda p: p.label)
 def test_unsigned_analog_integer_storage(processor):
     offsets = [32768, 2048, 0]
-    data, values = make_file(processor, False, channels=3, offsets=offsets, scales=[0.1, 1.0, 2.0],
-                             analog_format="UNSIGNED")
+    data, values = make_file(
+        processor, False, channels=3, offsets=offsets, scales=[0.1, 1.0, 2.0], analog_format="UNSIGNED"
+    )
     f = c3dfix.read(data)
     assert_lossless(f, data)
     assert f.analog_raw.dtype == np.uint16
@@ -279,21 +325,36 @@ def test_word4_invalid_markers():
     word4 = np.array([[-1, 0, 0x3E10, -32768, 0x7FC8]])
     coords = np.ones((1, 5, 3))
     for float_storage in (False, True):
-        data, _ = make_file(Processor.INTEL, float_storage, frames=1, points=5, channels=0, coordinates=coords,
-                            word4=word4, scale=0.0833333)
+        data, _ = make_file(
+            Processor.INTEL,
+            float_storage,
+            frames=1,
+            points=5,
+            channels=0,
+            coordinates=coords,
+            word4=word4,
+            scale=0.0833333,
+        )
         f = c3dfix.read(data)
         residual = f.points[0, :, 3]
         assert residual[0] == -1.0 and residual[3] == -1.0
         assert residual[1] == 0.0
-        assert residual[2] == pytest.approx(16 * 0.0833333, rel=1e-6)       # spec §5.2 manual example
-        assert residual[4] == pytest.approx(0xC8 * 0.0833333, rel=1e-6)     # residual byte > 127 is unsigned
+        assert residual[2] == pytest.approx(16 * 0.0833333, rel=1e-6)  # spec §5.2 manual example
+        assert residual[4] == pytest.approx(0xC8 * 0.0833333, rel=1e-6)  # residual byte > 127 is unsigned
         assert f.camera_masks[0].tolist() == [0, 0, 0x3E, 0, 0x7F]
 
 
 def test_float_word4_65535_is_invalid():
     """13 Vicon-era float files store invalid points as 65535.0 (= -1 as int16, spec §5.2)."""
-    data, _ = make_file(Processor.INTEL, True, frames=1, points=2, channels=0, coordinates=np.zeros((1, 2, 3)),
-                        word4=np.array([[65535, 0x0102]]))
+    data, _ = make_file(
+        Processor.INTEL,
+        True,
+        frames=1,
+        points=2,
+        channels=0,
+        coordinates=np.zeros((1, 2, 3)),
+        word4=np.array([[65535, 0x0102]]),
+    )
     f = c3dfix.read(data)
     assert f.points[0, :, 3].tolist()[0] == -1.0
     assert f.camera_masks[0].tolist() == [0, 1]
@@ -338,7 +399,7 @@ def test_parameters_at_block_3_leave_a_gap():
     moved[0] = 3
     moved[16:18] = u16(block + 1)
     at = 512 + start.record.data_offset
-    moved[at:at + 2] = u16(block + 1)
+    moved[at : at + 2] = u16(block + 1)
     f2 = c3dfix.read(bytes(moved))
     assert_lossless(f2, bytes(moved))
     assert f2.parameter_offset == 1024
@@ -348,7 +409,7 @@ def test_parameters_at_block_3_leave_a_gap():
 
 
 def test_truncated_file_keeps_whole_frames_and_the_partial_one():
-    data, values = make_file(Processor.INTEL, False)
+    data, _values = make_file(Processor.INTEL, False)
     f = c3dfix.read(data)
     cut = f.geometry.start + 3 * f.geometry.frame_size + 7
     short = data[:cut]
@@ -365,7 +426,7 @@ def test_truncated_file_keeps_whole_frames_and_the_partial_one():
 def test_truncated_inside_the_first_frame(channels):
     data, _ = make_file(Processor.INTEL, False, channels=channels)
     f = c3dfix.read(data)
-    short = data[:f.geometry.start + 10]
+    short = data[: f.geometry.start + 10]
     g = c3dfix.read(short)
     assert_lossless(g, short)
     assert g.frame_count == 0
@@ -461,8 +522,15 @@ def test_offset_family_without_its_base_parameter():
     _replace(groups[1], "OFFSET", TYPE_INT16, (1,), np.array([32768]))
     groups[1].params[[p.name for p in groups[1].params].index("OFFSET")].name = "OFFSET2"
     _fix_data_start(groups)
-    data = compose_bytes(groups, Processor.INTEL, float_storage=False, samples_per_frame=2,
-                         coordinates=np.zeros((5, 3, 3)), word4=np.zeros((5, 3)), analog=np.full((10, 1), 32770.0))
+    data = compose_bytes(
+        groups,
+        Processor.INTEL,
+        float_storage=False,
+        samples_per_frame=2,
+        coordinates=np.zeros((5, 3, 3)),
+        word4=np.zeros((5, 3)),
+        analog=np.full((10, 1), 32770.0),
+    )
     f = assert_reads_and_decodes(data)
     np.testing.assert_allclose(f.analog, 2.0)
 
@@ -484,8 +552,9 @@ def test_record_start_on_the_last_byte_of_the_file():
 
 # --- hypothesis: never loses a byte ---------------------------------------------------------------
 
-record_names = st.sampled_from([b"POINT", b"ANALOG", b"USED", b"SCALE", b"RATE", b"DATA_START", b"FRAMES",
-                                b"LABELS", b"X"])
+record_names = st.sampled_from(
+    [b"POINT", b"ANALOG", b"USED", b"SCALE", b"RATE", b"DATA_START", b"FRAMES", b"LABELS", b"X"]
+)
 
 
 @st.composite
@@ -494,24 +563,35 @@ def record_chunk(draw):
     kind = draw(st.sampled_from(["group", "param", "junk", "zeros"]))
     processor = 84
     if kind == "group":
-        raw = group_bytes(draw(record_names), draw(st.integers(1, 4)), draw(st.binary(max_size=6)),
-                          length_byte=draw(st.booleans()),
-                          next_offset=draw(st.one_of(st.none(), st.integers(0, 0xFFFF))))
+        raw = group_bytes(
+            draw(record_names),
+            draw(st.integers(1, 4)),
+            draw(st.binary(max_size=6)),
+            length_byte=draw(st.booleans()),
+            next_offset=draw(st.one_of(st.none(), st.integers(0, 0xFFFF))),
+        )
     elif kind == "param":
         type_code = draw(st.sampled_from([-1, 1, 2, 4]))
         dims = tuple(draw(st.lists(st.integers(0, 4), max_size=2)))
         count = int(np.prod(dims)) if dims else 1
         data = draw(st.binary(min_size=abs(type_code) * count, max_size=abs(type_code) * count))
-        raw = param_bytes(draw(record_names), draw(st.integers(-2, 4)) or 1, type_code, dims, data,
-                          draw(st.binary(max_size=4)), processor=processor,
-                          next_offset=draw(st.one_of(st.none(), st.integers(0, 0xFFFF))))
+        raw = param_bytes(
+            draw(record_names),
+            draw(st.integers(-2, 4)) or 1,
+            type_code,
+            dims,
+            data,
+            draw(st.binary(max_size=4)),
+            processor=processor,
+            next_offset=draw(st.one_of(st.none(), st.integers(0, 0xFFFF))),
+        )
     elif kind == "junk":
         raw = draw(st.binary(min_size=1, max_size=24))
     else:
         raw = bytes(draw(st.integers(1, 8)))
     if draw(st.integers(0, 9)) == 0 and raw:  # flip one byte
         at = draw(st.integers(0, len(raw) - 1))
-        raw = raw[:at] + bytes([draw(st.integers(0, 255))]) + raw[at + 1:]
+        raw = raw[:at] + bytes([draw(st.integers(0, 255))]) + raw[at + 1 :]
     return raw
 
 
@@ -524,7 +604,7 @@ def plausible_file(draw):
     if draw(st.booleans()):  # a parameter section made of record-like chunks
         body = b"".join(draw(st.lists(record_chunk(), max_size=10)))
         end = min(size, 516 + len(body))
-        data[516:end] = body[:end - 516]
+        data[516:end] = body[: end - 516]
     if draw(st.booleans()):  # header data start pointing somewhere in the file
         data[16:18] = u16(draw(st.integers(0, size // 512 + 2)))
     if draw(st.booleans()):
@@ -532,8 +612,13 @@ def plausible_file(draw):
     return bytes(data)
 
 
-@settings(max_examples=400, deadline=None, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(
+    max_examples=400,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 @given(plausible_file())
 def test_random_bytes_are_rejected_or_read_losslessly(data):
     _rejected_or_lossless(data)
@@ -557,8 +642,9 @@ def _rejected_or_lossless(data: bytes) -> None:
     assert f.to_bytes() == data
 
 
-@settings(max_examples=100, deadline=None, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    max_examples=100, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow]
+)
 @given(st.binary(min_size=0, max_size=1200))
 def test_unconstrained_random_bytes(data):
     data = data[:-1] + b"\0" if data else data  # see test_record_start_on_the_last_byte_of_the_file
@@ -579,10 +665,14 @@ def _base(processor, float_storage):
     return BASES[key]
 
 
-@settings(max_examples=300, deadline=None, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow])
-@given(st.sampled_from(PROCESSORS), st.booleans(),
-       st.lists(st.tuples(st.integers(0, 1100), st.integers(0, 255)), min_size=1, max_size=4))
+@settings(
+    max_examples=300, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow]
+)
+@given(
+    st.sampled_from(PROCESSORS),
+    st.booleans(),
+    st.lists(st.tuples(st.integers(0, 1100), st.integers(0, 255)), min_size=1, max_size=4),
+)
 def test_mutated_builder_files_read_and_decode(processor, float_storage, mutations):
     """Byte mutations of a clean file (mostly in the header and parameters): read, tile,
     round-trip, and decode points and analog without any exception."""
@@ -591,8 +681,11 @@ def test_mutated_builder_files_read_and_decode(processor, float_storage, mutatio
 
 @pytest.mark.slow
 @settings(max_examples=5000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.sampled_from(PROCESSORS), st.booleans(),
-       st.lists(st.tuples(st.integers(0, 1100), st.integers(0, 255)), min_size=1, max_size=6))
+@given(
+    st.sampled_from(PROCESSORS),
+    st.booleans(),
+    st.lists(st.tuples(st.integers(0, 1100), st.integers(0, 255)), min_size=1, max_size=6),
+)
 def test_mutated_builder_files_read_and_decode_many(processor, float_storage, mutations):
     _mutated_reads_and_decodes(processor, float_storage, mutations)
 

@@ -8,17 +8,16 @@ from __future__ import annotations
 
 import hashlib
 import warnings
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import CORPUS_PRESENT, SKIP_NO_CORPUS, corpus_files, corpus_id, corpus_path, load_manifest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import c3dfix
-from conftest import (CORPUS_PRESENT, SKIP_NO_CORPUS, corpus_files, corpus_id, corpus_path,
-                      load_manifest)
 from c3dfix.layout import tiling_errors
 
 pytestmark = pytest.mark.skipif(not CORPUS_PRESENT, reason=SKIP_NO_CORPUS)
@@ -26,12 +25,12 @@ pytestmark = pytest.mark.skipif(not CORPUS_PRESENT, reason=SKIP_NO_CORPUS)
 BTK = "Biomechanical-ToolKit__BTKData"
 
 
-@lru_cache(maxsize=None)
+@cache
 def data_of(path: Path) -> bytes:
     return path.read_bytes()
 
 
-@lru_cache(maxsize=None)
+@cache
 def read_cached(path: Path) -> c3dfix.C3DFile:
     return c3dfix.read(data_of(path))
 
@@ -41,6 +40,7 @@ def twin(name: str) -> c3dfix.C3DFile:
 
 
 # --- every file -----------------------------------------------------------------------------------
+
 
 def test_reads_without_exception(corpus_file):
     with warnings.catch_warnings():
@@ -59,7 +59,7 @@ def test_spans_tile_the_file(corpus_file):
     f = read_cached(corpus_file)
     assert tiling_errors(f.spans, len(data_of(corpus_file))) == []
     for span in f.spans:
-        assert bytes(span.raw) == data_of(corpus_file)[span.offset:span.end]
+        assert bytes(span.raw) == data_of(corpus_file)[span.offset : span.end]
 
 
 def test_to_bytes_is_byte_identical(corpus_file):
@@ -71,8 +71,9 @@ def test_reading_from_the_path_gives_the_same_file(corpus_file):
     """Path input (one read) against bytes input: same spans, same source name."""
     f = c3dfix.read(corpus_file)
     assert f.source == str(corpus_file)
-    assert [(s.kind, s.offset, s.length) for s in f.spans] == \
-        [(s.kind, s.offset, s.length) for s in read_cached(corpus_file).spans]
+    assert [(s.kind, s.offset, s.length) for s in f.spans] == [
+        (s.kind, s.offset, s.length) for s in read_cached(corpus_file).spans
+    ]
 
 
 def test_manifest_matches_the_files(corpus_file):
@@ -101,8 +102,9 @@ TWINS = {
     "sample02 int": ["pc_int", "sgi_int"],
     "sample02 real": ["pc_real", "sgi_real", "Dec_real"],
 }
-TWIN_PAIRS = [pytest.param(family[0], other, id=f"{family[0]}-{other}")
-              for family in TWINS.values() for other in family[1:]]
+TWIN_PAIRS = [
+    pytest.param(family[0], other, id=f"{family[0]}-{other}") for family in TWINS.values() for other in family[1:]
+]
 
 
 def numeric_parameters(f: c3dfix.C3DFile) -> dict[str, list[np.ndarray]]:
@@ -122,8 +124,18 @@ def char_parameters(f: c3dfix.C3DFile) -> dict[str, list[list[bytes]]]:
 
 
 def test_twin_processors_are_what_the_names_say():
-    expected = {"Eb015pi": "intel", "Eb015si": "mips", "Eb015vi": "dec", "Eb015pr": "intel", "Eb015sr": "mips",
-                "pc_int": "intel", "sgi_int": "mips", "pc_real": "intel", "sgi_real": "mips", "Dec_real": "dec"}
+    expected = {
+        "Eb015pi": "intel",
+        "Eb015si": "mips",
+        "Eb015vi": "dec",
+        "Eb015pr": "intel",
+        "Eb015sr": "mips",
+        "pc_int": "intel",
+        "sgi_int": "mips",
+        "pc_real": "intel",
+        "sgi_real": "mips",
+        "Dec_real": "dec",
+    }
     for name, label in expected.items():
         assert twin(name).processor.label == label, name
 
@@ -131,8 +143,12 @@ def test_twin_processors_are_what_the_names_say():
 @pytest.mark.parametrize("reference, other", TWIN_PAIRS)
 def test_twins_decode_to_the_same_points_and_analog(reference, other):
     a, b = twin(reference), twin(other)
-    assert (a.frame_count, a.point_count, a.analog_channels, a.samples_per_frame) == \
-        (b.frame_count, b.point_count, b.analog_channels, b.samples_per_frame)
+    assert (a.frame_count, a.point_count, a.analog_channels, a.samples_per_frame) == (
+        b.frame_count,
+        b.point_count,
+        b.analog_channels,
+        b.samples_per_frame,
+    )
     np.testing.assert_array_equal(a.points, b.points)
     np.testing.assert_array_equal(a.camera_masks, b.camera_masks)
     np.testing.assert_array_equal(a.analog_raw, b.analog_raw)
@@ -142,8 +158,18 @@ def test_twins_decode_to_the_same_points_and_analog(reference, other):
 @pytest.mark.parametrize("reference, other", TWIN_PAIRS)
 def test_twins_have_the_same_header(reference, other):
     a, b = twin(reference).header, twin(other).header
-    for name in ("scale", "frame_rate", "point_count", "analog_per_frame", "first_frame", "last_frame",
-                 "max_gap", "analog_samples_per_frame", "event_count", "event_label_key"):
+    for name in (
+        "scale",
+        "frame_rate",
+        "point_count",
+        "analog_per_frame",
+        "first_frame",
+        "last_frame",
+        "max_gap",
+        "analog_samples_per_frame",
+        "event_count",
+        "event_label_key",
+    ):
         assert a.values[name] == b.values[name], name
     assert a.events == b.events  # labels are bytes, not byte-swapped in MIPS files
     np.testing.assert_array_equal(a.values["event_times"], b.values["event_times"])
@@ -164,8 +190,12 @@ def test_twins_have_the_same_parameter_values(reference, other):
 
 def test_twins_carry_negative_reals():
     """The sign-magnitude DEC rule is exercised: 42 of the Eb015 reals are negative (spec §2.1)."""
-    negative = sum(int((v < 0).sum()) for values in numeric_parameters(twin("Eb015vi")).values()
-                   for v in values if v.dtype.kind == "f")
+    negative = sum(
+        int((v < 0).sum())
+        for values in numeric_parameters(twin("Eb015vi")).values()
+        for v in values
+        if v.dtype.kind == "f"
+    )
     assert negative > 0
     reals = [p for p in twin("Eb015vi").parameters if p.type_name == "float"]
     assert sum(int((p.floats() < 0).sum()) for p in reals) == 42
@@ -179,7 +209,7 @@ def test_eb015_values_from_the_spec():
         assert f.header.scale == pytest.approx(-0.083333 if real else 0.083333, abs=1e-6), name
         assert f.header.frame_rate == 50.0 and f.point_rate == 50.0
         assert f.points[0, 0, :3] == pytest.approx([248.583, 226.833, 37.417], abs=1e-3)
-        assert f.camera_masks[0, 0] == 0x3E                                  # word 0x3E10: cameras 2-6
+        assert f.camera_masks[0, 0] == 0x3E  # word 0x3E10: cameras 2-6
         assert f.points[0, 0, 3] == pytest.approx(16 * 0.0833333, rel=1e-5)  # residual 1.333
         assert f.analog_raw[0, 0] == 2110
         assert f.header.events[0][1] == pytest.approx(2.72)
@@ -220,6 +250,7 @@ def test_sample02_int_and_real_agree():
 
 
 # --- quirks named in the spec ----------------------------------------------------------------
+
 
 def codes(f: c3dfix.C3DFile) -> list[str]:
     return [finding.code for finding in f.findings]
@@ -318,8 +349,13 @@ def _read_mutated(data: bytes) -> None:
 
 
 @pytest.mark.skipif(not SMALL, reason=SKIP_NO_CORPUS)
-@settings(max_examples=40, deadline=None, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(
+    max_examples=40,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 @given(mutated_real_file())
 def test_mutated_real_files_never_lose_a_byte(data):
     _read_mutated(data)

@@ -5,11 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import corpus_path, requires_corpus
 
 import c3dfix
 from c3dfix.datasection import round_up_to_block
-
-from conftest import corpus_path, requires_corpus
 
 
 def test_every_real_file_is_consistent_with_its_size(corpus_file):
@@ -30,39 +29,84 @@ def test_every_real_file_is_consistent_with_its_size(corpus_file):
 
 # (file, codes that must be reported, frames, points, analog channels) — from the spec's quirk catalogue
 NAMED = [
-    ("Biomechanical-ToolKit__BTKData/sgi_int.c3d", {"NEXT_OFFSET_BAD"}, 89, 36, 16),          # P-07
-    ("Biomechanical-ToolKit__BTKData/sgi_real.c3d", {"NEXT_OFFSET_BAD"}, 89, 36, 16),         # P-07
+    ("Biomechanical-ToolKit__BTKData/sgi_int.c3d", {"NEXT_OFFSET_BAD"}, 89, 36, 16),  # P-07
+    ("Biomechanical-ToolKit__BTKData/sgi_real.c3d", {"NEXT_OFFSET_BAD"}, 89, 36, 16),  # P-07
     ("Biomechanical-ToolKit__BTKData/mocap36.c3d", {"DESCRIPTION_LENGTH_MISSING"}, 1380, 36, 0),  # P-09
-    ("biomechanics-foundation__c3dio/short-copy.c3d", {"DESCRIPTION_LENGTH_MISSING", "DATA_START_MISMATCH",
-                                                       "PARAMETER_TYPE_UNEXPECTED"}, 151, 49, 18),  # P-09, X-02
+    (
+        "biomechanics-foundation__c3dio/short-copy.c3d",
+        {"DESCRIPTION_LENGTH_MISSING", "DATA_START_MISMATCH", "PARAMETER_TYPE_UNEXPECTED"},
+        151,
+        49,
+        18,
+    ),  # P-09, X-02
     ("Biomechanical-ToolKit__BTKData/bad_parameter_section.c3d", {"RECORD_CROSSES_DATA"}, 332, 45, 32),  # P-05
-    ("Biomechanical-ToolKit__BTKData/TYPE-2.C3D", {"ORPHAN_PARAMETERS"}, 199, None, None),    # N-07
+    ("Biomechanical-ToolKit__BTKData/TYPE-2.C3D", {"ORPHAN_PARAMETERS"}, 199, None, None),  # N-07
     ("Biomechanical-ToolKit__BTKData/static_01.c3d", {"DUPLICATE_GROUP_NAME", "DUPLICATE_PARAMETER"}, 95, 18, 0),
-    ("biomechanics-foundation__c3dio/bigparlove.c3d", {"DUPLICATE_GROUP_NAME", "DUPLICATE_PARAMETER"}, None,
-     None, None),
+    (
+        "biomechanics-foundation__c3dio/bigparlove.c3d",
+        {"DUPLICATE_GROUP_NAME", "DUPLICATE_PARAMETER"},
+        None,
+        None,
+        None,
+    ),
     ("biomechanics-foundation__c3dio/kyowadengyo.c3d", {"POINT_COUNT_MISMATCH"}, 152, 11, None),
-    ("Biomechanical-ToolKit__BTKData/golfswing.c3d", {"FRAME_COUNT_MISMATCH", "DATA_START_MISMATCH",
-                                                      "BLOCK_COUNT_TOO_SMALL"}, 514, None, None),  # D-10, X-01
+    (
+        "Biomechanical-ToolKit__BTKData/golfswing.c3d",
+        {"FRAME_COUNT_MISMATCH", "DATA_START_MISMATCH", "BLOCK_COUNT_TOO_SMALL"},
+        514,
+        None,
+        None,
+    ),  # D-10, X-01
     ("biomechanics-foundation__c3dio/golfswing1.c3d", {"FRAME_COUNT_MISMATCH"}, 513, None, None),
     ("biomechanics-foundation__c3dio/Dance1.c3d", {"FRAME_COUNT_MISMATCH"}, 498, None, None),
-    ("pyomeca__ezc3d-testFiles/Optotrak.c3d", {"DATA_TRUNCATED"}, 29, None, None),            # D-01
-    ("ggustin93__emg-c3d-analyzer/Ghostly_Emg_20240304_10-05-56-0883.c3d",
-     {"FRAMES_ZERO_WITH_DATA", "DATA_START_MISMATCH"}, 4731, 1, 4),                          # D-09, X-02
+    ("pyomeca__ezc3d-testFiles/Optotrak.c3d", {"DATA_TRUNCATED"}, 29, None, None),  # D-01
+    (
+        "ggustin93__emg-c3d-analyzer/Ghostly_Emg_20240304_10-05-56-0883.c3d",
+        {"FRAMES_ZERO_WITH_DATA", "DATA_START_MISMATCH"},
+        4731,
+        1,
+        4,
+    ),  # D-09, X-02
     ("Biomechanical-ToolKit__BTKData/MotionMonitorC3D.c3d", {"ANALOG_COUNT_MISMATCH"}, 840, 8, 16),  # D-07
-    ("biomechanics-foundation__c3dio/evart.c3d", {"ANALOG_RATE_NOT_MULTIPLE", "ANALOG_CALIBRATION_SHORT"},
-     243, 22, 28),                                                                             # D-08, V-08
+    (
+        "biomechanics-foundation__c3dio/evart.c3d",
+        {"ANALOG_RATE_NOT_MULTIPLE", "ANALOG_CALIBRATION_SHORT"},
+        243,
+        22,
+        28,
+    ),  # D-08, V-08
     ("biomechanics-foundation__c3dio/16bitanalog.c3d", {"ANALOG_OFFSET_UNSIGNED"}, None, None, None),  # D-11
-    ("biomechanics-foundation__c3dio/admarche2.c3d", {"WORD4_AS_HALVES", "PARAMETER_TYPE_UNEXPECTED"},
-     None, None, None),                                                                        # D-06, V-05
+    (
+        "biomechanics-foundation__c3dio/admarche2.c3d",
+        {"WORD4_AS_HALVES", "PARAMETER_TYPE_UNEXPECTED"},
+        None,
+        None,
+        None,
+    ),  # D-06, V-05
     ("biomechanics-foundation__c3dio/simple.c3d", {"PROCESSOR_UNKNOWN", "NO_DATA_SECTION"}, 0, 0, 0),  # H-05
-    ("pyomeca__ezc3d-testFiles/Kistler.c3d", {"BLOCK_COUNT_OVERLAPS_DATA", "REQUIRED_PARAMETER_MISSING"},
-     3969, 0, None),                                                                           # P-02, X-07
-    ("biomechanics-foundation__c3dio/Mega_Electronics_Isokinetic_EMG_Angle_Torque_Sample_File.c3d",
-     {"TRAILING_BYTES", "BLOCK_COUNT_TOO_SMALL"}, 29, 0, 4),                                  # D-02, P-03
-    ("Biomechanical-ToolKit__BTKData/TESTDPI.c3d", {"SPARE_BLOCKS"}, None, None, None),        # H-03
+    (
+        "pyomeca__ezc3d-testFiles/Kistler.c3d",
+        {"BLOCK_COUNT_OVERLAPS_DATA", "REQUIRED_PARAMETER_MISSING"},
+        3969,
+        0,
+        None,
+    ),  # P-02, X-07
+    (
+        "biomechanics-foundation__c3dio/Mega_Electronics_Isokinetic_EMG_Angle_Torque_Sample_File.c3d",
+        {"TRAILING_BYTES", "BLOCK_COUNT_TOO_SMALL"},
+        29,
+        0,
+        4,
+    ),  # D-02, P-03
+    ("Biomechanical-ToolKit__BTKData/TESTDPI.c3d", {"SPARE_BLOCKS"}, None, None, None),  # H-03
     ("biomechanics-foundation__c3dio/128analogchannels.c3d", {"ANALOG_FORMAT_UNSIGNED"}, None, None, 128),
-    ("Biomechanical-ToolKit__BTKData/FunctionalLHip.c3d", {"INVALID_MARKER_UNSIGNED", "ANALOG_FORMAT_UNSIGNED"},
-     None, None, None),
+    (
+        "Biomechanical-ToolKit__BTKData/FunctionalLHip.c3d",
+        {"INVALID_MARKER_UNSIGNED", "ANALOG_FORMAT_UNSIGNED"},
+        None,
+        None,
+        None,
+    ),
 ]
 
 

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import group_bytes, param_bytes
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import group_bytes, param_bytes
 from c3dfix.codecs import Processor, codec
-from c3dfix.records import (TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, GroupRecord, ParameterRecord,
-                            RecordError)
+from c3dfix.records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, GroupRecord, ParameterRecord, RecordError
 
 INTEL = codec(Processor.INTEL)
 
@@ -26,6 +25,7 @@ def mv(data: bytes) -> memoryview:
 
 
 # --- worked bytes ---------------------------------------------------------------------------
+
 
 def test_worked_group_bytes_are_what_the_spec_says():
     assert POINT_GROUP[:13] == bytes.fromhex("05 FF 50 4F 49 4E 54 17 00 14 33 2D 44")
@@ -86,7 +86,7 @@ def test_compile_rate_parameter_reproduces_bytes():
 
 
 def test_decompile_inside_a_larger_buffer_keeps_absolute_offsets():
-    prefix = b"\xAA" * 37
+    prefix = b"\xaa" * 37
     buf = prefix + POINT_GROUP + RATE_PARAM + b"\0\0"
     group = GroupRecord.decompile(mv(buf), 37, len(buf), INTEL)
     assert group.offset == 37 and group.next_field_offset == 44 and group.next_target == 67
@@ -124,10 +124,13 @@ def test_mips_record_next_offset_is_big_endian():
 
 # --- flags and dimensions ----------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("locked", [False, True])
 def test_locked_flag_roundtrip(locked):
-    for raw, kind in [(group_bytes(b"ANALOG", 2, b"x", locked=locked), GroupRecord),
-                      (param_bytes(b"USED", 2, 2, (), b"\x05\x00", locked=locked), ParameterRecord)]:
+    for raw, kind in [
+        (group_bytes(b"ANALOG", 2, b"x", locked=locked), GroupRecord),
+        (param_bytes(b"USED", 2, 2, (), b"\x05\x00", locked=locked), ParameterRecord),
+    ]:
         record = kind.decompile(mv(raw), 0, len(raw), INTEL)
         assert record.locked is locked
         assert (record.name_length < 0) is locked and abs(record.name_length) == len(record.name)
@@ -159,13 +162,16 @@ def test_dimension_bytes_are_unsigned():
     assert record.compile(INTEL) == raw
 
 
-@pytest.mark.parametrize("type_code, dims, data", [
-    (TYPE_CHAR, (4, 2), b"AB  CD\0\0"),
-    (TYPE_BYTE, (3,), b"\x01\xff\x80"),
-    (TYPE_INT16, (2, 2), b"\x01\x00\xff\xff\x00\x80\x10\x00"),
-    (TYPE_FLOAT, (3, 2), bytes(24)),
-    (TYPE_CHAR, (), b"X"),
-])
+@pytest.mark.parametrize(
+    "type_code, dims, data",
+    [
+        (TYPE_CHAR, (4, 2), b"AB  CD\0\0"),
+        (TYPE_BYTE, (3,), b"\x01\xff\x80"),
+        (TYPE_INT16, (2, 2), b"\x01\x00\xff\xff\x00\x80\x10\x00"),
+        (TYPE_FLOAT, (3, 2), bytes(24)),
+        (TYPE_CHAR, (), b"X"),
+    ],
+)
 def test_every_type_roundtrips(type_code, dims, data):
     raw = param_bytes(b"P", 7, type_code, dims, data, b"a description")
     record = ParameterRecord.decompile(mv(raw), 0, len(raw), INTEL)
@@ -185,6 +191,7 @@ def test_long_record_next_offset_is_unsigned():
 
 
 # --- description without its length byte (P-09) --------------------------------------------------
+
 
 def test_group_description_without_length_byte():
     raw = group_bytes(b"POINT", 1, POINT_DESCRIPTION, length_byte=False)
@@ -223,18 +230,22 @@ def test_description_end_before_the_data_end_is_rejected():
 
 # --- what cannot be decompiled -------------------------------------------------------------------
 
-@pytest.mark.parametrize("raw, cls", [
-    (b"\x00\xff", GroupRecord),                                            # zero name length
-    (b"\x05\x00POINT\x03\x00\x00", GroupRecord),                           # zero id
-    (param_bytes(b"X", 1, 2, (), b"\0\0"), GroupRecord),                   # a parameter is not a group
-    (group_bytes(b"X", 1), ParameterRecord),                               # and vice versa
-    (b"\x01\x01X\x05\x00\x03\x00\x00\x00", ParameterRecord),              # type 3
-    (b"\x01\x01X\x0d\x00\x02\x08" + bytes(8) + b"\0\0\0", ParameterRecord),  # 8 dimensions
-    (param_bytes(b"X", 1, 4, (3,), bytes(12))[:-3], ParameterRecord),     # data past the bound
-    (group_bytes(b"POINT", 1, b"long description")[:-1], GroupRecord),     # description past the bound
-    (b"\x09\xffPOI", GroupRecord),                                         # name past the bound
-    (b"\x05", GroupRecord),                                                # one byte
-])
+
+@pytest.mark.parametrize(
+    "raw, cls",
+    [
+        (b"\x00\xff", GroupRecord),  # zero name length
+        (b"\x05\x00POINT\x03\x00\x00", GroupRecord),  # zero id
+        (param_bytes(b"X", 1, 2, (), b"\0\0"), GroupRecord),  # a parameter is not a group
+        (group_bytes(b"X", 1), ParameterRecord),  # and vice versa
+        (b"\x01\x01X\x05\x00\x03\x00\x00\x00", ParameterRecord),  # type 3
+        (b"\x01\x01X\x0d\x00\x02\x08" + bytes(8) + b"\0\0\0", ParameterRecord),  # 8 dimensions
+        (param_bytes(b"X", 1, 4, (3,), bytes(12))[:-3], ParameterRecord),  # data past the bound
+        (group_bytes(b"POINT", 1, b"long description")[:-1], GroupRecord),  # description past the bound
+        (b"\x09\xffPOI", GroupRecord),  # name past the bound
+        (b"\x05", GroupRecord),  # one byte
+    ],
+)
 def test_record_error(raw, cls):
     with pytest.raises(RecordError) as info:
         cls.decompile(mv(raw), 0, len(raw), INTEL)
@@ -260,8 +271,16 @@ def parameter_case(draw):
     dims = tuple(draw(st.lists(st.integers(0, 6), max_size=3)))
     count = int(np.prod(dims)) if dims else 1
     data = draw(st.binary(min_size=abs(type_code) * count, max_size=abs(type_code) * count))
-    raw = param_bytes(draw(names), draw(st.integers(1, 127)), type_code, dims, data,
-                      draw(st.binary(max_size=40)), locked=draw(st.booleans()), processor=processor)
+    raw = param_bytes(
+        draw(names),
+        draw(st.integers(1, 127)),
+        type_code,
+        dims,
+        data,
+        draw(st.binary(max_size=40)),
+        locked=draw(st.booleans()),
+        processor=processor,
+    )
     return processor, raw
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import CORPUS_PRESENT, SKIP_NO_CORPUS, corpus_files, corpus_id
 
 import c3dfix
 from c3dfix import builder
@@ -31,7 +32,6 @@ from c3dfix.canonical import canonical
 from c3dfix.cli import main
 from c3dfix.codecs import Processor
 from c3dfix.records import TYPE_FLOAT, TYPE_INT16
-from conftest import CORPUS_PRESENT, SKIP_NO_CORPUS, corpus_files, corpus_id
 
 REPO = Path(__file__).resolve().parents[1]
 CORPUS = REPO / "corpus"
@@ -51,13 +51,13 @@ PRESERVED = {
     "ANALOG_GEN_SCALE_UNUSUAL": "ANALOG:GEN_SCALE -1 is a value, kept",
     "ANALOG_RATE_NOT_MULTIPLE": "ANALOG:RATE is kept when it is not S x POINT:RATE (D-08)",
     "SAMPLES_PER_FRAME_MISMATCH": "ANALOG:RATE is kept; header word 10 holds the samples per frame the data have "
-                                  "(only with analog channels: without any, word 10 is ANALOG:RATE / POINT:RATE "
-                                  "when that is whole and the reader no longer reports a mismatch)",
+    "(only with analog channels: without any, word 10 is ANALOG:RATE / POINT:RATE "
+    "when that is whole and the reader no longer reports a mismatch)",
     "WORD4_AS_HALVES": "frames are copied verbatim (C10): word 4 written as two int16 halves (D-06)",
     "WORD4_NOT_A_WORD": "frames are copied verbatim (C10): a non-integral word 4 (D-05)",
     "TRAILING_BYTES": "bytes after the data (partial frame, ROTATION block, undeclared data) are kept after the "
-                      "frames at the same offset modulo 512 (CANONICAL.md §6); a ROTATION block is converted to "
-                      "the target processor's reals, the rest copied",
+    "frames at the same offset modulo 512 (CANONICAL.md §6); a ROTATION block is converted to "
+    "the target processor's reals, the rest copied",
     "EVENT_COUNT_INVALID": "the header event area is copied verbatim (C9)",
     "NAME_NON_ASCII": "names are copied verbatim (C5)",
     "NAME_TRAILING_BLANKS": "names are copied verbatim (C5)",
@@ -74,13 +74,19 @@ NOT_ADDED_KEPT = {
 
 def not_added_warnings(findings) -> set[tuple[str, str]]:
     """(code, message) of the warnings a repaired file keeps because of the repair's PARAMETER_NOT_ADDED."""
-    left_out = [x.message.split() for x in findings if x.code == "PARAMETER_NOT_ADDED"]   # KEY missing for N channels
+    left_out = [x.message.split() for x in findings if x.code == "PARAMETER_NOT_ADDED"]  # KEY missing for N channels
     if not left_out:
         return set()
-    out = {("REQUIRED_PARAMETER_MISSING",
-            NOT_ADDED_KEPT["REQUIRED_PARAMETER_MISSING"].format(names=", ".join(w[0].split(":")[1] for w in left_out)))}
-    out |= {("ANALOG_CALIBRATION_SHORT", NOT_ADDED_KEPT["ANALOG_CALIBRATION_SHORT"].format(key=w[0], channels=w[3]))
-            for w in left_out}
+    out = {
+        (
+            "REQUIRED_PARAMETER_MISSING",
+            NOT_ADDED_KEPT["REQUIRED_PARAMETER_MISSING"].format(names=", ".join(w[0].split(":")[1] for w in left_out)),
+        )
+    }
+    out |= {
+        ("ANALOG_CALIBRATION_SHORT", NOT_ADDED_KEPT["ANALOG_CALIBRATION_SHORT"].format(key=w[0], channels=w[3]))
+        for w in left_out
+    }
     return out
 
 
@@ -95,8 +101,9 @@ def run(args, capsys) -> tuple[int, str, str]:
 
 
 def run_process(args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "c3dfix", *map(str, args)], capture_output=True, text=True,
-                          timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "c3dfix", *map(str, args)], capture_output=True, text=True, timeout=120
+    )
 
 
 def one_line_error(result: subprocess.CompletedProcess) -> None:
@@ -143,9 +150,14 @@ def test_repair_defaults_to_intel_convert_keeps_the_processor(tmp_path, capsys):
     assert leftovers(tmp_path) == []
 
 
-@pytest.mark.parametrize("source,storage", [(CORPUS / "clean_intel_int.c3d", "float"),
-                                            (CORPUS / "clean_intel_float.c3d", "int"),
-                                            (CORPUS / "clean_mips_int.c3d", "float")])
+@pytest.mark.parametrize(
+    "source,storage",
+    [
+        (CORPUS / "clean_intel_int.c3d", "float"),
+        (CORPUS / "clean_intel_float.c3d", "int"),
+        (CORPUS / "clean_mips_int.c3d", "float"),
+    ],
+)
 def test_convert_storage(tmp_path, capsys, source, storage):
     out = tmp_path / "out.c3d"
     code, stdout, _ = run(["convert", source, "-o", out, "--storage", storage, "-v"], capsys)
@@ -158,11 +170,17 @@ def test_convert_storage(tmp_path, capsys, source, storage):
 def test_convert_storage_int_more_than_255_channels(tmp_path, capsys):
     channels = 300
     groups = builder.standard_groups(1, channels, 2)
-    groups[1].params = [p for p in groups[1].params if p.name not in ("SCALE", "OFFSET", "LABELS", "DESCRIPTIONS",
-                                                                      "UNITS")]
+    groups[1].params = [
+        p for p in groups[1].params if p.name not in ("SCALE", "OFFSET", "LABELS", "DESCRIPTIONS", "UNITS")
+    ]
     source = tmp_path / "channels.c3d"
-    source.write_bytes(bytes(builder.compose(groups, coordinates=np.ones((2, 1, 3)), word4=np.zeros((2, 1)),
-                                             analog=np.full((2, channels), 0.25))))
+    source.write_bytes(
+        bytes(
+            builder.compose(
+                groups, coordinates=np.ones((2, 1, 3)), word4=np.zeros((2, 1)), analog=np.full((2, channels), 0.25)
+            )
+        )
+    )
     out = tmp_path / "out.c3d"
     code, _, err = run(["convert", source, "-o", out, "--storage", "int"], capsys)
     assert code == EXIT_OK, err
@@ -190,8 +208,13 @@ def test_refuses_to_overwrite_the_input(tmp_path, capsys, monkeypatch):
     os.link(source, tmp_path / "hardlink.c3d")
     os.symlink(source, tmp_path / "symlink.c3d")
     monkeypatch.chdir(tmp_path)
-    for output in (source, "./in.c3d", tmp_path / "sub" / ".." / "in.c3d", tmp_path / "hardlink.c3d",
-                   tmp_path / "symlink.c3d"):
+    for output in (
+        source,
+        "./in.c3d",
+        tmp_path / "sub" / ".." / "in.c3d",
+        tmp_path / "hardlink.c3d",
+        tmp_path / "symlink.c3d",
+    ):
         (tmp_path / "sub").mkdir(exist_ok=True)
         for command in ("repair", "convert"):
             code, stdout, err = run([command, source, "-o", output], capsys)
@@ -218,7 +241,7 @@ def test_in_place_keeps_a_backup(tmp_path, capsys):
     assert code == EXIT_OK and f"backup: {source}.bak1" in stdout
     assert (tmp_path / "in.c3d.bak").read_bytes() == original
     assert (tmp_path / "in.c3d.bak1").read_bytes() == first
-    assert source.read_bytes() == first                        # idempotent
+    assert source.read_bytes() == first  # idempotent
     assert leftovers(tmp_path) == []
 
 
@@ -277,7 +300,7 @@ def test_dec_negative_zero_alike_in_parameters_and_frames(tmp_path, capsys):
     for in_frames in (False, True):
         source = _negative_zero_file(tmp_path, in_frames)
         out = tmp_path / f"out_{in_frames}.c3d"
-        codes[in_frames], _, err = run(["repair", source, "-o", out, "--processor", "dec"], capsys)
+        codes[in_frames], _, _err = run(["repair", source, "-o", out, "--processor", "dec"], capsys)
         if codes[in_frames] == EXIT_OK:
             before, after = c3dfix.read(source), c3dfix.read(out)
             assert np.array_equal(before.points, after.points) and not np.signbit(after.points[..., :3]).any()
@@ -302,10 +325,10 @@ def _rotation_file(tmp_path: Path, nan: bool = False, spare_block: bool = False)
     if spare_block:
         plain = c3dfix.read(bytes(raw))
         at = plain["POINT:DATA_START"].record.data_offset
-        raw[plain.geometry.start:plain.geometry.start] = bytes(512)
+        raw[plain.geometry.start : plain.geometry.start] = bytes(512)
         raw[514] += 1
         raw[16:18] = struct.pack("<H", struct.unpack("<H", raw[16:18])[0] + 1)
-        raw[at:at + 2] = struct.pack("<H", struct.unpack("<H", raw[at:at + 2])[0] + 1)
+        raw[at : at + 2] = struct.pack("<H", struct.unpack("<H", raw[at : at + 2])[0] + 1)
     block = len(raw) // 512 + 1
     values = np.concatenate([np.append(np.eye(4).reshape(-1) * (frame + 1) + 0.5, 0.25) for frame in range(2)])
     if nan:
@@ -313,7 +336,7 @@ def _rotation_file(tmp_path: Path, nan: bool = False, spare_block: bool = False)
     raw += values.astype("<f4").tobytes()
     raw += bytes(-len(raw) % 512)
     at = c3dfix.read(bytes(raw))["ROTATION:DATA_START"].record.data_offset
-    raw[at:at + 2] = struct.pack("<H", block)
+    raw[at : at + 2] = struct.pack("<H", block)
     path = tmp_path / f"rotation{'_nan' * nan}{'_spare' * spare_block}.c3d"
     path.write_bytes(bytes(raw))
     return path, values
@@ -340,7 +363,7 @@ def test_rotation_block_converted(tmp_path, capsys, processor):
     assert (code, err) == (EXIT_OK, "") and "EQUIVALENT" in stdout
     repaired = c3dfix.read(out)
     start = (repaired["ROTATION:DATA_START"].int_value() - 1) * 512
-    block = out.read_bytes()[start:start + 4 * values.size]
+    block = out.read_bytes()[start : start + 4 * values.size]
     written = _dec_reals(block) if processor == "dec" else np.frombuffer(block, ">f4").astype(np.float64)
     assert np.array_equal(written, values.astype(np.float32).astype(np.float64))
     code, stdout, _ = run(["diff", source, out, "--json"], capsys)
@@ -368,8 +391,10 @@ def test_rotation_block_dec_cannot_hold_is_refused(tmp_path):
     out = tmp_path / "out.c3d"
     result = run_process(["repair", source, "-o", out, "--processor", "dec"])
     assert result.returncode == EXIT_REFUSED and not out.exists() and result.stdout == ""
-    assert result.stderr.splitlines() == [f"c3dfix: {source}: not written: ROTATION data cannot be stored as dec: Inf "
-                                          f"or NaN cannot be stored as a VAX F_floating value"]
+    assert result.stderr.splitlines() == [
+        f"c3dfix: {source}: not written: ROTATION data cannot be stored as dec: Inf "
+        f"or NaN cannot be stored as a VAX F_floating value"
+    ]
     assert run_process(["repair", source, "-o", out, "--processor", "mips"]).returncode == EXIT_OK
     assert leftovers(tmp_path) == []
 
@@ -385,8 +410,10 @@ def test_inexact_real_is_refused(tmp_path):
     out = tmp_path / "out.c3d"
     result = run_process(["convert", source, "-o", out, "--processor", "dec"])
     assert result.returncode == EXIT_REFUSED and not out.exists()
-    assert result.stderr.splitlines() == [f"c3dfix: {source}: not written: cannot store a value as dec: "
-                                          f"{np.float64(value)!r} cannot be stored exactly as a dec real"]
+    assert result.stderr.splitlines() == [
+        f"c3dfix: {source}: not written: cannot store a value as dec: "
+        f"{np.float64(value)!r} cannot be stored exactly as a dec real"
+    ]
     assert leftovers(tmp_path) == []
 
 
@@ -414,8 +441,9 @@ def test_too_many_groups_refused(tmp_path, command, ids):
     out = tmp_path / "out.c3d"
     result = run_process([command, source, "-o", out, "--ids", ids])
     assert result.returncode == EXIT_REFUSED and not out.exists() and result.stdout == ""
-    assert result.stderr.splitlines() == [f"c3dfix: {source}: not written: 129 groups: a C3D file holds at most 127 "
-                                          f"(the ID is a signed byte)"]
+    assert result.stderr.splitlines() == [
+        f"c3dfix: {source}: not written: 129 groups: a C3D file holds at most 127 (the ID is a signed byte)"
+    ]
     assert leftovers(tmp_path) == []
 
 
@@ -436,7 +464,7 @@ def test_unreadable_input(tmp_path, capsys):
     for source in (junk, tmp_path / "missing.c3d"):
         for command in ("repair", "convert"):
             out = tmp_path / "out.c3d"
-            code, stdout, err = run([command, source, "-o", out], capsys)
+            code, _stdout, err = run([command, source, "-o", out], capsys)
             assert code == EXIT_UNREADABLE and not out.exists() and str(source) in err
             result = run_process([command, source, "-o", out])
             assert result.returncode == EXIT_UNREADABLE and not out.exists()
@@ -445,10 +473,17 @@ def test_unreadable_input(tmp_path, capsys):
     assert leftovers(tmp_path) == []
 
 
-@pytest.mark.parametrize("args", [["repair", CLEAN], ["repair", CLEAN, "-o", "x.c3d", "--processor", "vax"],
-                                  ["convert", CLEAN, "-o", "x.c3d", "--storage", "double"],
-                                  ["repair", CLEAN, "-o", "x.c3d", "--storage", "int"],
-                                  ["repair", CLEAN, "-o", "x.c3d", "--ids", "random"], ["convert"]])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["repair", CLEAN],
+        ["repair", CLEAN, "-o", "x.c3d", "--processor", "vax"],
+        ["convert", CLEAN, "-o", "x.c3d", "--storage", "double"],
+        ["repair", CLEAN, "-o", "x.c3d", "--storage", "int"],
+        ["repair", CLEAN, "-o", "x.c3d", "--ids", "random"],
+        ["convert"],
+    ],
+)
 def test_bad_usage(tmp_path, monkeypatch, args):
     monkeypatch.chdir(tmp_path)
     assert main([str(a) for a in args]) == EXIT_UNREADABLE
@@ -457,8 +492,9 @@ def test_bad_usage(tmp_path, monkeypatch, args):
     assert not (tmp_path / "x.c3d").exists()
 
 
-@pytest.mark.parametrize("where,reason", [("missing-directory", "No such file or directory"),
-                                          ("directory", "Is a directory")])
+@pytest.mark.parametrize(
+    "where,reason", [("missing-directory", "No such file or directory"), ("directory", "Is a directory")]
+)
 def test_unwritable_output_is_one_line(tmp_path, capsys, where, reason):
     """An output path in a missing directory, or an existing directory: exit 2 and exactly one line on stderr
     naming the output, nothing on stdout, no traceback, no temporary file; a directory is left as it was."""
@@ -535,7 +571,7 @@ def test_repair_every_file(tmp_path, capsys, source):
     OFFSET' and two ANALOG_CALIBRATION_SHORT, all three in the source too), and no warning the source did not
     have except TRAILING_BYTES for bytes the source had after (or instead of) its frames."""
     out = tmp_path / "out.c3d"
-    code, stdout, err = run(["repair", source, "-o", out], capsys)
+    code, _stdout, err = run(["repair", source, "-o", out], capsys)
     assert code == EXIT_OK, err
     assert leftovers(tmp_path) == []
     f = c3dfix.read(source)

@@ -28,7 +28,7 @@ def test_codes_are_unique_and_documented():
     all_rules = [rule for family in FAMILIES for rule in family.RULES]
     assert len(all_rules) == len(RULES)
     for rule in all_rules:
-        assert rule.code.isupper() and rule.severity in Severity.ORDER
+        assert rule.code.isupper() and rule.severity in tuple(Severity)
         assert rule.meaning and rule.evidence and rule.recovery
 
 
@@ -114,10 +114,23 @@ def test_unsigned_analog_by_format_and_by_evidence():
     assert read("clean_intel_float").calibration.offsets[0] == 3
 
 
-@pytest.mark.parametrize("name", ["next_offset_zero_early", "next_offset_swapped", "description_length_missing",
-                                  "record_slack", "chain_broken", "block_count_too_small",
-                                  "block_count_too_large", "block_count_overlaps_data", "spare_blocks",
-                                  "junk_after_terminator", "stale_records", "terminator_nonzero_id"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "next_offset_zero_early",
+        "next_offset_swapped",
+        "description_length_missing",
+        "record_slack",
+        "chain_broken",
+        "block_count_too_small",
+        "block_count_too_large",
+        "block_count_overlaps_data",
+        "spare_blocks",
+        "junk_after_terminator",
+        "stale_records",
+        "terminator_nonzero_id",
+    ],
+)
 def test_chain_quirks_keep_every_parameter(name):
     f, clean = read(name), read("clean_intel_float")
     expected = {(g.name, p.name) for g in clean.groups for p in g.params}
@@ -145,10 +158,20 @@ def test_hidden_records_are_read_but_stale_ones_are_not():
     assert [p.name for p in stale.groups["POINT"].params.all("USED")] == ["USED"]
 
 
-@pytest.mark.parametrize("name, frames, points", [
-    ("data_start_parameter_zero", 20, 5), ("data_start_header_zero", 20, 5), ("point_count_mismatch", 20, 5),
-    ("frames_off_by_one", 20, 5), ("frames_zero_with_data", 20, 5), ("analog_word3_channels", 20, 5),
-    ("truncated", 12, 5), ("combo_mips_swapped_truncated", 15, 5), ("no_data_section", 0, 0)])
+@pytest.mark.parametrize(
+    "name, frames, points",
+    [
+        ("data_start_parameter_zero", 20, 5),
+        ("data_start_header_zero", 20, 5),
+        ("point_count_mismatch", 20, 5),
+        ("frames_off_by_one", 20, 5),
+        ("frames_zero_with_data", 20, 5),
+        ("analog_word3_channels", 20, 5),
+        ("truncated", 12, 5),
+        ("combo_mips_swapped_truncated", 15, 5),
+        ("no_data_section", 0, 0),
+    ],
+)
 def test_structure_is_decided_by_the_data_size(name, frames, points):
     f = read(name)
     assert (f.frame_count, f.point_count) == (frames, points)

@@ -49,10 +49,10 @@ import multiprocessing
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import Callable, Optional
 
 import numpy as np
 
@@ -66,13 +66,13 @@ POINTS = 60
 CHANNELS = 16
 SAMPLES_PER_FRAME = 10
 FRAMES = 60_000
-MAX_FRAMES = 65_535          # standard_groups stores POINT:FRAMES as one 16-bit word
+MAX_FRAMES = 65_535  # standard_groups stores POINT:FRAMES as one 16-bit word
 POINT_RATE = 100.0
-ANALOG_SCALE = 10.0 / 2048   # volts per count of a +/-10 V, 12-bit converter
+ANALOG_SCALE = 10.0 / 2048  # volts per count of a +/-10 V, 12-bit converter
 
-RAW_TARGET = 3.0             # c3dfix may take at most this many raw reads
-PEER_TARGET = 10.0           # and must be at least this many times faster than each peer
-DIFF_TARGET = 3.0            # diff(file, canonical copy) may take at most this many c3dfix decodes
+RAW_TARGET = 3.0  # c3dfix may take at most this many raw reads
+PEER_TARGET = 10.0  # and must be at least this many times faster than each peer
+DIFF_TARGET = 3.0  # diff(file, canonical copy) may take at most this many c3dfix decodes
 
 
 @dataclass(frozen=True)
@@ -81,13 +81,15 @@ class Target:
     slower: str
     faster: str
     limit: float
-    at_most: bool            # ratio <= limit passes (else ratio >= limit passes)
+    at_most: bool  # ratio <= limit passes (else ratio >= limit passes)
 
 
-TARGETS = (Target("c3dfix/raw", "c3dfix", "raw", RAW_TARGET, at_most=True),
-           Target("ezc3d/c3dfix", "ezc3d", "c3dfix", PEER_TARGET, at_most=False),
-           Target("py-c3d/c3dfix", "py-c3d", "c3dfix", PEER_TARGET, at_most=False),
-           Target("diff/c3dfix", "diff", "c3dfix", DIFF_TARGET, at_most=True))
+TARGETS = (
+    Target("c3dfix/raw", "c3dfix", "raw", RAW_TARGET, at_most=True),
+    Target("ezc3d/c3dfix", "ezc3d", "c3dfix", PEER_TARGET, at_most=False),
+    Target("py-c3d/c3dfix", "py-c3d", "c3dfix", PEER_TARGET, at_most=False),
+    Target("diff/c3dfix", "diff", "c3dfix", DIFF_TARGET, at_most=True),
+)
 
 
 def generate(path: Path, frames: int) -> float:
@@ -102,10 +104,25 @@ def generate(path: Path, frames: int) -> float:
     word4[invalid] = -1
     coordinates[invalid] = 0.0
     analog = rng.integers(-2048, 2048, (frames * SAMPLES_PER_FRAME, CHANNELS)).astype(np.float32)
-    groups = standard_groups(POINTS, CHANNELS, frames, point_rate=POINT_RATE, samples_per_frame=SAMPLES_PER_FRAME,
-                             float_storage=True, analog_scale=ANALOG_SCALE)
-    composed = compose(groups, Processor.INTEL, float_storage=True, point_rate=POINT_RATE,
-                       samples_per_frame=SAMPLES_PER_FRAME, coordinates=coordinates, word4=word4, analog=analog)
+    groups = standard_groups(
+        POINTS,
+        CHANNELS,
+        frames,
+        point_rate=POINT_RATE,
+        samples_per_frame=SAMPLES_PER_FRAME,
+        float_storage=True,
+        analog_scale=ANALOG_SCALE,
+    )
+    composed = compose(
+        groups,
+        Processor.INTEL,
+        float_storage=True,
+        point_rate=POINT_RATE,
+        samples_per_frame=SAMPLES_PER_FRAME,
+        coordinates=coordinates,
+        word4=word4,
+        analog=analog,
+    )
     path.write_bytes(bytes(composed))
     return time.perf_counter() - start
 
@@ -149,11 +166,13 @@ def diff_copy(copy: Path, path: Path) -> bool:
 
 
 PEERS: dict[str, tuple[str, Callable[[ModuleType, Path], object]]] = {
-    "ezc3d": ("ezc3d", read_ezc3d), "py-c3d": ("c3d", read_py_c3d)}
+    "ezc3d": ("ezc3d", read_ezc3d),
+    "py-c3d": ("c3d", read_py_c3d),
+}
 CONTESTANTS = ("raw", "c3dfix", *PEERS, "diff")
 
 
-def load_reader(name: str, copy: Optional[Path] = None) -> Optional[Reader]:
+def load_reader(name: str, copy: Path | None = None) -> Reader | None:
     """The reader called ``name``, with its module imported; None for a peer that is not installed.
     ``copy`` is the canonical copy that "diff" compares the file with."""
     if name == "raw":
@@ -170,7 +189,7 @@ def load_reader(name: str, copy: Optional[Path] = None) -> Optional[Reader]:
     return functools.partial(read, module)
 
 
-def best_time(name: str, path: Path, repeat: int, copy: Optional[Path] = None) -> Optional[float]:
+def best_time(name: str, path: Path, repeat: int, copy: Path | None = None) -> float | None:
     """Best wall time of ``repeat`` runs of reader ``name``.  Only the read is timed: each
     result is freed after the clock stops."""
     run = load_reader(name, copy)
@@ -187,19 +206,19 @@ def best_time(name: str, path: Path, repeat: int, copy: Optional[Path] = None) -
     return best
 
 
-def best_times(path: Path, repeat: int, copy: Path) -> dict[str, Optional[float]]:
+def best_times(path: Path, repeat: int, copy: Path) -> dict[str, float | None]:
     """:func:`best_time` of every contestant, each in a fresh interpreter."""
     read_raw(path)  # every contestant then starts from the same warm page cache
     read_raw(copy)
     context = multiprocessing.get_context("spawn")
-    seconds: dict[str, Optional[float]] = {}
+    seconds: dict[str, float | None] = {}
     for name in CONTESTANTS:
         with context.Pool(1) as pool:
             seconds[name] = pool.apply(best_time, (name, path, repeat, copy))
     return seconds
 
 
-def judge(seconds: dict[str, Optional[float]]) -> list[dict]:
+def judge(seconds: dict[str, float | None]) -> list[dict]:
     results = []
     for target in TARGETS:
         slower, faster = seconds[target.slower], seconds[target.faster]
@@ -208,31 +227,47 @@ def judge(seconds: dict[str, Optional[float]]) -> list[dict]:
             status = "skipped"
         else:
             status = "pass" if (ratio <= target.limit if target.at_most else ratio >= target.limit) else "FAIL"
-        results.append({"ratio": target.name, "value": ratio,
-                        "target": f"{'<=' if target.at_most else '>='} {target.limit:g}", "status": status})
+        results.append(
+            {
+                "ratio": target.name,
+                "value": ratio,
+                "target": f"{'<=' if target.at_most else '>='} {target.limit:g}",
+                "status": status,
+            }
+        )
     return results
 
 
 def describe(path: Path) -> dict:
     f = c3dfix.read(path)
-    return {"path": str(path), "bytes": f.size, "frames": f.frame_count, "points": f.point_count,
-            "analog_channels": f.analog_channels, "samples_per_frame": f.samples_per_frame,
-            "processor": f.processor.label, "float_storage": bool(f.geometry and f.geometry.float_storage),
-            "findings": len(f.findings)}
+    return {
+        "path": str(path),
+        "bytes": f.size,
+        "frames": f.frame_count,
+        "points": f.point_count,
+        "analog_channels": f.analog_channels,
+        "samples_per_frame": f.samples_per_frame,
+        "processor": f.processor.label,
+        "float_storage": bool(f.geometry and f.geometry.float_storage),
+        "findings": len(f.findings),
+    }
 
 
 def print_table(report: dict) -> None:
     file = report["file"]
-    made = (f"generated in {file['generate_seconds']:.1f} s" if file["generate_seconds"] is not None
-            else "reused")
+    made = f"generated in {file['generate_seconds']:.1f} s" if file["generate_seconds"] is not None else "reused"
     print(f"file: {file['path']} ({made})")
-    print(f"      {file['bytes']:,} bytes, {file['frames']} frames, {file['points']} points, "
-          f"{file['analog_channels']} analog channels x {file['samples_per_frame']} samples, "
-          f"{file['processor']}, {'float' if file['float_storage'] else 'integer'} storage, "
-          f"{file['findings']} findings")
+    print(
+        f"      {file['bytes']:,} bytes, {file['frames']} frames, {file['points']} points, "
+        f"{file['analog_channels']} analog channels x {file['samples_per_frame']} samples, "
+        f"{file['processor']}, {'float' if file['float_storage'] else 'integer'} storage, "
+        f"{file['findings']} findings"
+    )
     copy = report["canonical_copy"]
-    print(f"copy: {copy['path']} ({copy['bytes']:,} bytes, canonical rewrite in {copy['write_seconds']:.1f} s, "
-          f"diff says {'equivalent' if copy['equivalent'] else 'NOT EQUIVALENT'})")
+    print(
+        f"copy: {copy['path']} ({copy['bytes']:,} bytes, canonical rewrite in {copy['write_seconds']:.1f} s, "
+        f"diff says {'equivalent' if copy['equivalent'] else 'NOT EQUIVALENT'})"
+    )
     print(f"\n{'reader':<16}{'best of ' + str(report['repeat']) + ' (s)':>18}")
     for name, seconds in report["seconds"].items():
         print(f"{name:<16}{'not installed' if seconds is None else f'{seconds:.4f}':>18}")
@@ -249,10 +284,18 @@ def run(path: Path, frames: int, repeat: int, directory: Path) -> dict:
     copy = directory / "bench-canonical.c3d"
     canonical_seconds = write_canonical_copy(path, copy)
     seconds = best_times(path, repeat, copy)
-    return {"file": {**describe(path), "generate_seconds": generate_seconds},
-            "canonical_copy": {"path": str(copy), "bytes": copy.stat().st_size, "write_seconds": canonical_seconds,
-                               "equivalent": diff_copy(copy, path)},
-            "repeat": repeat, "seconds": seconds, "targets": judge(seconds)}
+    return {
+        "file": {**describe(path), "generate_seconds": generate_seconds},
+        "canonical_copy": {
+            "path": str(copy),
+            "bytes": copy.stat().st_size,
+            "write_seconds": canonical_seconds,
+            "equivalent": diff_copy(copy, path),
+        },
+        "repeat": repeat,
+        "seconds": seconds,
+        "targets": judge(seconds),
+    }
 
 
 def positive(text: str) -> int:
@@ -269,11 +312,12 @@ def frame_count(text: str) -> int:
     return value
 
 
-def main(argv: Optional[list[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--file", type=Path, help="benchmark file: reused if it exists, else generated and kept")
-    parser.add_argument("--frames", type=frame_count, default=FRAMES,
-                        help=f"frames of a generated file (default {FRAMES}, about 96 MB)")
+    parser.add_argument(
+        "--frames", type=frame_count, default=FRAMES, help=f"frames of a generated file (default {FRAMES}, about 96 MB)"
+    )
     parser.add_argument("--repeat", type=positive, default=3, help="repetitions per reader; the best counts")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     parser.add_argument("--check", action="store_true", help="exit with status 1 when a target is missed")

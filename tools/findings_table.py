@@ -33,8 +33,14 @@ def render() -> str:
     for family in (*FAMILIES, canonical):
         title = family.__name__.rsplit(".", 1)[-1]
         summary = (family.__doc__ or "").strip().splitlines()[0]
-        lines += [f"## {title}", "", summary, "", "| code | severity | meaning | evidence | recovery |",
-                  "|---|---|---|---|---|"]
+        lines += [
+            f"## {title}",
+            "",
+            summary,
+            "",
+            "| code | severity | meaning | evidence | recovery |",
+            "|---|---|---|---|---|",
+        ]
         for rule in family.RULES:
             cells = (rule.code, rule.severity, rule.meaning, rule.evidence, rule.recovery)
             lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")

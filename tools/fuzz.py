@@ -30,9 +30,9 @@ import sys
 import time
 import traceback
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Optional
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -56,6 +56,7 @@ def _alarm(signum, frame):
 
 # --- mutations ----------------------------------------------------------------------------
 
+
 def _records(data: bytes) -> list[int]:
     """Offsets of the records of the (undamaged) seed, for structure-aware mutations."""
     try:
@@ -74,11 +75,11 @@ def byte_run(rng: random.Random, data: bytearray, records: list[int]) -> None:
     at = rng.randrange(len(data))
     length = rng.randint(1, 64)
     fill = rng.choice([lambda: 0, lambda: 0xFF, lambda: rng.randrange(256)])
-    data[at:at + length] = bytes(fill() for _ in range(min(length, len(data) - at)))
+    data[at : at + length] = bytes(fill() for _ in range(min(length, len(data) - at)))
 
 
 def truncate(rng: random.Random, data: bytearray, records: list[int]) -> None:
-    del data[rng.randrange(1, len(data)):]
+    del data[rng.randrange(1, len(data)) :]
 
 
 def _after_name(rng: random.Random, data: bytearray, records: list[int]) -> int:
@@ -92,12 +93,12 @@ def _after_name(rng: random.Random, data: bytearray, records: list[int]) -> int:
 def next_offset(rng: random.Random, data: bytearray, records: list[int]) -> None:
     at = _after_name(rng, data, records)
     if at + 2 <= len(data):
-        data[at:at + 2] = rng.choice([0, 1, 2, 0xFFFF, 0x7FFF, 0x8000, rng.randrange(65536)]).to_bytes(2, "little")
+        data[at : at + 2] = rng.choice([0, 1, 2, 0xFFFF, 0x7FFF, 0x8000, rng.randrange(65536)]).to_bytes(2, "little")
 
 
 def header_word(rng: random.Random, data: bytearray, records: list[int]) -> None:
     word = rng.choice([0, 1, 2, 3, 4, 5, 6, 8, 9, 10, 11, 147, 148, 149, 150]) * 2
-    data[word:word + 2] = rng.choice([0, 1, 0xFFFF, 0x7FFF, 0x8000, rng.randrange(65536)]).to_bytes(2, "little")
+    data[word : word + 2] = rng.choice([0, 1, 0xFFFF, 0x7FFF, 0x8000, rng.randrange(65536)]).to_bytes(2, "little")
 
 
 def dims_and_counts(rng: random.Random, data: bytearray, records: list[int]) -> None:
@@ -115,11 +116,13 @@ def structure_bytes(rng: random.Random, data: bytearray, records: list[int]) -> 
         data[at] = rng.choice([0, 1, 2, 3, 84, 85, 86, 255, rng.randrange(256)])
 
 
-MUTATIONS: dict[str, Callable] = {f.__name__: f for f in (bit_flip, byte_run, truncate, next_offset, header_word,
-                                                          dims_and_counts, structure_bytes)}
+MUTATIONS: dict[str, Callable] = {
+    f.__name__: f for f in (bit_flip, byte_run, truncate, next_offset, header_word, dims_and_counts, structure_bytes)
+}
 
 
 # --- running one input -------------------------------------------------------------------
+
 
 def run_pipeline(data: bytes) -> str:
     """The outcome class of one input; raises for anything that is a crash."""
@@ -141,7 +144,7 @@ def run_pipeline(data: bytes) -> str:
 
 @dataclass(frozen=True)
 class Seed:
-    label: str     # "corpus:<name>" (this repository) or "real:<relative path>" (a --real directory)
+    label: str  # "corpus:<name>" (this repository) or "real:<relative path>" (a --real directory)
     data: bytes
     records: tuple[int, ...]
 
@@ -174,8 +177,14 @@ def mutate(source: Seed, seed: int, index: int) -> bytes:
 
 def save_recipe(source: Seed, seed: int, index: int, kind: str, detail: str) -> Path:
     REGRESSIONS.mkdir(parents=True, exist_ok=True)
-    recipe = {"kind": kind, "seed_file": source.label, "seed_sha256": hashlib.sha256(source.data).hexdigest(),
-              "seed": seed, "index": index, "detail": detail}
+    recipe = {
+        "kind": kind,
+        "seed_file": source.label,
+        "seed_sha256": hashlib.sha256(source.data).hexdigest(),
+        "seed": seed,
+        "index": index,
+        "detail": detail,
+    }
     path = REGRESSIONS / f"{kind}-{seed}-{index}.json"
     path.write_text(json.dumps(recipe, indent=1) + "\n")
     return path
@@ -191,8 +200,14 @@ def replay(recipe: dict, directories: dict[str, Path]) -> bytes:
     return mutate(Seed(recipe["seed_file"], data, tuple(_records(data))), recipe["seed"], recipe["index"])
 
 
-def fuzz(seconds: float, seed: int, directories: list[tuple[str, Path]], timeout: float,
-         limit: Optional[int] = None, save: bool = True) -> Counter:
+def fuzz(
+    seconds: float,
+    seed: int,
+    directories: list[tuple[str, Path]],
+    timeout: float,
+    limit: int | None = None,
+    save: bool = True,
+) -> Counter:
     pool = load_seeds(directories)
     if not pool:
         raise SystemExit("no seed files")
@@ -228,8 +243,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--real", type=Path, action="append", default=[],
-                        help="more seed directories (e.g. ../shared/corpus/real)")
+    parser.add_argument(
+        "--real", type=Path, action="append", default=[], help="more seed directories (e.g. ../shared/corpus/real)"
+    )
     parser.add_argument("--timeout", type=float, default=10.0, help="seconds one input may take")
     parser.add_argument("--memory-mb", type=int, default=4096, help="address-space cap of the fuzzing process")
     args = parser.parse_args()
@@ -239,8 +255,10 @@ def main() -> int:
     directories = [("corpus", DEFAULT_SEEDS)] + [("real", path) for path in args.real]
     outcomes = fuzz(args.seconds, args.seed, directories, args.timeout)
     total = sum(outcomes.values())
-    print(f"{total} inputs in {time.monotonic() - started:.0f} s (seed {args.seed}): "
-          + ", ".join(f"{kind} {count}" for kind, count in sorted(outcomes.items())))
+    print(
+        f"{total} inputs in {time.monotonic() - started:.0f} s (seed {args.seed}): "
+        + ", ".join(f"{kind} {count}" for kind, count in sorted(outcomes.items()))
+    )
     return 1 if outcomes["crash"] or outcomes["hang"] or outcomes["memory"] else 0
 
 

@@ -16,9 +16,9 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable, Optional
 
 import numpy as np
 
@@ -38,23 +38,27 @@ BLOCK = 512
 class Sample:
     """The values a synthetic file holds, and what a correct reader must decode from it."""
 
-    coordinates: np.ndarray   # (N, P, 3) in file units, exactly representable in the storage
-    word4: np.ndarray         # (N, P) int16 residual word as a reader must decode it
-    analog: np.ndarray        # (N * S, A) raw analog values
+    coordinates: np.ndarray  # (N, P, 3) in file units, exactly representable in the storage
+    word4: np.ndarray  # (N, P) int16 residual word as a reader must decode it
+    analog: np.ndarray  # (N * S, A) raw analog values
     float_storage: bool
     samples: int = SAMPLES
-    offsets: Optional[np.ndarray] = None  # per channel, default ANALOG_OFFSET
-    scales: Optional[np.ndarray] = None   # per channel, default ANALOG_SCALE
-    unsigned: bool = False                # integer samples are uint16
+    offsets: np.ndarray | None = None  # per channel, default ANALOG_OFFSET
+    scales: np.ndarray | None = None  # per channel, default ANALOG_SCALE
+    unsigned: bool = False  # integer samples are uint16
     scale: float = SCALE
 
     @property
     def frames(self) -> int:
         return self.coordinates.shape[0] if self.coordinates.shape[1] else self.analog.shape[0] // self.samples
 
-    def truncated(self, frames: int) -> "Sample":
-        return replace(self, coordinates=self.coordinates[:frames], word4=self.word4[:frames],
-                       analog=self.analog[:frames * self.samples])
+    def truncated(self, frames: int) -> Sample:
+        return replace(
+            self,
+            coordinates=self.coordinates[:frames],
+            word4=self.word4[:frames],
+            analog=self.analog[: frames * self.samples],
+        )
 
     def expected_digest(self) -> str:
         coordinates = self.coordinates.astype(np.float32)
@@ -75,8 +79,9 @@ class Sample:
         return digest_arrays(points, masks, raw, scaled)
 
 
-def make_sample(seed: int, float_storage: bool, frames: int = FRAMES, points: int = POINTS,
-                channels: int = CHANNELS) -> Sample:
+def make_sample(
+    seed: int, float_storage: bool, frames: int = FRAMES, points: int = POINTS, channels: int = CHANNELS
+) -> Sample:
     rng = np.random.default_rng(seed)
     counts = rng.integers(-20000, 20000, (frames, points, 3))
     if float_storage:
@@ -91,6 +96,7 @@ def make_sample(seed: int, float_storage: bool, frames: int = FRAMES, points: in
 
 # --- building -----------------------------------------------------------------------------
 
+
 @dataclass
 class Case:
     name: str
@@ -100,18 +106,41 @@ class Case:
 
 
 def groups_for(sample: Sample, **options) -> list[GroupSpec]:
-    return standard_groups(sample.coordinates.shape[1], sample.analog.shape[1], sample.frames,
-                           point_rate=POINT_RATE, samples_per_frame=sample.samples,
-                           float_storage=sample.float_storage, scale=sample.scale, analog_scale=ANALOG_SCALE,
-                           analog_offset=ANALOG_OFFSET, **options)
+    return standard_groups(
+        sample.coordinates.shape[1],
+        sample.analog.shape[1],
+        sample.frames,
+        point_rate=POINT_RATE,
+        samples_per_frame=sample.samples,
+        float_storage=sample.float_storage,
+        scale=sample.scale,
+        analog_scale=ANALOG_SCALE,
+        analog_offset=ANALOG_OFFSET,
+        **options,
+    )
 
 
-def build(sample: Sample, processor: Processor = Processor.INTEL, groups: Optional[list[GroupSpec]] = None,
-          order=None, events=(("RHS", 0.1), ("LTO", 0.24))) -> Composed:
+def build(
+    sample: Sample,
+    processor: Processor = Processor.INTEL,
+    groups: list[GroupSpec] | None = None,
+    order=None,
+    events=(("RHS", 0.1), ("LTO", 0.24)),
+) -> Composed:
     groups = groups if groups is not None else groups_for(sample)
-    return compose(groups, processor, float_storage=sample.float_storage, scale=sample.scale,
-                   point_rate=POINT_RATE, samples_per_frame=sample.samples, coordinates=sample.coordinates,
-                   word4=sample.word4, analog=sample.analog, events=events, order=order)
+    return compose(
+        groups,
+        processor,
+        float_storage=sample.float_storage,
+        scale=sample.scale,
+        point_rate=POINT_RATE,
+        samples_per_frame=sample.samples,
+        coordinates=sample.coordinates,
+        word4=sample.word4,
+        analog=sample.analog,
+        events=events,
+        order=order,
+    )
 
 
 def param(groups: list[GroupSpec], group: str, name: str) -> ParamSpec:
@@ -119,21 +148,22 @@ def param(groups: list[GroupSpec], group: str, name: str) -> ParamSpec:
 
 
 def u16(file: Composed, offset: int, value: int, processor: Processor = Processor.INTEL) -> None:
-    file.data[offset:offset + 2] = codec(processor).encode_int16(value)
+    file.data[offset : offset + 2] = codec(processor).encode_int16(value)
 
 
-def next_field(file: Composed, group: str, name: Optional[str]) -> int:
+def next_field(file: Composed, group: str, name: str | None) -> int:
     """Offset of the next-offset field of a record."""
     start = file.records[(group, name)]
     return start + 2 + abs(file.data[start] - 256 if file.data[start] > 127 else file.data[start])
 
 
 def read_u16(file: Composed, offset: int, processor: Processor = Processor.INTEL) -> int:
-    return int(codec(processor).uint16(bytes(file.data[offset:offset + 2]))[0])
+    return int(codec(processor).uint16(bytes(file.data[offset : offset + 2]))[0])
 
 
-def set_data_start(file: Composed, block: int, processor: Processor = Processor.INTEL,
-                   parameter: bool = True, header: bool = True) -> None:
+def set_data_start(
+    file: Composed, block: int, processor: Processor = Processor.INTEL, parameter: bool = True, header: bool = True
+) -> None:
     """Rewrite header word 9 and/or POINT:DATA_START (an int16 scalar right after its dims)."""
     if header:
         u16(file, 16, block, processor)
@@ -146,7 +176,7 @@ def splice(file: Composed, at: int, remove: int = 0, insert: bytes = b"") -> Non
     """Replace bytes inside the parameter section keeping its size (pad or trim its end)."""
     section_end = file.data_offset
     section = file.data[:section_end]
-    section[at:at + remove] = insert
+    section[at : at + remove] = insert
     delta = len(insert) - remove
     if delta > 0:
         if any(section[section_end:]):
@@ -164,6 +194,7 @@ def clean(processor: Processor, float_storage: bool, seed: int) -> Callable[[], 
     def make():
         sample = make_sample(seed, float_storage)
         return bytes(build(sample, processor)), sample
+
     return make
 
 
@@ -171,15 +202,24 @@ def case(name: str, about: str, codes: set[str]):
     def register(function: Callable[[], tuple[bytes, Sample]]) -> Callable:
         CASES.append(Case(name, about, codes, function))
         return function
+
     return register
 
 
-CASES: list[Case] = [Case(f"clean_{p.label}_{'float' if f else 'int'}",
-                          f"clean {p.label} file, {'float' if f else 'int'} storage", set(), clean(p, f, 10 * i + j))
-                     for i, p in enumerate(Processor) for j, f in enumerate((False, True))]
+CASES: list[Case] = [
+    Case(
+        f"clean_{p.label}_{'float' if f else 'int'}",
+        f"clean {p.label} file, {'float' if f else 'int'} storage",
+        set(),
+        clean(p, f, 10 * i + j),
+    )
+    for i, p in enumerate(Processor)
+    for j, f in enumerate((False, True))
+]
 
 
 # --- legal variants ---------------------------------------------------------------------
+
 
 @case("variant_groups_first", "all group records first, then the parameters (legal, Vicon style)", set())
 def _():
@@ -197,6 +237,7 @@ def _():
 
 # --- groups and IDs -------------------------------------------------------------------------
 
+
 @case("groups_out_of_order", "group records in the ID order 2, 1, 3", {"GROUPS_OUT_OF_ORDER"})
 def _():
     sample = make_sample(110, True)
@@ -204,13 +245,14 @@ def _():
     return bytes(build(sample, groups=[analog, point, force])), sample
 
 
-@case("params_before_group", "POINT parameters stored before the POINT group record (seed note 7)",
-      {"PARAM_BEFORE_GROUP"})
+@case(
+    "params_before_group", "POINT parameters stored before the POINT group record (seed note 7)", {"PARAM_BEFORE_GROUP"}
+)
 def _():
     sample = make_sample(111, True)
     groups = groups_for(sample)
     order = grouped_order(groups)
-    order = order[1:len(groups[0].params) + 1] + [order[0]] + order[len(groups[0].params) + 1:]
+    order = order[1 : len(groups[0].params) + 1] + [order[0]] + order[len(groups[0].params) + 1 :]
     return bytes(build(sample, groups=groups, order=order)), sample
 
 
@@ -265,6 +307,7 @@ def _():
 
 # --- unsigned integers and long frame counts --------------------------------------------------
 
+
 def _long_sample(seed: int, frames: int) -> Sample:
     rng = np.random.default_rng(seed)
     analog = rng.integers(-2048, 2048, (frames, 1)).astype(np.float64)
@@ -272,21 +315,36 @@ def _long_sample(seed: int, frames: int) -> Sample:
 
 
 def _long_groups(sample: Sample, frames_value: int) -> list[GroupSpec]:
-    groups = standard_groups(0, 1, sample.frames, point_rate=POINT_RATE, samples_per_frame=1, float_storage=False,
-                             scale=SCALE, analog_scale=ANALOG_SCALE, analog_offset=ANALOG_OFFSET)
+    groups = standard_groups(
+        0,
+        1,
+        sample.frames,
+        point_rate=POINT_RATE,
+        samples_per_frame=1,
+        float_storage=False,
+        scale=SCALE,
+        analog_scale=ANALOG_SCALE,
+        analog_offset=ANALOG_OFFSET,
+    )
     param(groups, "POINT", "FRAMES").value = np.array([frames_value])
     return groups
 
 
-@case("unsigned_frames", "40000 frames: POINT:FRAMES and header word 5 read negative as signed (seed note 10)",
-      {"UNSIGNED_INTEGERS"})
+@case(
+    "unsigned_frames",
+    "40000 frames: POINT:FRAMES and header word 5 read negative as signed (seed note 10)",
+    {"UNSIGNED_INTEGERS"},
+)
 def _():
     sample = _long_sample(120, 40000)
     return bytes(build(sample, groups=_long_groups(sample, 40000))), sample
 
 
-@case("long_frames", "70000 frames: POINT:FRAMES 65535 and POINT:LONG_FRAMES 70000.0",
-      {"LONG_FRAME_COUNT", "UNSIGNED_INTEGERS"})
+@case(
+    "long_frames",
+    "70000 frames: POINT:FRAMES 65535 and POINT:LONG_FRAMES 70000.0",
+    {"LONG_FRAME_COUNT", "UNSIGNED_INTEGERS"},
+)
 def _():
     sample = _long_sample(121, 70000)
     groups = _long_groups(sample, 65535)
@@ -294,8 +352,11 @@ def _():
     return bytes(build(sample, groups=groups)), sample
 
 
-@case("trial_frames", "70000 frames in TRIAL:ACTUAL_START_FIELD / ACTUAL_END_FIELD (high word 1)",
-      {"LONG_FRAME_COUNT", "TRIAL_HIGH_WORD", "UNSIGNED_INTEGERS", "NAME_SIX_CHARACTER_COLLISION"})
+@case(
+    "trial_frames",
+    "70000 frames in TRIAL:ACTUAL_START_FIELD / ACTUAL_END_FIELD (high word 1)",
+    {"LONG_FRAME_COUNT", "TRIAL_HIGH_WORD", "UNSIGNED_INTEGERS", "NAME_SIX_CHARACTER_COLLISION"},
+)
 def _():
     sample = _long_sample(122, 70000)
     groups = _long_groups(sample, 65535)
@@ -314,26 +375,39 @@ def _():
     return bytes(build(sample, groups=groups)), sample
 
 
-@case("analog_format_unsigned", "integer storage with ANALOG:FORMAT UNSIGNED: uint16 samples and offsets",
-      {"ANALOG_FORMAT_UNSIGNED"})
+@case(
+    "analog_format_unsigned",
+    "integer storage with ANALOG:FORMAT UNSIGNED: uint16 samples and offsets",
+    {"ANALOG_FORMAT_UNSIGNED"},
+)
 def _():
     rng = np.random.default_rng(124)
     sample = make_sample(124, False)
-    sample = replace(sample, analog=rng.integers(30000, 36000, sample.analog.shape).astype(np.float64),
-                     offsets=np.full(CHANNELS, 32768.0), unsigned=True)
+    sample = replace(
+        sample,
+        analog=rng.integers(30000, 36000, sample.analog.shape).astype(np.float64),
+        offsets=np.full(CHANNELS, 32768.0),
+        unsigned=True,
+    )
     groups = groups_for(sample)
     param(groups, "ANALOG", "OFFSET").value = np.full(CHANNELS, 32768)
     groups[1].add("FORMAT", TYPE_CHAR, (8,), "UNSIGNED", "Analog sample format")
     return bytes(build(sample, groups=groups)), sample
 
 
-@case("analog_offset_unsigned", "16-bit offset-binary analog, offsets 0x8000 and no ANALOG:FORMAT (D-11)",
-      {"ANALOG_OFFSET_UNSIGNED"})
+@case(
+    "analog_offset_unsigned",
+    "16-bit offset-binary analog, offsets 0x8000 and no ANALOG:FORMAT (D-11)",
+    {"ANALOG_OFFSET_UNSIGNED"},
+)
 def _():
     rng = np.random.default_rng(125)
     sample = make_sample(125, True)
-    sample = replace(sample, analog=rng.integers(32000, 33500, sample.analog.shape).astype(np.float64),
-                     offsets=np.full(CHANNELS, 32768.0))
+    sample = replace(
+        sample,
+        analog=rng.integers(32000, 33500, sample.analog.shape).astype(np.float64),
+        offsets=np.full(CHANNELS, 32768.0),
+    )
     groups = groups_for(sample)
     param(groups, "ANALOG", "OFFSET").value = np.full(CHANNELS, 32768)
     return bytes(build(sample, groups=groups)), sample
@@ -341,8 +415,10 @@ def _():
 
 # --- chain framing ----------------------------------------------------------------------------
 
-@case("next_offset_zero_early", "next-offset 0 on a record in the middle; valid records follow (N-10)",
-      {"HIDDEN_RECORDS"})
+
+@case(
+    "next_offset_zero_early", "next-offset 0 on a record in the middle; valid records follow (N-10)", {"HIDDEN_RECORDS"}
+)
 def _():
     sample = make_sample(130, True)
     file = build(sample)
@@ -350,13 +426,16 @@ def _():
     return bytes(file), sample
 
 
-@case("next_offset_swapped", "MIPS file whose ANALOG:LABELS next-offset is stored little-endian (P-07)",
-      {"NEXT_OFFSET_BAD"})
+@case(
+    "next_offset_swapped",
+    "MIPS file whose ANALOG:LABELS next-offset is stored little-endian (P-07)",
+    {"NEXT_OFFSET_BAD"},
+)
 def _():
     sample = make_sample(131, False)
     file = build(sample, Processor.MIPS)
     at = next_field(file, "ANALOG", "LABELS")
-    file.data[at:at + 2] = file.data[at:at + 2][::-1]
+    file.data[at : at + 2] = file.data[at : at + 2][::-1]
     return bytes(file), sample
 
 
@@ -368,8 +447,11 @@ def drop_group_description_length(file: Composed, group: str, processor: Process
     splice(file, at + 2, remove=1)
 
 
-@case("description_length_missing", "the ANALOG group record has no description length byte (P-09)",
-      {"DESCRIPTION_LENGTH_MISSING"})
+@case(
+    "description_length_missing",
+    "the ANALOG group record has no description length byte (P-09)",
+    {"DESCRIPTION_LENGTH_MISSING"},
+)
 def _():
     sample = make_sample(132, True)
     file = build(sample)
@@ -388,8 +470,11 @@ def _():
     return bytes(file), sample
 
 
-@case("chain_broken", "POINT:UNITS has type byte 9: the chain resynchronises on the next record (P-05, V-01)",
-      {"CHAIN_BROKEN"})
+@case(
+    "chain_broken",
+    "POINT:UNITS has type byte 9: the chain resynchronises on the next record (P-05, V-01)",
+    {"CHAIN_BROKEN"},
+)
 def _():
     sample = make_sample(134, True)
     file = build(sample)
@@ -397,8 +482,11 @@ def _():
     return bytes(file), sample
 
 
-@case("block_count_too_small", "the parameter header declares 1 block, the records use 2 (P-03)",
-      {"BLOCK_COUNT_TOO_SMALL"})
+@case(
+    "block_count_too_small",
+    "the parameter header declares 1 block, the records use 2 (P-03)",
+    {"BLOCK_COUNT_TOO_SMALL"},
+)
 def _():
     sample = make_sample(135, True)
     file = build(sample)
@@ -414,8 +502,9 @@ def _insert_blocks(file: Composed, at: int, count: int, fill: int) -> None:
     file.data_offset += count * BLOCK if file.data_offset >= at else 0
 
 
-@case("block_count_too_large", "two extra zero blocks declared in the parameter section (P-02)",
-      {"BLOCK_COUNT_TOO_LARGE"})
+@case(
+    "block_count_too_large", "two extra zero blocks declared in the parameter section (P-02)", {"BLOCK_COUNT_TOO_LARGE"}
+)
 def _():
     sample = make_sample(136, True)
     file = build(sample)
@@ -426,8 +515,11 @@ def _():
     return bytes(file), sample
 
 
-@case("block_count_overlaps_data", "the declared parameter blocks reach into the data (P-02, X-03)",
-      {"BLOCK_COUNT_OVERLAPS_DATA"})
+@case(
+    "block_count_overlaps_data",
+    "the declared parameter blocks reach into the data (P-02, X-03)",
+    {"BLOCK_COUNT_OVERLAPS_DATA"},
+)
 def _():
     sample = make_sample(137, True)
     file = build(sample)
@@ -435,8 +527,11 @@ def _():
     return bytes(file), sample
 
 
-@case("spare_blocks", "parameters at block 4 behind 0xFF blocks, two spare 0xFF blocks before the data (H-03)",
-      {"SPARE_BLOCKS"})
+@case(
+    "spare_blocks",
+    "parameters at block 4 behind 0xFF blocks, two spare 0xFF blocks before the data (H-03)",
+    {"SPARE_BLOCKS"},
+)
 def _():
     sample = make_sample(138, True)
     file = build(sample)
@@ -447,16 +542,19 @@ def _():
     return bytes(file), sample
 
 
-@case("record_crosses_data", "the last record runs into the data start and was overwritten by frames (P-05)",
-      {"RECORD_CROSSES_DATA", "BLOCK_COUNT_OVERLAPS_DATA"})
+@case(
+    "record_crosses_data",
+    "the last record runs into the data start and was overwritten by frames (P-05)",
+    {"RECORD_CROSSES_DATA", "BLOCK_COUNT_OVERLAPS_DATA"},
+)
 def _():
     sample = make_sample(139, True)
     notes = GroupSpec("NOTES", 4, "Free text")
-    notes.add("TEXT", TYPE_CHAR, (35, 20), ["session notes, line %02d" % i for i in range(20)], "Session notes")
+    notes.add("TEXT", TYPE_CHAR, (35, 20), [f"session notes, line {i:02d}" for i in range(20)], "Session notes")
     file = build(sample, groups=groups_for(sample) + [notes])
     text = file.records[("NOTES", "TEXT")]
     cut = (text // BLOCK + 1) * BLOCK
-    frames = file.data[file.data_offset:]
+    frames = file.data[file.data_offset :]
     file.data[cut:] = frames
     file.data_offset = cut
     set_data_start(file, cut // BLOCK + 1)
@@ -469,13 +567,16 @@ def terminator_offset(file: Composed) -> int:
     return next_field(file, *last) + read_u16(file, next_field(file, *last))
 
 
-@case("junk_after_terminator", "0xFF bytes after the terminating zero inside the parameter section (P-14)",
-      {"JUNK_AFTER_TERMINATOR"})
+@case(
+    "junk_after_terminator",
+    "0xFF bytes after the terminating zero inside the parameter section (P-14)",
+    {"JUNK_AFTER_TERMINATOR"},
+)
 def _():
     sample = make_sample(140, True)
     file = build(sample)
     end = terminator_offset(file)
-    file.data[end + 8:end + 24] = b"\xff" * 16
+    file.data[end + 8 : end + 24] = b"\xff" * 16
     return bytes(file), sample
 
 
@@ -486,12 +587,11 @@ def _():
     end = terminator_offset(file)
     start, stop = file.records[("POINT", "USED")], file.records[("POINT", "RATE")]
     copy = bytes(file.data[start:stop])
-    file.data[end + 8:end + 8 + len(copy)] = copy
+    file.data[end + 8 : end + 8 + len(copy)] = copy
     return bytes(file), sample
 
 
-@case("terminator_nonzero_id", "the terminating zero is followed by id byte 0xFD (P-06)",
-      {"TERMINATOR_NONZERO_ID"})
+@case("terminator_nonzero_id", "the terminating zero is followed by id byte 0xFD (P-06)", {"TERMINATOR_NONZERO_ID"})
 def _():
     sample = make_sample(142, True)
     file = build(sample)
@@ -503,11 +603,12 @@ def _():
 def _():
     sample = make_sample(143, True)
     file = build(sample)
-    file.data[BLOCK:BLOCK + 2] = b"\0\0"
+    file.data[BLOCK : BLOCK + 2] = b"\0\0"
     return bytes(file), sample
 
 
 # --- header versus parameters -------------------------------------------------------------------
+
 
 @case("data_start_parameter_zero", "POINT:DATA_START is 0 (X-01)", {"DATA_START_MISMATCH"})
 def _():
@@ -525,8 +626,11 @@ def _():
     return bytes(file), sample
 
 
-@case("samples_per_frame_mismatch", "header word 10 is 3 but ANALOG:RATE / POINT:RATE is 2; the data fits 3 (K3)",
-      {"SAMPLES_PER_FRAME_MISMATCH"})
+@case(
+    "samples_per_frame_mismatch",
+    "header word 10 is 3 but ANALOG:RATE / POINT:RATE is 2; the data fits 3 (K3)",
+    {"SAMPLES_PER_FRAME_MISMATCH"},
+)
 def _():
     sample = make_sample(162, True)
     groups = groups_for(sample)
@@ -534,8 +638,11 @@ def _():
     return bytes(build(sample, groups=groups)), sample
 
 
-@case("no_data_section", "header word 9 and POINT:DATA_START both 0: nothing can be decoded (X-01, X-02)",
-      {"NO_DATA_SECTION"})
+@case(
+    "no_data_section",
+    "header word 9 and POINT:DATA_START both 0: nothing can be decoded (X-01, X-02)",
+    {"NO_DATA_SECTION"},
+)
 def _():
     sample = make_sample(163, True)
     file = build(sample)
@@ -544,8 +651,11 @@ def _():
     return bytes(file), nothing
 
 
-@case("point_count_mismatch", "POINT:USED one more than header word 2; only the header fits (X-04)",
-      {"POINT_COUNT_MISMATCH"})
+@case(
+    "point_count_mismatch",
+    "POINT:USED one more than header word 2; only the header fits (X-04)",
+    {"POINT_COUNT_MISMATCH"},
+)
 def _():
     sample = make_sample(152, True)
     groups = groups_for(sample)
@@ -553,8 +663,11 @@ def _():
     return bytes(build(sample, groups=groups)), sample
 
 
-@case("analog_word3_channels", "header word 3 holds the channel count, not channels x samples (D-07)",
-      {"ANALOG_COUNT_MISMATCH"})
+@case(
+    "analog_word3_channels",
+    "header word 3 holds the channel count, not channels x samples (D-07)",
+    {"ANALOG_COUNT_MISMATCH"},
+)
 def _():
     sample = make_sample(153, True)
     file = build(sample)
@@ -589,8 +702,11 @@ def _():
     return bytes(file), sample
 
 
-@case("analog_rate_not_multiple", "ANALOG:RATE 157 with POINT:RATE 50 and 3 samples per frame (D-08)",
-      {"ANALOG_RATE_NOT_MULTIPLE"})
+@case(
+    "analog_rate_not_multiple",
+    "ANALOG:RATE 157 with POINT:RATE 50 and 3 samples per frame (D-08)",
+    {"ANALOG_RATE_NOT_MULTIPLE"},
+)
 def _():
     sample = make_sample(157, True)
     groups = groups_for(sample)
@@ -598,8 +714,9 @@ def _():
     return bytes(build(sample, groups=groups)), sample
 
 
-@case("required_missing", "POINT:RATE and ANALOG:RATE missing, as in Xsens exports (X-07)",
-      {"REQUIRED_PARAMETER_MISSING"})
+@case(
+    "required_missing", "POINT:RATE and ANALOG:RATE missing, as in Xsens exports (X-07)", {"REQUIRED_PARAMETER_MISSING"}
+)
 def _():
     sample = make_sample(158, True)
     groups = groups_for(sample)
@@ -608,8 +725,11 @@ def _():
     return bytes(build(sample, groups=groups)), sample
 
 
-@case("frames_zero_with_data", "POINT:FRAMES 0 and header last frame 0 with data present (D-09)",
-      {"FRAMES_ZERO_WITH_DATA"})
+@case(
+    "frames_zero_with_data",
+    "POINT:FRAMES 0 and header last frame 0 with data present (D-09)",
+    {"FRAMES_ZERO_WITH_DATA"},
+)
 def _():
     sample = make_sample(159, True)
     groups = groups_for(sample)
@@ -619,8 +739,7 @@ def _():
     return bytes(file), sample
 
 
-@case("frames_off_by_one", "POINT:FRAMES one more than the header range and the data (D-10)",
-      {"FRAME_COUNT_MISMATCH"})
+@case("frames_off_by_one", "POINT:FRAMES one more than the header range and the data (D-10)", {"FRAME_COUNT_MISMATCH"})
 def _():
     sample = make_sample(160, False)
     groups = groups_for(sample)
@@ -639,11 +758,12 @@ def _():
 
 # --- data section -------------------------------------------------------------------------------
 
+
 @case("truncated", "the file ends in the middle of frame 13 of 20 (D-01)", {"DATA_TRUNCATED"})
 def _():
     sample = make_sample(170, False)
     file = build(sample)
-    del file.data[file.data_offset + 12 * file.frame_size + file.frame_size // 2:]
+    del file.data[file.data_offset + 12 * file.frame_size + file.frame_size // 2 :]
     return bytes(file), sample.truncated(12)
 
 
@@ -673,18 +793,17 @@ def set_float_word4(file: Composed, mask: np.ndarray, raw: bytes) -> None:
     """Overwrite the 4-byte word 4 of the points selected by ``mask``."""
     for frame, point in np.argwhere(mask):
         at = word4_offset(file, int(frame), int(point))
-        file.data[at:at + 4] = raw
+        file.data[at : at + 4] = raw
 
 
-@case("word4_halves", "valid points' residual words stored as two equal int16 halves (D-06)",
-      {"WORD4_AS_HALVES"})
+@case("word4_halves", "valid points' residual words stored as two equal int16 halves (D-06)", {"WORD4_AS_HALVES"})
 def _():
     sample = make_sample(173, True)
     file = build(sample)
     intel = codec(Processor.INTEL)
     for frame, point in np.argwhere(sample.word4 > 0):
         at = word4_offset(file, int(frame), int(point))
-        file.data[at:at + 4] = intel.encode_int16([sample.word4[frame, point]] * 2)
+        file.data[at : at + 4] = intel.encode_int16([sample.word4[frame, point]] * 2)
     return bytes(file), sample
 
 
@@ -728,6 +847,7 @@ def _():
 
 # --- processor -------------------------------------------------------------------------------------
 
+
 @case("processor_unknown_dec", "DEC file whose processor byte is 0 (H-05)", {"PROCESSOR_UNKNOWN"})
 def _():
     sample = make_sample(180, True)
@@ -745,6 +865,7 @@ def _():
 
 
 # --- names, types, descriptions, dimensions ------------------------------------------------------------
+
 
 def _with_extra(seed: int, extra: GroupSpec) -> tuple[bytes, Sample]:
     sample = make_sample(seed, True)
@@ -777,8 +898,11 @@ def _():
     return _with_extra(193, _named("LEG LENGTH"))
 
 
-@case("name_six_character_collision", "MARKER_SIZE and MARKER_SET in one group (seed note 2)",
-      {"NAME_SIX_CHARACTER_COLLISION"})
+@case(
+    "name_six_character_collision",
+    "MARKER_SIZE and MARKER_SET in one group (seed note 2)",
+    {"NAME_SIX_CHARACTER_COLLISION"},
+)
 def _():
     extra = _named("MARKER_SIZE")
     scalar(extra, "MARKER_SET", 2.0, TYPE_FLOAT, "Another value")
@@ -805,8 +929,7 @@ def _():
     return bytes(build(sample, groups=groups)), sample
 
 
-@case("dimensions_unsigned", "an int16 array of 200 entries: dimension byte > 127 (V-02)",
-      {"DIMENSIONS_UNSIGNED"})
+@case("dimensions_unsigned", "an int16 array of 200 entries: dimension byte > 127 (V-02)", {"DIMENSIONS_UNSIGNED"})
 def _():
     extra = GroupSpec("CALIBRATION", 4, "Calibration")
     extra.add("TABLE", TYPE_INT16, (200,), np.arange(200), "Lookup table")
@@ -814,6 +937,7 @@ def _():
 
 
 # --- header words ------------------------------------------------------------------------------------
+
 
 @case("label_range_section", "header words 148-149 = 12345, 33 (H-10)", {"LABEL_RANGE_SECTION"})
 def _():
@@ -850,6 +974,7 @@ def _():
 
 # --- analog calibration ----------------------------------------------------------------------------------
 
+
 @case("analog_format_empty", "ANALOG:FORMAT holds only spaces (V-10)", {"ANALOG_FORMAT_EMPTY"})
 def _():
     sample = make_sample(210, True)
@@ -858,8 +983,7 @@ def _():
     return bytes(build(sample, groups=groups)), sample
 
 
-@case("analog_calibration_short", "ANALOG:SCALE has 3 entries for 4 channels (V-08)",
-      {"ANALOG_CALIBRATION_SHORT"})
+@case("analog_calibration_short", "ANALOG:SCALE has 3 entries for 4 channels (V-08)", {"ANALOG_CALIBRATION_SHORT"})
 def _():
     sample = make_sample(211, True)
     groups = groups_for(sample)
@@ -879,29 +1003,39 @@ def _():
 
 # --- combinations --------------------------------------------------------------------------------------------
 
-@case("combo_dec_unsigned_params_first", "DEC, 40000 frames read unsigned, POINT parameters before their group",
-      {"UNSIGNED_INTEGERS", "PARAM_BEFORE_GROUP"})
+
+@case(
+    "combo_dec_unsigned_params_first",
+    "DEC, 40000 frames read unsigned, POINT parameters before their group",
+    {"UNSIGNED_INTEGERS", "PARAM_BEFORE_GROUP"},
+)
 def _():
     sample = _long_sample(220, 40000)
     groups = _long_groups(sample, 40000)
     order = grouped_order(groups)
-    order = order[1:len(groups[0].params) + 1] + [order[0]] + order[len(groups[0].params) + 1:]
+    order = order[1 : len(groups[0].params) + 1] + [order[0]] + order[len(groups[0].params) + 1 :]
     return bytes(build(sample, Processor.DEC, groups=groups, order=order)), sample
 
 
-@case("combo_mips_swapped_truncated", "MIPS, byte-swapped next-offset and a truncated last frame",
-      {"NEXT_OFFSET_BAD", "DATA_TRUNCATED"})
+@case(
+    "combo_mips_swapped_truncated",
+    "MIPS, byte-swapped next-offset and a truncated last frame",
+    {"NEXT_OFFSET_BAD", "DATA_TRUNCATED"},
+)
 def _():
     sample = make_sample(221, True)
     file = build(sample, Processor.MIPS)
     at = next_field(file, "ANALOG", "LABELS")
-    file.data[at:at + 2] = file.data[at:at + 2][::-1]
-    del file.data[file.data_offset + 15 * file.frame_size + 7:]
+    file.data[at : at + 2] = file.data[at : at + 2][::-1]
+    del file.data[file.data_offset + 15 * file.frame_size + 7 :]
     return bytes(file), sample.truncated(15)
 
 
-@case("combo_dec_orphans_missing_description_length", "DEC, orphan SUBJECTS parameters and a group record "
-      "without its description length byte", {"ORPHAN_PARAMETERS", "DESCRIPTION_LENGTH_MISSING"})
+@case(
+    "combo_dec_orphans_missing_description_length",
+    "DEC, orphan SUBJECTS parameters and a group record without its description length byte",
+    {"ORPHAN_PARAMETERS", "DESCRIPTION_LENGTH_MISSING"},
+)
 def _():
     sample = make_sample(222, False)
     groups = groups_for(sample) + [_subject_group()]
@@ -920,8 +1054,12 @@ def generate(out: Path) -> dict:
         data, sample = item.build()
         name = f"{item.name}.c3d"
         (out / name).write_bytes(data)
-        manifest[name] = {"sha256": hashlib.sha256(data).hexdigest(), "findings": sorted(item.codes),
-                          "data_digest": sample.expected_digest(), "about": item.about}
+        manifest[name] = {
+            "sha256": hashlib.sha256(data).hexdigest(),
+            "findings": sorted(item.codes),
+            "data_digest": sample.expected_digest(),
+            "about": item.about,
+        }
     (out / "MANIFEST.json").write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
     return manifest
 

@@ -17,25 +17,49 @@ from ..parameters import GroupTable
 from .base import ReadContext, Rule
 
 ANALOG_FORMAT_UNSIGNED = Rule(
-    "ANALOG_FORMAT_UNSIGNED", Severity.INFO, "ANALOG:FORMAT says the analog values are unsigned",
-    "ANALOG:FORMAT = UNSIGNED", "offsets read as uint16; integer samples read as uint16")
+    "ANALOG_FORMAT_UNSIGNED",
+    Severity.INFO,
+    "ANALOG:FORMAT says the analog values are unsigned",
+    "ANALOG:FORMAT = UNSIGNED",
+    "offsets read as uint16; integer samples read as uint16",
+)
 ANALOG_FORMAT_EMPTY = Rule(
-    "ANALOG_FORMAT_EMPTY", Severity.INFO, "ANALOG:FORMAT is present but empty or unknown (V-10)",
-    "ANALOG:FORMAT is neither SIGNED nor UNSIGNED", "treated as absent (signed unless the data say otherwise)")
+    "ANALOG_FORMAT_EMPTY",
+    Severity.INFO,
+    "ANALOG:FORMAT is present but empty or unknown (V-10)",
+    "ANALOG:FORMAT is neither SIGNED nor UNSIGNED",
+    "treated as absent (signed unless the data say otherwise)",
+)
 ANALOG_OFFSET_UNSIGNED = Rule(
-    "ANALOG_OFFSET_UNSIGNED", Severity.WARNING, "analog offsets are unsigned although ANALOG:FORMAT does not say so, "
-    "or says SIGNED (D-11)", "an OFFSET is negative as int16 and every such channel's samples lie nearer its "
-    "unsigned reading than its signed one", "offsets (and integer samples) read unsigned")
+    "ANALOG_OFFSET_UNSIGNED",
+    Severity.WARNING,
+    "analog offsets are unsigned although ANALOG:FORMAT does not say so, or says SIGNED (D-11)",
+    "an OFFSET is negative as int16 and every such channel's samples lie nearer its "
+    "unsigned reading than its signed one",
+    "offsets (and integer samples) read unsigned",
+)
 ANALOG_CALIBRATION_SHORT = Rule(
-    "ANALOG_CALIBRATION_SHORT", Severity.WARNING, "ANALOG:SCALE or ANALOG:OFFSET has fewer entries than channels, or "
-    "is missing (V-08)", "entries (all overflow parts counted) < ANALOG:USED",
-    "missing scales taken as 1.0 and missing offsets as 0")
+    "ANALOG_CALIBRATION_SHORT",
+    Severity.WARNING,
+    "ANALOG:SCALE or ANALOG:OFFSET has fewer entries than channels, or is missing (V-08)",
+    "entries (all overflow parts counted) < ANALOG:USED",
+    "missing scales taken as 1.0 and missing offsets as 0",
+)
 ANALOG_GEN_SCALE_UNUSUAL = Rule(
-    "ANALOG_GEN_SCALE_UNUSUAL", Severity.WARNING, "ANALOG:GEN_SCALE is 0 or negative (V-09)",
-    "GEN_SCALE <= 0", "applied as stored")
+    "ANALOG_GEN_SCALE_UNUSUAL",
+    Severity.WARNING,
+    "ANALOG:GEN_SCALE is 0 or negative (V-09)",
+    "GEN_SCALE <= 0",
+    "applied as stored",
+)
 
-RULES = (ANALOG_FORMAT_UNSIGNED, ANALOG_FORMAT_EMPTY, ANALOG_OFFSET_UNSIGNED, ANALOG_CALIBRATION_SHORT,
-         ANALOG_GEN_SCALE_UNUSUAL)
+RULES = (
+    ANALOG_FORMAT_UNSIGNED,
+    ANALOG_FORMAT_EMPTY,
+    ANALOG_OFFSET_UNSIGNED,
+    ANALOG_CALIBRATION_SHORT,
+    ANALOG_GEN_SCALE_UNUSUAL,
+)
 
 
 def _offset_evidence(ctx: ReadContext, groups: GroupTable, geometry: DataGeometry) -> str:
@@ -60,9 +84,11 @@ def _offset_evidence(ctx: ReadContext, groups: GroupTable, geometry: DataGeometr
     if not (distance_unsigned < distance_signed).all():
         return ""
     first = negative[0]
-    return (f"OFFSET[{first + 1}] reads {int(signed[first])} signed; the samples of that channel lie "
-            f"{distance_unsigned[0]:.0f} counts from its unsigned value {int(unsigned[first])} on average, "
-            f"{distance_signed[0]:.0f} from the signed one")
+    return (
+        f"OFFSET[{first + 1}] reads {int(signed[first])} signed; the samples of that channel lie "
+        f"{distance_unsigned[0]:.0f} counts from its unsigned value {int(unsigned[first])} on average, "
+        f"{distance_signed[0]:.0f} from the signed one"
+    )
 
 
 def _offset_of(groups: GroupTable, base: str) -> int:
@@ -85,15 +111,17 @@ def resolve_calibration(ctx: ReadContext, groups: GroupTable, geometry: DataGeom
             against = "; ANALOG:FORMAT says SIGNED, the data say otherwise" if fmt == "SIGNED" else ""
             ctx.report(ANALOG_OFFSET_UNSIGNED, _offset_of(groups, "OFFSET"), evidence + against)
             unsigned = True
-    result = calibration(groups, channels, geometry.float_storage, offsets_unsigned=unsigned,
-                         samples_unsigned=unsigned)
+    result = calibration(groups, channels, geometry.float_storage, offsets_unsigned=unsigned, samples_unsigned=unsigned)
     if channels:
         for base in ("SCALE", "OFFSET"):
             values = family_values(overflow_family(groups, "ANALOG", base), unsigned=False)
             present = 0 if values is None else values.size
             if present < channels:
-                ctx.report(ANALOG_CALIBRATION_SHORT, _offset_of(groups, base),
-                           f"ANALOG:{base} has {present} entries for {channels} channels")
+                ctx.report(
+                    ANALOG_CALIBRATION_SHORT,
+                    _offset_of(groups, base),
+                    f"ANALOG:{base} has {present} entries for {channels} channels",
+                )
         if result.gen_scale <= 0:
             where = group["GEN_SCALE"].record.data_offset if group is not None and "GEN_SCALE" in group.params else 0
             ctx.report(ANALOG_GEN_SCALE_UNUSUAL, where, f"ANALOG:GEN_SCALE = {result.gen_scale:g}")

@@ -10,17 +10,16 @@ pipeline come from the same place.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
 
 from ..codecs import Codec, Processor
-from ..findings import Finding
+from ..findings import Finding, Severity
 from ..header import Header
 
 
 @dataclass(frozen=True)
 class Rule:
     code: str
-    severity: str
+    severity: Severity
     meaning: str
     evidence: str
     recovery: str
@@ -35,9 +34,9 @@ class ReadContext:
 
     buffer: memoryview
     parameter_offset: int
-    processor: Optional[Processor] = None
-    codec: Optional[Codec] = None
-    header: Optional[Header] = None
+    processor: Processor | None = None
+    codec: Codec | None = None
+    header: Header | None = None
     bound: int = 0
     findings: list[Finding] = field(default_factory=list)
 

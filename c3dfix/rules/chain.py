@@ -8,10 +8,7 @@ stays a gap span.
 
 from __future__ import annotations
 
-from typing import Optional
-
-from ..chain import (AnyRecord, ChainEnd, ChainResult, Walk, decompile_record, plausible_record_at, printable,
-                     walk_chain)
+from ..chain import AnyRecord, ChainEnd, ChainResult, Walk, decompile_record, plausible_record_at, printable, walk_chain
 from ..datasection import BLOCK
 from ..findings import Severity
 from ..layout import GapReason, gap
@@ -20,61 +17,123 @@ from ..records import GroupRecord, ParameterRecord, RecordError, decompile_prefi
 from .base import ReadContext, Rule
 
 RECORD_SLACK = Rule(
-    "RECORD_SLACK", Severity.INFO, "bytes between a record's natural end and the record its pointer names (P-10)",
-    "the next-offset lands beyond the end of the record, on a plausible record", "bytes kept as a slack span")
+    "RECORD_SLACK",
+    Severity.INFO,
+    "bytes between a record's natural end and the record its pointer names (P-10)",
+    "the next-offset lands beyond the end of the record, on a plausible record",
+    "bytes kept as a slack span",
+)
 DESCRIPTION_LENGTH_MISSING = Rule(
-    "DESCRIPTION_LENGTH_MISSING", Severity.WARNING, "a record was written without its description length byte (P-09)",
+    "DESCRIPTION_LENGTH_MISSING",
+    Severity.WARNING,
+    "a record was written without its description length byte (P-09)",
     "the next-offset lands inside the record, after its data, on a plausible record, with printable text before it",
-    "description taken as the bytes up to the pointer")
+    "description taken as the bytes up to the pointer",
+)
 NEXT_OFFSET_BAD = Rule(
-    "NEXT_OFFSET_BAD", Severity.WARNING, "a next-offset points nowhere useful: byte-swapped, backwards, past the "
+    "NEXT_OFFSET_BAD",
+    Severity.WARNING,
+    "a next-offset points nowhere useful: byte-swapped, backwards, past the "
     "section or into the data (P-07, P-11, P-12)",
     "its target does not hold a plausible record but the record's natural end does (or the swapped value equals "
-    "the natural length)", "continued at the record's natural end")
+    "the natural length)",
+    "continued at the record's natural end",
+)
 CHAIN_BROKEN = Rule(
-    "CHAIN_BROKEN", Severity.ERROR, "the record chain cannot be followed (P-05, P-11)",
+    "CHAIN_BROKEN",
+    Severity.ERROR,
+    "the record chain cannot be followed (P-05, P-11)",
     "a record cannot be decompiled, or neither its pointer nor its natural end leads to a record",
-    "scanned forward for the next plausible chain; unclaimed bytes kept as an unparsed gap")
+    "scanned forward for the next plausible chain; unclaimed bytes kept as an unparsed gap",
+)
 RECORD_CROSSES_DATA = Rule(
-    "RECORD_CROSSES_DATA", Severity.ERROR, "a parameter record runs into the data section and was overwritten by "
-    "frames (P-05)", "the last record cannot be decompiled within the data start bound",
-    "the record's bytes kept as an unparsed gap; the data section is read from its start")
+    "RECORD_CROSSES_DATA",
+    Severity.ERROR,
+    "a parameter record runs into the data section and was overwritten by frames (P-05)",
+    "the last record cannot be decompiled within the data start bound",
+    "the record's bytes kept as an unparsed gap; the data section is read from its start",
+)
 HIDDEN_RECORDS = Rule(
-    "HIDDEN_RECORDS", Severity.WARNING, "valid records follow an early end of the chain (N-10)",
+    "HIDDEN_RECORDS",
+    Severity.WARNING,
+    "valid records follow an early end of the chain (N-10)",
     "after next-offset 0 or a zero name length, the rest of the section holds a chain of plausible records whose "
-    "names are not already in the file", "the hidden records are read as part of the section")
+    "names are not already in the file",
+    "the hidden records are read as part of the section",
+)
 STALE_RECORDS = Rule(
-    "STALE_RECORDS", Severity.INFO, "remnants of older records after the end of the chain (P-14)",
+    "STALE_RECORDS",
+    Severity.INFO,
+    "remnants of older records after the end of the chain (P-14)",
     "after the terminator, the section holds plausible records that repeat names already read",
-    "kept verbatim as a gap; not read as parameters")
+    "kept verbatim as a gap; not read as parameters",
+)
 JUNK_AFTER_TERMINATOR = Rule(
-    "JUNK_AFTER_TERMINATOR", Severity.INFO, "non-zero bytes after the end of the chain inside the parameter "
-    "section (P-14)", "non-zero bytes between the terminator and the end of the section",
-    "kept verbatim as a gap")
+    "JUNK_AFTER_TERMINATOR",
+    Severity.INFO,
+    "non-zero bytes after the end of the chain inside the parameter section (P-14)",
+    "non-zero bytes between the terminator and the end of the section",
+    "kept verbatim as a gap",
+)
 TERMINATOR_NONZERO_ID = Rule(
-    "TERMINATOR_NONZERO_ID", Severity.INFO, "the zero name length that ends the chain is followed by a non-zero "
-    "id byte (P-06)", "name length 0 with id != 0", "treated as the end of the chain")
+    "TERMINATOR_NONZERO_ID",
+    Severity.INFO,
+    "the zero name length that ends the chain is followed by a non-zero id byte (P-06)",
+    "name length 0 with id != 0",
+    "treated as the end of the chain",
+)
 BLOCK_COUNT_TOO_SMALL = Rule(
-    "BLOCK_COUNT_TOO_SMALL", Severity.WARNING, "the chain continues past the declared number of parameter blocks "
-    "(P-03)", "records end after parameter block + byte 2 of the parameter header",
-    "kept walking while records validate and stay before the data")
+    "BLOCK_COUNT_TOO_SMALL",
+    Severity.WARNING,
+    "the chain continues past the declared number of parameter blocks (P-03)",
+    "records end after parameter block + byte 2 of the parameter header",
+    "kept walking while records validate and stay before the data",
+)
 BLOCK_COUNT_OVERLAPS_DATA = Rule(
-    "BLOCK_COUNT_OVERLAPS_DATA", Severity.WARNING, "the declared parameter blocks reach into the data section "
-    "(P-02, X-03)", "parameter block + declared count > data start block", "the chain and the data start decide")
+    "BLOCK_COUNT_OVERLAPS_DATA",
+    Severity.WARNING,
+    "the declared parameter blocks reach into the data section (P-02, X-03)",
+    "parameter block + declared count > data start block",
+    "the chain and the data start decide",
+)
 BLOCK_COUNT_TOO_LARGE = Rule(
-    "BLOCK_COUNT_TOO_LARGE", Severity.INFO, "more parameter blocks are declared than the chain uses (P-02)",
-    "the chain ends more than one block before the declared end", "kept as padding")
+    "BLOCK_COUNT_TOO_LARGE",
+    Severity.INFO,
+    "more parameter blocks are declared than the chain uses (P-02)",
+    "the chain ends more than one block before the declared end",
+    "kept as padding",
+)
 SPARE_BLOCKS = Rule(
-    "SPARE_BLOCKS", Severity.INFO, "whole blocks between the header and the parameters, or between the parameters "
-    "and the data (H-03)", "parameter block > 2, or data start > end of the declared parameter blocks",
-    "kept verbatim as gap spans")
+    "SPARE_BLOCKS",
+    Severity.INFO,
+    "whole blocks between the header and the parameters, or between the parameters and the data (H-03)",
+    "parameter block > 2, or data start > end of the declared parameter blocks",
+    "kept verbatim as gap spans",
+)
 PARAMETER_HEADER_LEGACY = Rule(
-    "PARAMETER_HEADER_LEGACY", Severity.INFO, "bytes 0-1 of the parameter section are not 01 50 (P-01)",
-    "the two legacy bytes differ from the stand-alone-file convention", "ignored and preserved")
+    "PARAMETER_HEADER_LEGACY",
+    Severity.INFO,
+    "bytes 0-1 of the parameter section are not 01 50 (P-01)",
+    "the two legacy bytes differ from the stand-alone-file convention",
+    "ignored and preserved",
+)
 
-RULES = (RECORD_SLACK, DESCRIPTION_LENGTH_MISSING, NEXT_OFFSET_BAD, CHAIN_BROKEN, RECORD_CROSSES_DATA,
-         HIDDEN_RECORDS, STALE_RECORDS, JUNK_AFTER_TERMINATOR, TERMINATOR_NONZERO_ID, BLOCK_COUNT_TOO_SMALL,
-         BLOCK_COUNT_OVERLAPS_DATA, BLOCK_COUNT_TOO_LARGE, SPARE_BLOCKS, PARAMETER_HEADER_LEGACY)
+RULES = (
+    RECORD_SLACK,
+    DESCRIPTION_LENGTH_MISSING,
+    NEXT_OFFSET_BAD,
+    CHAIN_BROKEN,
+    RECORD_CROSSES_DATA,
+    HIDDEN_RECORDS,
+    STALE_RECORDS,
+    JUNK_AFTER_TERMINATOR,
+    TERMINATOR_NONZERO_ID,
+    BLOCK_COUNT_TOO_SMALL,
+    BLOCK_COUNT_OVERLAPS_DATA,
+    BLOCK_COUNT_TOO_LARGE,
+    SPARE_BLOCKS,
+    PARAMETER_HEADER_LEGACY,
+)
 
 
 def _name(record: AnyRecord) -> str:
@@ -88,35 +147,49 @@ def _body_end(record: AnyRecord) -> int:
     return record.next_field_offset + 2
 
 
-def bridge_slack(walk: Walk, record: AnyRecord, target: int) -> Optional[tuple[AnyRecord, int]]:
+def bridge_slack(walk: Walk, record: AnyRecord, target: int) -> tuple[AnyRecord, int] | None:
     if record.end < target <= walk.bound and plausible_record_at(walk.buffer, target, walk.bound, walk.codec):
         walk.slack.append(gap(walk.buffer, record.end, target, GapReason.SLACK))
-        walk.findings.append(RECORD_SLACK.finding(
-            record.end, f"{target - record.end} bytes between the end of {_name(record)} and its next record"))
+        walk.findings.append(
+            RECORD_SLACK.finding(
+                record.end, f"{target - record.end} bytes between the end of {_name(record)} and its next record"
+            )
+        )
         return record, target
     return None
 
 
-def bridge_missing_description_length(walk: Walk, record: AnyRecord, target: int) -> Optional[tuple[AnyRecord, int]]:
+def bridge_missing_description_length(walk: Walk, record: AnyRecord, target: int) -> tuple[AnyRecord, int] | None:
     body = _body_end(record)
-    if body <= target < record.end and printable(bytes(walk.buffer[body:target])) \
-            and plausible_record_at(walk.buffer, target, walk.bound, walk.codec):
+    if (
+        body <= target < record.end
+        and printable(bytes(walk.buffer[body:target]))
+        and plausible_record_at(walk.buffer, target, walk.bound, walk.codec)
+    ):
         reread = type(record).decompile(walk.buffer, record.offset, walk.bound, walk.codec, description_end=target)
-        walk.findings.append(DESCRIPTION_LENGTH_MISSING.finding(
-            record.next_field_offset, f"{_name(record)} has no description length byte; its pointer ends the record "
-                  f"{record.end - target} bytes early"))
+        walk.findings.append(
+            DESCRIPTION_LENGTH_MISSING.finding(
+                record.next_field_offset,
+                f"{_name(record)} has no description length byte; its pointer ends the record "
+                f"{record.end - target} bytes early",
+            )
+        )
         return reread, target
     return None
 
 
-def bridge_natural_end(walk: Walk, record: AnyRecord, target: int) -> Optional[tuple[AnyRecord, int]]:
+def bridge_natural_end(walk: Walk, record: AnyRecord, target: int) -> tuple[AnyRecord, int] | None:
     swapped = ((record.next_offset & 0xFF) << 8) | (record.next_offset >> 8)
     is_swapped = record.next_field_offset + swapped == record.end
     if is_swapped or plausible_record_at(walk.buffer, record.end, walk.bound, walk.codec):
         how = "byte-swapped" if is_swapped else "unusable"
-        walk.findings.append(NEXT_OFFSET_BAD.finding(
-            record.next_field_offset, f"{_name(record)} has a {how} next-offset {record.next_offset} "
-                                      f"(points to {target}, the record ends at {record.end})"))
+        walk.findings.append(
+            NEXT_OFFSET_BAD.finding(
+                record.next_field_offset,
+                f"{_name(record)} has a {how} next-offset {record.next_offset} "
+                f"(points to {target}, the record ends at {record.end})",
+            )
+        )
         return record, record.end
     return None
 
@@ -124,7 +197,7 @@ def bridge_natural_end(walk: Walk, record: AnyRecord, target: int) -> Optional[t
 BRIDGES = (bridge_slack, bridge_missing_description_length, bridge_natural_end)
 
 
-def rescue_missing_description_length(walk: Walk, pos: int, error: RecordError) -> Optional[tuple[AnyRecord, int]]:
+def rescue_missing_description_length(walk: Walk, pos: int, error: RecordError) -> tuple[AnyRecord, int] | None:
     """A record without its description length byte whose misread length runs past the
     section (P-09 near the end of the parameters): read it up to where its pointer lands."""
     try:
@@ -132,18 +205,24 @@ def rescue_missing_description_length(walk: Walk, pos: int, error: RecordError) 
     except RecordError:
         return None
     target = prefix.next_field_offset + prefix.next_offset if prefix.next_offset else None
-    if target is None or not pos + 2 < target <= walk.bound or \
-            not plausible_record_at(walk.buffer, target, walk.bound, walk.codec):
+    if (
+        target is None
+        or not pos + 2 < target <= walk.bound
+        or not plausible_record_at(walk.buffer, target, walk.bound, walk.codec)
+    ):
         return None
     kind = GroupRecord if prefix.group_id < 0 else ParameterRecord
     try:
         record = kind.decompile(walk.buffer, pos, walk.bound, walk.codec, description_end=target)
     except RecordError:
         return None
-    if not printable(bytes(walk.buffer[_body_end(record):target])):
+    if not printable(bytes(walk.buffer[_body_end(record) : target])):
         return None
-    walk.findings.append(DESCRIPTION_LENGTH_MISSING.finding(
-        record.next_field_offset, f"{_name(record)} has no description length byte; read up to its pointer"))
+    walk.findings.append(
+        DESCRIPTION_LENGTH_MISSING.finding(
+            record.next_field_offset, f"{_name(record)} has no description length byte; read up to its pointer"
+        )
+    )
     return record, target
 
 
@@ -163,8 +242,12 @@ def _strong_record_at(ctx: ReadContext, pos: int, bound: int) -> bool:
     if not all(0x21 <= byte < 0x7F for byte in record.name[:1]) or not all(0x20 <= b < 0x7F for b in record.name):
         return False
     following = record.next_target
-    return following is not None and following > pos and plausible_record_at(buf, following, bound, ctx.codec) \
+    return (
+        following is not None
+        and following > pos
+        and plausible_record_at(buf, following, bound, ctx.codec)
         and (following >= bound or buf[following] == 0 or _decodes(ctx, following, bound))
+    )
 
 
 def _decodes(ctx: ReadContext, pos: int, bound: int) -> bool:
@@ -175,7 +258,7 @@ def _decodes(ctx: ReadContext, pos: int, bound: int) -> bool:
         return False
 
 
-def _scan(ctx: ReadContext, start: int, bound: int) -> Optional[int]:
+def _scan(ctx: ReadContext, start: int, bound: int) -> int | None:
     for pos in range(start, bound - 4):
         if _strong_record_at(ctx, pos, bound):
             return pos
@@ -191,8 +274,10 @@ def read_chain(ctx: ReadContext) -> ChainResult:
         resume = _scan(ctx, chain.end + 1, ctx.bound)
         if resume is None:
             break
-        chain.extend(walk_chain(ctx.buffer, resume, ctx.bound, ctx.codec, BRIDGES, RESCUES),
-                     gap(ctx.buffer, chain.end, resume, GapReason.UNPARSED))
+        chain.extend(
+            walk_chain(ctx.buffer, resume, ctx.bound, ctx.codec, BRIDGES, RESCUES),
+            gap(ctx.buffer, chain.end, resume, GapReason.UNPARSED),
+        )
     if not chain.broken:
         _look_past_end(ctx, chain)
     ctx.findings.extend(chain.findings)
@@ -201,10 +286,10 @@ def read_chain(ctx: ReadContext) -> ChainResult:
 
 
 def _report_break(ctx: ReadContext, chain: ChainResult) -> None:
-    if chain.ended_by == ChainEnd.UNPARSEABLE and ctx.bound < ctx.size and \
-            _decodes_beyond(ctx, chain.end):
-        ctx.report(RECORD_CROSSES_DATA, chain.end,
-                   f"the record at {chain.end} runs past the data start at byte {ctx.bound}")
+    if chain.ended_by == ChainEnd.UNPARSEABLE and ctx.bound < ctx.size and _decodes_beyond(ctx, chain.end):
+        ctx.report(
+            RECORD_CROSSES_DATA, chain.end, f"the record at {chain.end} runs past the data start at byte {ctx.bound}"
+        )
         return
     detail = chain.stop_detail or f"record at {chain.end} cannot be read"
     ctx.report(CHAIN_BROKEN, chain.stop_offset, detail)
@@ -223,8 +308,12 @@ def _look_past_end(ctx: ReadContext, chain: ChainResult) -> None:
     buf = ctx.buffer
     end = chain.end
     junk_from = end if chain.ended_by == ChainEnd.NEXT_ZERO else end + 1
-    if chain.ended_by in (ChainEnd.TERMINATOR, ChainEnd.ZERO_ID) and end + 1 < ctx.bound and buf[end] == 0 \
-            and buf[end + 1] != 0:
+    if (
+        chain.ended_by in (ChainEnd.TERMINATOR, ChainEnd.ZERO_ID)
+        and end + 1 < ctx.bound
+        and buf[end] == 0
+        and buf[end + 1] != 0
+    ):
         chain.findings.append(TERMINATOR_NONZERO_ID.finding(end, f"terminator at {end} has id byte {buf[end + 1]}"))
         junk_from = end + 2
     section_end = min(ctx.bound, max(ctx.parameter_offset + ctx.declared_blocks * BLOCK, end))
@@ -232,38 +321,60 @@ def _look_past_end(ctx: ReadContext, chain: ChainResult) -> None:
         return
     resume = _scan(ctx, junk_from, section_end)
     if resume is None:
-        chain.findings.append(JUNK_AFTER_TERMINATOR.finding(
-            junk_from, f"{sum(1 for b in buf[junk_from:section_end] if b)} non-zero bytes between the end of the "
-                       f"chain and byte {section_end}"))
+        chain.findings.append(
+            JUNK_AFTER_TERMINATOR.finding(
+                junk_from,
+                f"{sum(1 for b in buf[junk_from:section_end] if b)} non-zero bytes between the end of the "
+                f"chain and byte {section_end}",
+            )
+        )
         return
     hidden = walk_chain(buf, resume, section_end, ctx.codec, BRIDGES, RESCUES)
     known = {(r.group_id, name_key(r.name)) for r in chain.records}
     repeats = [r for r in hidden.records if (r.group_id, name_key(r.name)) in known]
     if repeats or hidden.broken or not hidden.records:
-        chain.findings.append(STALE_RECORDS.finding(
-            resume, f"{len(hidden.records)} old records after the end of the chain (e.g. {_name(hidden.records[0])})"
-            if hidden.records else f"record remnants at {resume}"))
+        chain.findings.append(
+            STALE_RECORDS.finding(
+                resume,
+                f"{len(hidden.records)} old records after the end of the chain (e.g. {_name(hidden.records[0])})"
+                if hidden.records
+                else f"record remnants at {resume}",
+            )
+        )
         return
-    chain.findings.append(HIDDEN_RECORDS.finding(
-        resume, f"{len(hidden.records)} records after the end of the chain at {end}, starting with "
-                f"{_name(hidden.records[0])}"))
+    chain.findings.append(
+        HIDDEN_RECORDS.finding(
+            resume,
+            f"{len(hidden.records)} records after the end of the chain at {end}, starting with "
+            f"{_name(hidden.records[0])}",
+        )
+    )
     chain.extend(hidden, gap(buf, end, resume, GapReason.TERMINATOR))
 
 
 def _report_framing(ctx: ReadContext, chain: ChainResult) -> None:
     buf, start = ctx.buffer, ctx.parameter_offset
-    if bytes(buf[start:start + 2]) != b"\x01\x50":
-        ctx.report(PARAMETER_HEADER_LEGACY, start, f"parameter header starts {bytes(buf[start:start + 2]).hex(' ')}")
+    if bytes(buf[start : start + 2]) != b"\x01\x50":
+        ctx.report(PARAMETER_HEADER_LEGACY, start, f"parameter header starts {bytes(buf[start : start + 2]).hex(' ')}")
     declared_end = start + ctx.declared_blocks * BLOCK
     records_end = max((r.end for r in chain.records), default=start + 4)
     if records_end > declared_end:
-        ctx.report(BLOCK_COUNT_TOO_SMALL, start + 2, f"{ctx.declared_blocks} blocks declared, records run to "
-                                                     f"block {-(-records_end // BLOCK) - start // BLOCK}")
+        ctx.report(
+            BLOCK_COUNT_TOO_SMALL,
+            start + 2,
+            f"{ctx.declared_blocks} blocks declared, records run to block {-(-records_end // BLOCK) - start // BLOCK}",
+        )
     elif declared_end - records_end > BLOCK and declared_end <= ctx.bound:
-        ctx.report(BLOCK_COUNT_TOO_LARGE, start + 2, f"{ctx.declared_blocks} blocks declared, records end at "
-                                                     f"byte {records_end}")
+        ctx.report(
+            BLOCK_COUNT_TOO_LARGE,
+            start + 2,
+            f"{ctx.declared_blocks} blocks declared, records end at byte {records_end}",
+        )
     if ctx.bound < ctx.size and declared_end > ctx.bound:
-        ctx.report(BLOCK_COUNT_OVERLAPS_DATA, start + 2, f"{ctx.declared_blocks} declared blocks end at byte "
-                                                         f"{declared_end}, the data starts at byte {ctx.bound}")
+        ctx.report(
+            BLOCK_COUNT_OVERLAPS_DATA,
+            start + 2,
+            f"{ctx.declared_blocks} declared blocks end at byte {declared_end}, the data starts at byte {ctx.bound}",
+        )
     if start > BLOCK:
         ctx.report(SPARE_BLOCKS, BLOCK, f"{(start - BLOCK) // BLOCK} blocks between the header and the parameters")

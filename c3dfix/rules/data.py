@@ -19,49 +19,96 @@ if TYPE_CHECKING:
     from ..model import C3DFile
 
 DATA_TRUNCATED = Rule(
-    "DATA_TRUNCATED", Severity.WARNING, "the file holds fewer frames than declared (D-01)",
+    "DATA_TRUNCATED",
+    Severity.WARNING,
+    "the file holds fewer frames than declared (D-01)",
     "declared frames x frame size runs past the end of the file",
-    "the whole frames present are decoded; the partial frame is kept as a tail span")
+    "the whole frames present are decoded; the partial frame is kept as a tail span",
+)
 TRAILING_BYTES = Rule(
-    "TRAILING_BYTES", Severity.WARNING, "bytes after the data that are not block padding (D-02, §5.9)",
+    "TRAILING_BYTES",
+    Severity.WARNING,
+    "bytes after the data that are not block padding (D-02, §5.9)",
     "the file continues past the block boundary after the last frame (and past one extra zero block)",
-    "kept verbatim as a tail span; the message says how many more whole frames would fit")
+    "kept verbatim as a tail span; the message says how many more whole frames would fit",
+)
 PADDING_NONZERO = Rule(
-    "PADDING_NONZERO", Severity.INFO, "the fill after the last frame up to the block boundary is not zero (§5.6)",
-    "non-zero bytes between the last frame and the next block boundary", "kept verbatim as padding")
+    "PADDING_NONZERO",
+    Severity.INFO,
+    "the fill after the last frame up to the block boundary is not zero (§5.6)",
+    "non-zero bytes between the last frame and the next block boundary",
+    "kept verbatim as padding",
+)
 NO_DATA_SECTION = Rule(
-    "NO_DATA_SECTION", Severity.WARNING, "no usable data start: neither POINT:DATA_START nor header word 9 points "
-    "into the file after the parameters", "both candidates are 0, 1, inside the parameters or past the end",
-    "no frames decoded; the bytes after the parameters are kept as a tail span")
+    "NO_DATA_SECTION",
+    Severity.WARNING,
+    "no usable data start: neither POINT:DATA_START nor header word 9 points into the file after the parameters",
+    "both candidates are 0, 1, inside the parameters or past the end",
+    "no frames decoded; the bytes after the parameters are kept as a tail span",
+)
 WORD4_AS_HALVES = Rule(
-    "WORD4_AS_HALVES", Severity.WARNING, "the residual word of float points was written as two int16 halves "
-    "instead of a float value (D-06)", "word-4 floats that are not 16-bit integers and whose two halves are equal",
-    "the half is decoded as the residual word; bytes kept")
+    "WORD4_AS_HALVES",
+    Severity.WARNING,
+    "the residual word of float points was written as two int16 halves instead of a float value (D-06)",
+    "word-4 floats that are not 16-bit integers and whose two halves are equal",
+    "the half is decoded as the residual word; bytes kept",
+)
 WORD4_NOT_A_WORD = Rule(
-    "WORD4_NOT_A_WORD", Severity.WARNING, "float residual words that are no 16-bit integer (D-05, D-06)",
-    "non-integral, NaN or out-of-range word-4 floats", "those points are treated as invalid; bytes kept")
+    "WORD4_NOT_A_WORD",
+    Severity.WARNING,
+    "float residual words that are no 16-bit integer (D-05, D-06)",
+    "non-integral, NaN or out-of-range word-4 floats",
+    "those points are treated as invalid; bytes kept",
+)
 INVALID_MARKER_UNSIGNED = Rule(
-    "INVALID_MARKER_UNSIGNED", Severity.INFO, "invalid points marked 65535.0 (the unsigned reading of -1, §5.2)",
-    "float word 4 in 32768..65535", "read as the signed 16-bit word: those points are invalid")
+    "INVALID_MARKER_UNSIGNED",
+    Severity.INFO,
+    "invalid points marked 65535.0 (the unsigned reading of -1, §5.2)",
+    "float word 4 in 32768..65535",
+    "read as the signed 16-bit word: those points are invalid",
+)
 NAN_COORDINATES = Rule(
-    "NAN_COORDINATES", Severity.INFO, "NaN coordinates with a valid-looking residual word (D-05)",
-    "x, y or z is NaN while word 4 >= 0", "those points are treated as invalid; bytes kept")
+    "NAN_COORDINATES",
+    Severity.INFO,
+    "NaN coordinates with a valid-looking residual word (D-05)",
+    "x, y or z is NaN while word 4 >= 0",
+    "those points are treated as invalid; bytes kept",
+)
 ALL_POINTS_INVALID = Rule(
-    "ALL_POINTS_INVALID", Severity.INFO, "every point of every frame is marked invalid (D-04)",
-    "word 4 < 0 everywhere", "coordinates still decoded; residual -1 marks them invalid")
+    "ALL_POINTS_INVALID",
+    Severity.INFO,
+    "every point of every frame is marked invalid (D-04)",
+    "word 4 < 0 everywhere",
+    "coordinates still decoded; residual -1 marks them invalid",
+)
 
-RULES = (DATA_TRUNCATED, TRAILING_BYTES, PADDING_NONZERO, NO_DATA_SECTION, WORD4_AS_HALVES, WORD4_NOT_A_WORD,
-         INVALID_MARKER_UNSIGNED, NAN_COORDINATES, ALL_POINTS_INVALID)
+RULES = (
+    DATA_TRUNCATED,
+    TRAILING_BYTES,
+    PADDING_NONZERO,
+    NO_DATA_SECTION,
+    WORD4_AS_HALVES,
+    WORD4_NOT_A_WORD,
+    INVALID_MARKER_UNSIGNED,
+    NAN_COORDINATES,
+    ALL_POINTS_INVALID,
+)
 
 
 def check_size(ctx: ReadContext, geometry: DataGeometry, parameters_end: int) -> None:
     size, buf = ctx.size, ctx.buffer
     if geometry.start - parameters_end >= BLOCK:
-        ctx.report(SPARE_BLOCKS, parameters_end, f"{(geometry.start - parameters_end) // BLOCK} spare blocks between "
-                                                 f"the parameters and the data")
+        ctx.report(
+            SPARE_BLOCKS,
+            parameters_end,
+            f"{(geometry.start - parameters_end) // BLOCK} spare blocks between the parameters and the data",
+        )
     if geometry.truncated:
-        ctx.report(DATA_TRUNCATED, geometry.end, f"{geometry.declared_frames} frames declared, "
-                                                 f"{geometry.available_frames} in the file")
+        ctx.report(
+            DATA_TRUNCATED,
+            geometry.end,
+            f"{geometry.declared_frames} frames declared, {geometry.available_frames} in the file",
+        )
         return
     end = geometry.end
     padded = min(round_up_to_block(end), size)
@@ -70,16 +117,22 @@ def check_size(ctx: ReadContext, geometry: DataGeometry, parameters_end: int) ->
     extra_zero_block = size == padded + BLOCK and not any(buf[padded:size])
     if size > padded and not extra_zero_block:
         frames = (size - end) // geometry.frame_size if geometry.frame_size else 0
-        ctx.report(TRAILING_BYTES, padded, f"{size - padded} bytes after the data"
-                                           + (f" ({frames} more whole frames would fit)" if frames else ""))
+        ctx.report(
+            TRAILING_BYTES,
+            padded,
+            f"{size - padded} bytes after the data" + (f" ({frames} more whole frames would fit)" if frames else ""),
+        )
 
 
 def check_no_data(ctx: ReadContext, parameters_end: int) -> None:
-    ctx.report(NO_DATA_SECTION, 16, f"header word 9 = {ctx.header.data_start}; nothing after byte {parameters_end} "
-                                    f"can be decoded")
+    ctx.report(
+        NO_DATA_SECTION,
+        16,
+        f"header word 9 = {ctx.header.data_start}; nothing after byte {parameters_end} can be decoded",
+    )
 
 
-def check_frames(c3d: "C3DFile") -> list[Finding]:
+def check_frames(c3d: C3DFile) -> list[Finding]:
     """Content findings, each at the offset of the first point showing the quirk."""
     geometry = c3d.geometry
     if geometry is None or not geometry.frames or not geometry.point_count:
@@ -92,11 +145,15 @@ def check_frames(c3d: "C3DFile") -> list[Finding]:
         return geometry.start + int(frame) * geometry.frame_size + int(point) * 4 * geometry.word_size
 
     nan = np.isnan(data.points[..., :3]).any(axis=-1)
-    checks = ((WORD4_AS_HALVES, kind == Word4Kind.HALVES), (WORD4_NOT_A_WORD, kind == Word4Kind.NOT_A_WORD),
-              (INVALID_MARKER_UNSIGNED, kind == Word4Kind.UNSIGNED),
-              (NAN_COORDINATES, nan & (word4 >= 0) & (kind != Word4Kind.NOT_A_WORD)))
-    findings = [rule.finding(at(mask), f"{int(mask.sum())} of {mask.size} points") for rule, mask in checks
-                if mask.any()]
+    checks = (
+        (WORD4_AS_HALVES, kind == Word4Kind.HALVES),
+        (WORD4_NOT_A_WORD, kind == Word4Kind.NOT_A_WORD),
+        (INVALID_MARKER_UNSIGNED, kind == Word4Kind.UNSIGNED),
+        (NAN_COORDINATES, nan & (word4 >= 0) & (kind != Word4Kind.NOT_A_WORD)),
+    )
+    findings = [
+        rule.finding(at(mask), f"{int(mask.sum())} of {mask.size} points") for rule, mask in checks if mask.any()
+    ]
     if (residual < 0).all():
         findings.append(ALL_POINTS_INVALID.finding(geometry.start, f"all {residual.size} points are invalid"))
     return findings

@@ -6,6 +6,7 @@ rules of :mod:`c3dfix.parameters` had to resolve.
 
 from __future__ import annotations
 
+import itertools
 from collections import Counter
 
 from ..findings import Severity
@@ -13,39 +14,75 @@ from ..parameters import GroupTable, Parameter, name_key
 from .base import ReadContext, Rule
 
 PARAM_BEFORE_GROUP = Rule(
-    "PARAM_BEFORE_GROUP", Severity.INFO, "a parameter is stored before its group record (seed note 7, N-08)",
+    "PARAM_BEFORE_GROUP",
+    Severity.INFO,
+    "a parameter is stored before its group record (seed note 7, N-08)",
     "the parameter's offset is lower than the offset of the group record with its ID",
-    "attached to its group in a second pass")
+    "attached to its group in a second pass",
+)
 GROUPS_OUT_OF_ORDER = Rule(
-    "GROUPS_OUT_OF_ORDER", Severity.INFO, "group IDs do not increase in file order (e.g. 1, 2, 3, 4, 7, 5, 6)",
-    "a group record's ID is lower than that of a group before it", "none needed; IDs are matched, not counted")
+    "GROUPS_OUT_OF_ORDER",
+    Severity.INFO,
+    "group IDs do not increase in file order (e.g. 1, 2, 3, 4, 7, 5, 6)",
+    "a group record's ID is lower than that of a group before it",
+    "none needed; IDs are matched, not counted",
+)
 ORPHAN_PARAMETERS = Rule(
-    "ORPHAN_PARAMETERS", Severity.WARNING, "parameters whose group record is missing (N-07)",
-    "no group record carries the parameters' ID", "kept in a synthetic group named '<orphans of group id N>'")
+    "ORPHAN_PARAMETERS",
+    Severity.WARNING,
+    "parameters whose group record is missing (N-07)",
+    "no group record carries the parameters' ID",
+    "kept in a synthetic group named '<orphans of group id N>'",
+)
 DUPLICATE_GROUP_ID = Rule(
-    "DUPLICATE_GROUP_ID", Severity.WARNING, "two group records share an ID (N-06)",
+    "DUPLICATE_GROUP_ID",
+    Severity.WARNING,
+    "two group records share an ID (N-06)",
     "the same negative ID byte in two group records",
-    "each parameter joins the nearest preceding group record of its ID")
+    "each parameter joins the nearest preceding group record of its ID",
+)
 DUPLICATE_GROUP_NAME = Rule(
-    "DUPLICATE_GROUP_NAME", Severity.WARNING, "two group records share a name, e.g. Vicon's PROCESSING (N-04)",
-    "equal lookup keys for two group records", "both kept; looking the name up gives a merged view of both")
+    "DUPLICATE_GROUP_NAME",
+    Severity.WARNING,
+    "two group records share a name, e.g. Vicon's PROCESSING (N-04)",
+    "equal lookup keys for two group records",
+    "both kept; looking the name up gives a merged view of both",
+)
 DUPLICATE_PARAMETER = Rule(
-    "DUPLICATE_PARAMETER", Severity.WARNING, "a parameter name repeats within one group, e.g. BODYMASS (N-05)",
-    "equal lookup keys for two parameters of one group", "all kept; lookup returns the last, .all() every one")
+    "DUPLICATE_PARAMETER",
+    Severity.WARNING,
+    "a parameter name repeats within one group, e.g. BODYMASS (N-05)",
+    "equal lookup keys for two parameters of one group",
+    "all kept; lookup returns the last, .all() every one",
+)
 LOCKED_GROUP = Rule(
-    "LOCKED_GROUP", Severity.INFO, "a group record is locked, which the manual says is never done (seed note 18, "
-    "N-09)", "negative name length in a group record", "lock flag preserved")
+    "LOCKED_GROUP",
+    Severity.INFO,
+    "a group record is locked, which the manual says is never done (seed note 18, N-09)",
+    "negative name length in a group record",
+    "lock flag preserved",
+)
 
-RULES = (PARAM_BEFORE_GROUP, GROUPS_OUT_OF_ORDER, ORPHAN_PARAMETERS, DUPLICATE_GROUP_ID, DUPLICATE_GROUP_NAME,
-         DUPLICATE_PARAMETER, LOCKED_GROUP)
+RULES = (
+    PARAM_BEFORE_GROUP,
+    GROUPS_OUT_OF_ORDER,
+    ORPHAN_PARAMETERS,
+    DUPLICATE_GROUP_ID,
+    DUPLICATE_GROUP_NAME,
+    DUPLICATE_PARAMETER,
+    LOCKED_GROUP,
+)
 
 
 def check_groups(ctx: ReadContext, groups: GroupTable, parameters: list[Parameter]) -> None:
     real = [g for g in groups if not g.synthetic]
-    for before, after in zip(real, real[1:]):
+    for before, after in itertools.pairwise(real):
         if after.id < before.id:
-            ctx.report(GROUPS_OUT_OF_ORDER, after.record.offset,
-                       f"group {after.name} (id {after.id}) follows {before.name} (id {before.id})")
+            ctx.report(
+                GROUPS_OUT_OF_ORDER,
+                after.record.offset,
+                f"group {after.name} (id {after.id}) follows {before.name} (id {before.id})",
+            )
             break
     seen_ids: dict[int, str] = {}
     seen_names: dict[str, str] = {}
@@ -53,26 +90,37 @@ def check_groups(ctx: ReadContext, groups: GroupTable, parameters: list[Paramete
         if group.locked:
             ctx.report(LOCKED_GROUP, group.record.offset, f"group {group.name} is locked")
         if group.id in seen_ids:
-            ctx.report(DUPLICATE_GROUP_ID, group.record.offset + 1,
-                       f"group {group.name} has the id {group.id} of group {seen_ids[group.id]}")
+            ctx.report(
+                DUPLICATE_GROUP_ID,
+                group.record.offset + 1,
+                f"group {group.name} has the id {group.id} of group {seen_ids[group.id]}",
+            )
         if name_key(group.name) in seen_names:
-            ctx.report(DUPLICATE_GROUP_NAME, group.record.offset,
-                       f"a second group {group.name} (id {group.id})")
+            ctx.report(DUPLICATE_GROUP_NAME, group.record.offset, f"a second group {group.name} (id {group.id})")
         seen_ids.setdefault(group.id, group.name)
         seen_names.setdefault(name_key(group.name), group.name)
     for group in groups:
         if group.synthetic:
             first = min(p.record.offset for p in group.params)
-            ctx.report(ORPHAN_PARAMETERS, first, f"{len(group.params)} parameters with id {group.id} and no group "
-                                                 f"record: {', '.join(group.params.names()[:6])}")
+            ctx.report(
+                ORPHAN_PARAMETERS,
+                first,
+                f"{len(group.params)} parameters with id {group.id} and no group "
+                f"record: {', '.join(group.params.names()[:6])}",
+            )
             continue
         repeats = [name for name, count in Counter(name_key(n) for n in group.params.names()).items() if count > 1]
         if repeats:
             later = [p for p in group.params if name_key(p.name) in repeats]
-            ctx.report(DUPLICATE_PARAMETER, later[-1].record.offset,
-                       f"group {group.name} repeats {len(repeats)} names ({', '.join(repeats[:5])}) in "
-                       f"{len(later)} records")
+            ctx.report(
+                DUPLICATE_PARAMETER,
+                later[-1].record.offset,
+                f"group {group.name} repeats {len(repeats)} names ({', '.join(repeats[:5])}) in {len(later)} records",
+            )
     early = [p for p in parameters if p.group and p.group.record and p.record.offset < p.group.record.offset]
     if early:
-        ctx.report(PARAM_BEFORE_GROUP, early[0].record.offset,
-                   f"{len(early)} parameters precede their group record, first {early[0].group.name}:{early[0].name}")
+        ctx.report(
+            PARAM_BEFORE_GROUP,
+            early[0].record.offset,
+            f"{len(early)} parameters precede their group record, first {early[0].group.name}:{early[0].name}",
+        )

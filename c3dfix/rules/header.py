@@ -11,17 +11,33 @@ from ..header import EVENT_LABEL_KEY, FIELDS, MAX_EVENTS
 from .base import ReadContext, Rule
 
 LABEL_RANGE_SECTION = Rule(
-    "LABEL_RANGE_SECTION", Severity.INFO, "the legacy Label & Range words 148-149 are set (H-10)",
-    "word 148 or 149 is not 0", "ignored; the pointer is never followed; bytes preserved")
+    "LABEL_RANGE_SECTION",
+    Severity.INFO,
+    "the legacy Label & Range words 148-149 are set (H-10)",
+    "word 148 or 149 is not 0",
+    "ignored; the pointer is never followed; bytes preserved",
+)
 RESERVED_WORDS_NONZERO = Rule(
-    "RESERVED_WORDS_NONZERO", Severity.INFO, "reserved header words are not zero (H-12)",
-    "non-zero bytes in words 13-147, 152, 198 or 235-256", "preserved verbatim")
+    "RESERVED_WORDS_NONZERO",
+    Severity.INFO,
+    "reserved header words are not zero (H-12)",
+    "non-zero bytes in words 13-147, 152, 198 or 235-256",
+    "preserved verbatim",
+)
 EVENT_COUNT_INVALID = Rule(
-    "EVENT_COUNT_INVALID", Severity.WARNING, "the header event count is outside 0..18 (H-11)",
-    "word 151 < 0 or > 18", "at most 18 events decoded; bytes preserved")
+    "EVENT_COUNT_INVALID",
+    Severity.WARNING,
+    "the header event count is outside 0..18 (H-11)",
+    "word 151 < 0 or > 18",
+    "at most 18 events decoded; bytes preserved",
+)
 EVENT_LABELS_SHORT_FORM = Rule(
-    "EVENT_LABELS_SHORT_FORM", Severity.INFO, "header events without the 12345 key in word 150 (old 2-character "
-    "labels, H-11)", "event count > 0 and word 150 != 12345", "labels shown as stored 4-byte slots")
+    "EVENT_LABELS_SHORT_FORM",
+    Severity.INFO,
+    "header events without the 12345 key in word 150 (old 2-character labels, H-11)",
+    "event count > 0 and word 150 != 12345",
+    "labels shown as stored 4-byte slots",
+)
 
 RULES = (LABEL_RANGE_SECTION, RESERVED_WORDS_NONZERO, EVENT_COUNT_INVALID, EVENT_LABELS_SHORT_FORM)
 
@@ -31,7 +47,7 @@ def check_header(ctx: ReadContext) -> None:
     if header.label_range_key or header.label_range_block:
         ctx.report(LABEL_RANGE_SECTION, 294, f"words 148-149 = {header.label_range_key}, {header.label_range_block}")
     for spec in FIELDS:
-        if spec.name.startswith("reserved") and any(header.raw[spec.offset:spec.offset + spec.size]):
+        if spec.name.startswith("reserved") and any(header.raw[spec.offset : spec.offset + spec.size]):
             ctx.report(RESERVED_WORDS_NONZERO, spec.offset, f"{spec.name} holds non-zero bytes")
     if not 0 <= header.event_count <= MAX_EVENTS:
         ctx.report(EVENT_COUNT_INVALID, 300, f"header event count {header.event_count}")

@@ -11,21 +11,40 @@ from ..records import Record
 from .base import ReadContext, Rule
 
 NAME_LOWERCASE = Rule(
-    "NAME_LOWERCASE", Severity.INFO, "a name contains lower-case letters (N-01)", "a-z in the name bytes",
-    "kept verbatim; lookup also matches the upper-cased key")
+    "NAME_LOWERCASE",
+    Severity.INFO,
+    "a name contains lower-case letters (N-01)",
+    "a-z in the name bytes",
+    "kept verbatim; lookup also matches the upper-cased key",
+)
 NAME_TRAILING_BLANKS = Rule(
-    "NAME_TRAILING_BLANKS", Severity.WARNING, "a name ends in spaces or NULs (N-02)", "trailing 0x20 or 0x00",
-    "kept verbatim; lookup ignores the blanks")
+    "NAME_TRAILING_BLANKS",
+    Severity.WARNING,
+    "a name ends in spaces or NULs (N-02)",
+    "trailing 0x20 or 0x00",
+    "kept verbatim; lookup ignores the blanks",
+)
 NAME_NON_ASCII = Rule(
-    "NAME_NON_ASCII", Severity.WARNING, "a name contains bytes outside printable ASCII (V-07)",
-    "bytes < 0x20 or >= 0x7F in the name", "kept verbatim; shown as Latin-1")
+    "NAME_NON_ASCII",
+    Severity.WARNING,
+    "a name contains bytes outside printable ASCII (V-07)",
+    "bytes < 0x20 or >= 0x7F in the name",
+    "kept verbatim; shown as Latin-1",
+)
 NAME_UNUSUAL_CHARACTERS = Rule(
-    "NAME_UNUSUAL_CHARACTERS", Severity.INFO, "a name has characters other than A-Z, 0-9 and _ (N-01)",
-    "spaces or punctuation inside the name, or a leading digit", "kept verbatim")
+    "NAME_UNUSUAL_CHARACTERS",
+    Severity.INFO,
+    "a name has characters other than A-Z, 0-9 and _ (N-01)",
+    "spaces or punctuation inside the name, or a leading digit",
+    "kept verbatim",
+)
 NAME_SIX_CHARACTER_COLLISION = Rule(
-    "NAME_SIX_CHARACTER_COLLISION", Severity.INFO, "two names in one group share their first six characters, "
-    "which old software treats as the same name (seed note 2)", "equal first six characters, different names",
-    "kept as different names")
+    "NAME_SIX_CHARACTER_COLLISION",
+    Severity.INFO,
+    "two names in one group share their first six characters, which old software treats as the same name (seed note 2)",
+    "equal first six characters, different names",
+    "kept as different names",
+)
 
 RULES = (NAME_LOWERCASE, NAME_TRAILING_BLANKS, NAME_NON_ASCII, NAME_UNUSUAL_CHARACTERS, NAME_SIX_CHARACTER_COLLISION)
 
@@ -49,8 +68,7 @@ def _name_quirks(name: bytes) -> list[Rule]:
 def check_names(ctx: ReadContext, groups: GroupTable) -> None:
     """One finding per group and quirk, at the first name that shows it, naming up to five."""
     for group in groups:
-        records: list[Record] = ([group.record] if group.record is not None else []) + \
-            [p.record for p in group.params]
+        records: list[Record] = ([group.record] if group.record is not None else []) + [p.record for p in group.params]
         by_rule: dict[str, list[Record]] = {}
         for record in records:
             for rule in _name_quirks(record.name):
@@ -67,7 +85,7 @@ def check_names(ctx: ReadContext, groups: GroupTable) -> None:
 def _is_overflow_sibling(a: str, b: str) -> bool:
     """LABELS and LABELS2 are one logical array, not a collision."""
     short, long = sorted((a.upper(), b.upper()), key=len)
-    return long.startswith(short) and long[len(short):].isdigit()
+    return long.startswith(short) and long[len(short) :].isdigit()
 
 
 def _check_six_characters(ctx: ReadContext, group) -> None:

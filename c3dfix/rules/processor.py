@@ -10,12 +10,19 @@ from ..header import HEADER_SIZE, Header
 from .base import ReadContext, Rule
 
 PROCESSOR_LEGACY_CODE = Rule(
-    "PROCESSOR_LEGACY_CODE", Severity.WARNING, "the processor byte is 1, 2 or 3 instead of 84, 85 or 86 (H-05)",
-    "byte 3 of the parameter section is 1..3", "read as Intel, DEC or MIPS respectively")
+    "PROCESSOR_LEGACY_CODE",
+    Severity.WARNING,
+    "the processor byte is 1, 2 or 3 instead of 84, 85 or 86 (H-05)",
+    "byte 3 of the parameter section is 1..3",
+    "read as Intel, DEC or MIPS respectively",
+)
 PROCESSOR_UNKNOWN = Rule(
-    "PROCESSOR_UNKNOWN", Severity.WARNING, "the processor byte is missing or unknown (H-05)",
+    "PROCESSOR_UNKNOWN",
+    Severity.WARNING,
+    "the processor byte is missing or unknown (H-05)",
     "byte 3 of the parameter section is not 84..86 or 1..3",
-    "inferred from the interpretation that gives the most plausible header and records")
+    "inferred from the interpretation that gives the most plausible header and records",
+)
 
 RULES = (PROCESSOR_LEGACY_CODE, PROCESSOR_UNKNOWN)
 
@@ -47,6 +54,10 @@ def detect_processor(ctx: ReadContext) -> Processor:
         ctx.report(PROCESSOR_LEGACY_CODE, at, f"processor byte {byte}", f"read as {processor.label}")
         return processor
     processor = max(Processor, key=lambda p: plausibility(ctx, p))
-    ctx.report(PROCESSOR_UNKNOWN, at, f"processor byte {byte} is not 84, 85 or 86",
-               f"inferred {processor.label} from the most plausible header and records")
+    ctx.report(
+        PROCESSOR_UNKNOWN,
+        at,
+        f"processor byte {byte} is not 84, 85 or 86",
+        f"inferred {processor.label} from the most plausible header and records",
+    )
     return processor

@@ -11,74 +11,142 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
+from ..calibration import trial_frame
 from ..datasection import BLOCK, DataGeometry, block_offset, round_up_to_block
 from ..errors import ParameterTypeError
 from ..findings import Severity
-from ..calibration import trial_frame
 from ..parameters import GroupTable, Parameter
 from .base import ReadContext, Rule
 
 DATA_START_MISMATCH = Rule(
-    "DATA_START_MISMATCH", Severity.WARNING, "header word 9 and POINT:DATA_START disagree, or one is 0, 1 or "
-    "missing (X-01, X-02)", "the two block numbers differ", "the one whose data fits the file size is used")
+    "DATA_START_MISMATCH",
+    Severity.WARNING,
+    "header word 9 and POINT:DATA_START disagree, or one is 0, 1 or missing (X-01, X-02)",
+    "the two block numbers differ",
+    "the one whose data fits the file size is used",
+)
 POINT_COUNT_MISMATCH = Rule(
-    "POINT_COUNT_MISMATCH", Severity.WARNING, "header word 2 and POINT:USED disagree (X-04)",
-    "the two point counts differ", "the count whose frames fit the file size is used")
+    "POINT_COUNT_MISMATCH",
+    Severity.WARNING,
+    "header word 2 and POINT:USED disagree (X-04)",
+    "the two point counts differ",
+    "the count whose frames fit the file size is used",
+)
 ANALOG_COUNT_MISMATCH = Rule(
-    "ANALOG_COUNT_MISMATCH", Severity.WARNING, "header word 3 is not ANALOG:USED x samples per frame (D-07, K2)",
-    "word 3 differs from ANALOG:USED x word 10", "the layout whose frames fit the file size is used")
+    "ANALOG_COUNT_MISMATCH",
+    Severity.WARNING,
+    "header word 3 is not ANALOG:USED x samples per frame (D-07, K2)",
+    "word 3 differs from ANALOG:USED x word 10",
+    "the layout whose frames fit the file size is used",
+)
 SAMPLES_PER_FRAME_MISMATCH = Rule(
-    "SAMPLES_PER_FRAME_MISMATCH", Severity.WARNING, "header word 10 is not ANALOG:RATE / POINT:RATE (D-08, K3)",
-    "the rate ratio is not integral or differs from word 10", "the samples per frame that fit the file size are used")
+    "SAMPLES_PER_FRAME_MISMATCH",
+    Severity.WARNING,
+    "header word 10 is not ANALOG:RATE / POINT:RATE (D-08, K3)",
+    "the rate ratio is not integral or differs from word 10",
+    "the samples per frame that fit the file size are used",
+)
 SCALE_MISMATCH = Rule(
-    "SCALE_MISMATCH", Severity.WARNING, "header scale and POINT:SCALE differ (X-05)",
+    "SCALE_MISMATCH",
+    Severity.WARNING,
+    "header scale and POINT:SCALE differ (X-05)",
     "the two scale values differ (a different sign means different storage)",
-    "the storage that fits the file size is used; magnitude from the parameter")
+    "the storage that fits the file size is used; magnitude from the parameter",
+)
 SCALE_ZERO = Rule(
-    "SCALE_ZERO", Severity.WARNING, "the point scale is 0 (H-08)", "POINT:SCALE and header scale are 0",
-    "integer storage assumed; coordinates are 0 until a scale is set")
+    "SCALE_ZERO",
+    Severity.WARNING,
+    "the point scale is 0 (H-08)",
+    "POINT:SCALE and header scale are 0",
+    "integer storage assumed; coordinates are 0 until a scale is set",
+)
 RATE_MISMATCH = Rule(
-    "RATE_MISMATCH", Severity.WARNING, "header frame rate and POINT:RATE differ, or a rate is 0 (X-06, H-08)",
-    "the two rates differ", "POINT:RATE used unless it is 0 or not finite")
+    "RATE_MISMATCH",
+    Severity.WARNING,
+    "header frame rate and POINT:RATE differ, or a rate is 0 (X-06, H-08)",
+    "the two rates differ",
+    "POINT:RATE used unless it is 0 or not finite",
+)
 FRAME_COUNT_MISMATCH = Rule(
-    "FRAME_COUNT_MISMATCH", Severity.WARNING, "the frame count sources disagree (D-10, X-08)",
+    "FRAME_COUNT_MISMATCH",
+    Severity.WARNING,
+    "the frame count sources disagree (D-10, X-08)",
     "POINT:FRAMES, the TRIAL fields, POINT:LONG_FRAMES and the header range give different counts",
-    "the count whose frames fit the file size is used")
+    "the count whose frames fit the file size is used",
+)
 FRAMES_ZERO_WITH_DATA = Rule(
-    "FRAMES_ZERO_WITH_DATA", Severity.WARNING, "the file declares no frames but holds data (D-09)",
+    "FRAMES_ZERO_WITH_DATA",
+    Severity.WARNING,
+    "the file declares no frames but holds data (D-09)",
     "every frame count source is 0 while bytes follow the data start",
-    "the number of whole frames the data holds is used")
+    "the number of whole frames the data holds is used",
+)
 LONG_FRAME_COUNT = Rule(
-    "LONG_FRAME_COUNT", Severity.INFO, "the frame count is stored beyond 16 bits (spec §5.5)",
+    "LONG_FRAME_COUNT",
+    Severity.INFO,
+    "the frame count is stored beyond 16 bits (spec §5.5)",
     "POINT:FRAMES is 65535 (or real) and POINT:LONG_FRAMES or TRIAL:ACTUAL_*_FIELD hold the count",
-    "the long count is used")
+    "the long count is used",
+)
 TRIAL_HIGH_WORD = Rule(
-    "TRIAL_HIGH_WORD", Severity.INFO, "a TRIAL frame field has a non-zero high word (X-09)",
-    "ACTUAL_START_FIELD or ACTUAL_END_FIELD word 2 != 0", "frame = low + high x 65536 (the manual's 65535 is "
-    "taken as a typo)")
+    "TRIAL_HIGH_WORD",
+    Severity.INFO,
+    "a TRIAL frame field has a non-zero high word (X-09)",
+    "ACTUAL_START_FIELD or ACTUAL_END_FIELD word 2 != 0",
+    "frame = low + high x 65536 (the manual's 65535 is taken as a typo)",
+)
 UNSIGNED_INTEGERS = Rule(
-    "UNSIGNED_INTEGERS", Severity.INFO, "16-bit integers that only make sense unsigned read negative as "
-    "signed (seed note 10, §2.2)", "a count, pointer or frame number is negative as int16",
-    "read unsigned; the message says which evidence (file size fit) confirmed it")
+    "UNSIGNED_INTEGERS",
+    Severity.INFO,
+    "16-bit integers that only make sense unsigned read negative as signed (seed note 10, §2.2)",
+    "a count, pointer or frame number is negative as int16",
+    "read unsigned; the message says which evidence (file size fit) confirmed it",
+)
 ANALOG_RATE_NOT_MULTIPLE = Rule(
-    "ANALOG_RATE_NOT_MULTIPLE", Severity.WARNING, "ANALOG:RATE is not a whole multiple of POINT:RATE (D-08, K3)",
-    "the rate ratio is not an integer", "the samples per frame that fit the file size are used (header word 10)")
+    "ANALOG_RATE_NOT_MULTIPLE",
+    Severity.WARNING,
+    "ANALOG:RATE is not a whole multiple of POINT:RATE (D-08, K3)",
+    "the rate ratio is not an integer",
+    "the samples per frame that fit the file size are used (header word 10)",
+)
 HEADER_FIRST_FRAME_ZERO = Rule(
-    "HEADER_FIRST_FRAME_ZERO", Severity.INFO, "the header numbers frames from 0 (H-06)", "header word 4 is 0",
-    "count = last - first + 1 is still used as a fallback")
+    "HEADER_FIRST_FRAME_ZERO",
+    Severity.INFO,
+    "the header numbers frames from 0 (H-06)",
+    "header word 4 is 0",
+    "count = last - first + 1 is still used as a fallback",
+)
 
-RULES = (DATA_START_MISMATCH, POINT_COUNT_MISMATCH, ANALOG_COUNT_MISMATCH, SAMPLES_PER_FRAME_MISMATCH,
-         SCALE_MISMATCH, SCALE_ZERO, RATE_MISMATCH, FRAME_COUNT_MISMATCH, FRAMES_ZERO_WITH_DATA, LONG_FRAME_COUNT,
-         TRIAL_HIGH_WORD, UNSIGNED_INTEGERS, ANALOG_RATE_NOT_MULTIPLE, HEADER_FIRST_FRAME_ZERO)
+RULES = (
+    DATA_START_MISMATCH,
+    POINT_COUNT_MISMATCH,
+    ANALOG_COUNT_MISMATCH,
+    SAMPLES_PER_FRAME_MISMATCH,
+    SCALE_MISMATCH,
+    SCALE_ZERO,
+    RATE_MISMATCH,
+    FRAME_COUNT_MISMATCH,
+    FRAMES_ZERO_WITH_DATA,
+    LONG_FRAME_COUNT,
+    TRIAL_HIGH_WORD,
+    UNSIGNED_INTEGERS,
+    ANALOG_RATE_NOT_MULTIPLE,
+    HEADER_FIRST_FRAME_ZERO,
+)
 
 FIT_EXACT, FIT_PADDED, FIT_TAIL, FIT_TRUNCATED, FIT_NO_DATA = 0, 1, 3, 4, 5
 LONG_SOURCES = ("POINT:LONG_FRAMES", "TRIAL:ACTUAL_START/END_FIELD")
-FIT_NAMES = {FIT_EXACT: "fits exactly", FIT_PADDED: "fits with block padding", FIT_TAIL: "leaves trailing bytes",
-             FIT_TRUNCATED: "is truncated", FIT_NO_DATA: "has no data"}
+FIT_NAMES = {
+    FIT_EXACT: "fits exactly",
+    FIT_PADDED: "fits with block padding",
+    FIT_TAIL: "leaves trailing bytes",
+    FIT_TRUNCATED: "is truncated",
+    FIT_NO_DATA: "has no data",
+}
 
 
 @dataclass(frozen=True)
@@ -87,35 +155,32 @@ class Candidate:
     source: str
 
 
-def parameter(groups: GroupTable, key: str) -> Optional[Parameter]:
+def parameter(groups: GroupTable, key: str) -> Parameter | None:
     group, name = key.split(":")
     found = groups.get(group)
     return found.get(name) if found is not None else None
 
 
-def _first_number(p: Optional[Parameter], unsigned: bool = True) -> Optional[float]:
+def _first_number(p: Parameter | None, unsigned: bool = True) -> float | None:
     if p is None or p.is_char:
         return None
-    if p.type_name == "float":
-        values = p.floats()
-    else:
-        values = p.ints(unsigned=unsigned)
+    values = p.floats() if p.type_name == "float" else p.ints(unsigned=unsigned)
     if not values.size or not np.isfinite(values.reshape(-1)[0]):
         return None
     return float(values.reshape(-1)[0])
 
 
-def _count(p: Optional[Parameter]) -> Optional[int]:
+def _count(p: Parameter | None) -> int | None:
     value = _first_number(p)
     return int(value) if value is not None and value >= 0 and value == int(value) else None
 
 
-def _samples_per_frame(analog_rate: Optional[float], point_rate: Optional[float]) -> Optional[int]:
+def _samples_per_frame(analog_rate: float | None, point_rate: float | None) -> int | None:
     """ANALOG:RATE / POINT:RATE rounded, when both are usable and the ratio fits word 10."""
     if not (analog_rate and point_rate and np.isfinite(analog_rate) and np.isfinite(point_rate)):
         return None
     ratio = analog_rate / point_rate
-    return int(round(ratio)) if 0.5 <= ratio <= 65535 else None
+    return round(ratio) if 0.5 <= ratio <= 65535 else None
 
 
 def _dedupe(candidates: list[Candidate]) -> list[Candidate]:
@@ -134,12 +199,22 @@ class Structure:
         self.ctx, self.groups, self.chain_end = ctx, groups, chain_end
         header = ctx.header
         self.header = header
-        self.data_starts = _dedupe([
-            c for c in (Candidate(_count(parameter(groups, "POINT:DATA_START")), "POINT:DATA_START"),
-                        Candidate(header.data_start, "header word 9"))
-            if c.value is not None and c.value > 1 and chain_end <= block_offset(c.value) <= ctx.size])
-        self.point_counts = _dedupe([Candidate(_count(parameter(groups, "POINT:USED")), "POINT:USED"),
-                                     Candidate(header.point_count, "header word 2")])
+        self.data_starts = _dedupe(
+            [
+                c
+                for c in (
+                    Candidate(_count(parameter(groups, "POINT:DATA_START")), "POINT:DATA_START"),
+                    Candidate(header.data_start, "header word 9"),
+                )
+                if c.value is not None and c.value > 1 and chain_end <= block_offset(c.value) <= ctx.size
+            ]
+        )
+        self.point_counts = _dedupe(
+            [
+                Candidate(_count(parameter(groups, "POINT:USED")), "POINT:USED"),
+                Candidate(header.point_count, "header word 2"),
+            ]
+        )
         self.scales = self._scale_candidates()
         self.analog_layouts = self._analog_candidates()
         self.frame_counts = self._frame_candidates()
@@ -170,8 +245,12 @@ class Structure:
                 layouts.append(Candidate((channels, 1), "ANALOG:USED"))
         if word10 and header.analog_per_frame and header.analog_per_frame % word10 == 0:
             layouts.append(Candidate((header.analog_per_frame // word10, word10), "header words 3 and 10"))
-        if header.analog_per_frame and channels and channels != header.analog_per_frame and \
-                (channels, word10) not in [c.value for c in layouts]:
+        if (
+            header.analog_per_frame
+            and channels
+            and channels != header.analog_per_frame
+            and (channels, word10) not in [c.value for c in layouts]
+        ):
             layouts.append(Candidate((header.analog_per_frame, max(word10, 1)), "header word 3 as channels"))
         if not layouts:
             layouts.append(Candidate((0, max(word10, 1)), "no analog"))
@@ -227,14 +306,19 @@ class Structure:
         if fit != FIT_PADDED or not frames or not frame_size:
             return 0
         end = start + frames * frame_size
-        return 0 if any(self.ctx.buffer[end - frame_size:end]) else 1
+        return 0 if any(self.ctx.buffer[end - frame_size : end]) else 1
 
-    def choose(self) -> Optional[tuple[DataGeometry, dict[str, Candidate], int]]:
+    def choose(self) -> tuple[DataGeometry, dict[str, Candidate], int] | None:
         if not self.data_starts:
             return None
         best = None
-        fields = (self.data_starts, self.point_counts, self.scales or [Candidate(1.0, "default")],
-                  self.analog_layouts, self.frame_counts or [Candidate(0, "none")])
+        fields = (
+            self.data_starts,
+            self.point_counts,
+            self.scales or [Candidate(1.0, "default")],
+            self.analog_layouts,
+            self.frame_counts or [Candidate(0, "none")],
+        )
         for choice in itertools.product(*(list(enumerate(f)) for f in fields)):
             ranks = sum(rank for rank, _ in choice)
             block, points, scale, (channels, samples), frames = (c.value for _, c in choice)
@@ -251,20 +335,29 @@ class Structure:
             available = max(0, self.ctx.size - block_offset(block.value)) // frame_size if frame_size else 0
             if available:
                 frames = chosen[4] = Candidate(available, "data size")
-        geometry = DataGeometry(start=block_offset(block.value), point_count=points.value, analog_channels=channels,
-                                samples_per_frame=samples, float_storage=scale.value < 0, scale=scale.value,
-                                declared_frames=frames.value, file_size=self.ctx.size)
+        geometry = DataGeometry(
+            start=block_offset(block.value),
+            point_count=points.value,
+            analog_channels=channels,
+            samples_per_frame=samples,
+            float_storage=scale.value < 0,
+            scale=scale.value,
+            declared_frames=frames.value,
+            file_size=self.ctx.size,
+        )
         names = ("data_start", "points", "scale", "analog", "frames")
         return geometry, dict(zip(names, chosen)), fit
 
 
 def _report_choice(ctx: ReadContext, structure: Structure, chosen: dict[str, Candidate], fit: int) -> None:
     how = FIT_NAMES[fit]
-    pairs = (("data_start", structure.data_starts, DATA_START_MISMATCH, 16),
-             ("points", structure.point_counts, POINT_COUNT_MISMATCH, 2),
-             ("scale", structure.scales, SCALE_MISMATCH, 12),
-             ("analog", structure.analog_layouts, ANALOG_COUNT_MISMATCH, 4),
-             ("frames", structure.frame_counts, FRAME_COUNT_MISMATCH, 8))
+    pairs = (
+        ("data_start", structure.data_starts, DATA_START_MISMATCH, 16),
+        ("points", structure.point_counts, POINT_COUNT_MISMATCH, 2),
+        ("scale", structure.scales, SCALE_MISMATCH, 12),
+        ("analog", structure.analog_layouts, ANALOG_COUNT_MISMATCH, 4),
+        ("frames", structure.frame_counts, FRAME_COUNT_MISMATCH, 8),
+    )
     for key, candidates, rule, offset in pairs:
         winner = chosen[key]
         losers = [c for c in candidates if c.value != winner.value]
@@ -277,32 +370,48 @@ def _report_choice(ctx: ReadContext, structure: Structure, chosen: dict[str, Can
         if key == "analog" and all(c.value[0] == winner.value[0] for c in losers):
             rule = SAMPLES_PER_FRAME_MISMATCH
         others = ", ".join(f"{c.source} = {_show(c.value)}" for c in losers)
-        ctx.report(rule, offset, f"{winner.source} = {_show(winner.value)} vs {others}",
-                   f"used {winner.source} = {_show(winner.value)}: the data {how}")
+        ctx.report(
+            rule,
+            offset,
+            f"{winner.source} = {_show(winner.value)} vs {others}",
+            f"used {winner.source} = {_show(winner.value)}: the data {how}",
+        )
     channels, samples = chosen["analog"].value
     word3 = ctx.header.analog_per_frame
     if word3 != channels * samples and not any(c.value != chosen["analog"].value for c in structure.analog_layouts):
-        ctx.report(ANALOG_COUNT_MISMATCH, 4, f"header word 3 = {word3}, ANALOG:USED x samples = {channels} x "
-                                             f"{samples}", f"used {channels} channels x {samples} samples: the data "
-                                                           f"{how}")
+        ctx.report(
+            ANALOG_COUNT_MISMATCH,
+            4,
+            f"header word 3 = {word3}, ANALOG:USED x samples = {channels} x {samples}",
+            f"used {channels} channels x {samples} samples: the data {how}",
+        )
     analog_rate = _first_number(parameter(structure.groups, "ANALOG:RATE"))
     point_rate = _first_number(parameter(structure.groups, "POINT:RATE")) or ctx.header.frame_rate
     ratio = analog_rate / point_rate if _samples_per_frame(analog_rate, point_rate) else None
     if channels and ratio is not None and abs(ratio - round(ratio)) > 1e-5 * ratio:  # not float32 rounding
-        ctx.report(ANALOG_RATE_NOT_MULTIPLE, 18, f"ANALOG:RATE {analog_rate:g} / POINT:RATE {point_rate:g} = "
-                                                 f"{ratio:.4g}", f"used {samples} samples per "
-                                                                                    f"frame: the data {how}")
+        ctx.report(
+            ANALOG_RATE_NOT_MULTIPLE,
+            18,
+            f"ANALOG:RATE {analog_rate:g} / POINT:RATE {point_rate:g} = {ratio:.4g}",
+            f"used {samples} samples per frame: the data {how}",
+        )
     if chosen["frames"].source == "data size":
-        ctx.report(FRAMES_ZERO_WITH_DATA, 8, f"declared frame count 0, the data holds {chosen['frames'].value} "
-                                             f"whole frames", f"used {chosen['frames'].value} frames")
+        ctx.report(
+            FRAMES_ZERO_WITH_DATA,
+            8,
+            f"declared frame count 0, the data holds {chosen['frames'].value} whole frames",
+            f"used {chosen['frames'].value} frames",
+        )
     if chosen["frames"].source in LONG_SOURCES:
         ctx.report(LONG_FRAME_COUNT, 8, f"{chosen['frames'].value} frames from {chosen['frames'].source}")
 
 
 def _invalid_data_starts(ctx: ReadContext, structure: Structure) -> list[Candidate]:
     """Data start values that could not even be candidates (0, 1, inside the parameters)."""
-    found = [Candidate(_count(parameter(structure.groups, "POINT:DATA_START")), "POINT:DATA_START"),
-             Candidate(ctx.header.data_start, "header word 9")]
+    found = [
+        Candidate(_count(parameter(structure.groups, "POINT:DATA_START")), "POINT:DATA_START"),
+        Candidate(ctx.header.data_start, "header word 9"),
+    ]
     valid = {c.value for c in structure.data_starts}
     return [c for c in found if c.value is not None and c.value not in valid]
 
@@ -313,8 +422,15 @@ def _show(value: Any) -> str:
     return f"{value:g}" if isinstance(value, float) else str(value)
 
 
-COUNT_PARAMETERS = ("POINT:USED", "POINT:FRAMES", "POINT:DATA_START", "ANALOG:USED", "FORCE_PLATFORM:USED",
-                    "EVENT:USED", "POINT:DATA_START")
+COUNT_PARAMETERS = (
+    "POINT:USED",
+    "POINT:FRAMES",
+    "POINT:DATA_START",
+    "ANALOG:USED",
+    "FORCE_PLATFORM:USED",
+    "EVENT:USED",
+    "POINT:DATA_START",
+)
 
 
 def _report_unsigned(ctx: ReadContext, groups: GroupTable, geometry: DataGeometry, fit: int) -> None:
@@ -328,23 +444,41 @@ def _report_unsigned(ctx: ReadContext, groups: GroupTable, geometry: DataGeometr
             continue
         if signed.size and signed.reshape(-1)[0] < 0:
             unsigned = int(p.ints(unsigned=True).reshape(-1)[0])
-            ctx.report(UNSIGNED_INTEGERS, p.record.data_offset,
-                       f"{key} reads {int(signed.reshape(-1)[0])} as signed; unsigned {unsigned} and the data "
-                       f"{FIT_NAMES[fit]}", "read unsigned")
-    for name, offset in (("point_count", 2), ("analog_per_frame", 4), ("first_frame", 6), ("last_frame", 8),
-                         ("data_start", 16), ("analog_samples_per_frame", 18)):
+            ctx.report(
+                UNSIGNED_INTEGERS,
+                p.record.data_offset,
+                f"{key} reads {int(signed.reshape(-1)[0])} as signed; unsigned {unsigned} and the data "
+                f"{FIT_NAMES[fit]}",
+                "read unsigned",
+            )
+    for name, offset in (
+        ("point_count", 2),
+        ("analog_per_frame", 4),
+        ("first_frame", 6),
+        ("last_frame", 8),
+        ("data_start", 16),
+        ("analog_samples_per_frame", 18),
+    ):
         value = ctx.header.values[name]
         if value > 32767:
-            ctx.report(UNSIGNED_INTEGERS, offset, f"header {name} reads {value - 65536} as signed; unsigned {value}",
-                       "read unsigned")
+            ctx.report(
+                UNSIGNED_INTEGERS,
+                offset,
+                f"header {name} reads {value - 65536} as signed; unsigned {value}",
+                "read unsigned",
+            )
 
 
 def _report_rates(ctx: ReadContext, groups: GroupTable) -> None:
     rate = _first_number(parameter(groups, "POINT:RATE"))
     header_rate = ctx.header.frame_rate
     if rate is not None and not np.isclose(rate, header_rate, rtol=1e-6):
-        ctx.report(RATE_MISMATCH, 20, f"POINT:RATE = {rate:g} vs header rate {header_rate:g}",
-                   "used POINT:RATE" if rate > 0 else "used the header rate")
+        ctx.report(
+            RATE_MISMATCH,
+            20,
+            f"POINT:RATE = {rate:g} vs header rate {header_rate:g}",
+            "used POINT:RATE" if rate > 0 else "used the header rate",
+        )
     elif rate is None and not header_rate > 0:
         ctx.report(RATE_MISMATCH, 20, f"header rate {header_rate:g} and no POINT:RATE", "rate unknown")
     for which in ("START", "END"):
@@ -356,7 +490,7 @@ def _report_rates(ctx: ReadContext, groups: GroupTable) -> None:
         ctx.report(HEADER_FIRST_FRAME_ZERO, 6, f"header frame range 0..{ctx.header.last_frame}")
 
 
-def resolve_structure(ctx: ReadContext, groups: GroupTable, chain_end: int) -> Optional[DataGeometry]:
+def resolve_structure(ctx: ReadContext, groups: GroupTable, chain_end: int) -> DataGeometry | None:
     structure = Structure(ctx, groups, chain_end)
     chosen = structure.choose()
     if chosen is None:

@@ -11,29 +11,56 @@ from ..parameters import GroupTable, name_key
 from .base import ReadContext, Rule
 
 PARAMETER_TYPE_UNEXPECTED = Rule(
-    "PARAMETER_TYPE_UNEXPECTED", Severity.WARNING, "a required parameter is stored with another type than the one "
-    "its name implies (seed note 14, V-05)", "e.g. POINT:FRAMES or ANALOG:OFFSET as real, ANALOG:BITS as byte",
-    "values read through type-aware getters; type kept")
+    "PARAMETER_TYPE_UNEXPECTED",
+    Severity.WARNING,
+    "a required parameter is stored with another type than the one its name implies (seed note 14, V-05)",
+    "e.g. POINT:FRAMES or ANALOG:OFFSET as real, ANALOG:BITS as byte",
+    "values read through type-aware getters; type kept",
+)
 DIMENSIONS_UNSIGNED = Rule(
-    "DIMENSIONS_UNSIGNED", Severity.INFO, "a dimension byte is above 127 (V-02)",
-    "signed-era readers see a negative size", "read unsigned (0..255)")
+    "DIMENSIONS_UNSIGNED",
+    Severity.INFO,
+    "a dimension byte is above 127 (V-02)",
+    "signed-era readers see a negative size",
+    "read unsigned (0..255)",
+)
 DESCRIPTION_EMPTY = Rule(
-    "DESCRIPTION_EMPTY", Severity.INFO, "records without a description (seed note 1)",
-    "description length 0", "kept; one finding per group")
+    "DESCRIPTION_EMPTY",
+    Severity.INFO,
+    "records without a description (seed note 1)",
+    "description length 0",
+    "kept; one finding per group",
+)
 REQUIRED_PARAMETER_MISSING = Rule(
-    "REQUIRED_PARAMETER_MISSING", Severity.WARNING, "parameters of the required set are missing (seed note 12, "
-    "X-07)", "POINT / ANALOG / FORCE_PLATFORM parameters of spec §6.1 not present",
-    "values derived from the header and the data; repair can add them")
+    "REQUIRED_PARAMETER_MISSING",
+    Severity.WARNING,
+    "parameters of the required set are missing (seed note 12, X-07)",
+    "POINT / ANALOG / FORCE_PLATFORM parameters of spec §6.1 not present",
+    "values derived from the header and the data; repair can add them",
+)
 
 RULES = (PARAMETER_TYPE_UNEXPECTED, DIMENSIONS_UNSIGNED, DESCRIPTION_EMPTY, REQUIRED_PARAMETER_MISSING)
 
 INTEGER, REAL = ("int16", "byte"), ("float",)
 EXPECTED_TYPES = {
-    "POINT:USED": INTEGER, "POINT:DATA_START": INTEGER, "POINT:FRAMES": INTEGER, "POINT:SCALE": REAL,
-    "POINT:RATE": REAL, "ANALOG:USED": INTEGER, "ANALOG:RATE": REAL, "ANALOG:GEN_SCALE": REAL,
-    "ANALOG:SCALE": REAL, "ANALOG:OFFSET": INTEGER, "ANALOG:BITS": ("int16",), "FORCE_PLATFORM:USED": ("int16",),
-    "FORCE_PLATFORM:TYPE": INTEGER, "FORCE_PLATFORM:CHANNEL": INTEGER, "FORCE_PLATFORM:CORNERS": REAL,
-    "FORCE_PLATFORM:ORIGIN": REAL, "POINT:LABELS": ("char",), "ANALOG:LABELS": ("char",),
+    "POINT:USED": INTEGER,
+    "POINT:DATA_START": INTEGER,
+    "POINT:FRAMES": INTEGER,
+    "POINT:SCALE": REAL,
+    "POINT:RATE": REAL,
+    "ANALOG:USED": INTEGER,
+    "ANALOG:RATE": REAL,
+    "ANALOG:GEN_SCALE": REAL,
+    "ANALOG:SCALE": REAL,
+    "ANALOG:OFFSET": INTEGER,
+    "ANALOG:BITS": ("int16",),
+    "FORCE_PLATFORM:USED": ("int16",),
+    "FORCE_PLATFORM:TYPE": INTEGER,
+    "FORCE_PLATFORM:CHANNEL": INTEGER,
+    "FORCE_PLATFORM:CORNERS": REAL,
+    "FORCE_PLATFORM:ORIGIN": REAL,
+    "POINT:LABELS": ("char",),
+    "ANALOG:LABELS": ("char",),
     "ANALOG:FORMAT": ("char",),
 }
 REQUIRED = {
@@ -51,25 +78,37 @@ def check_values(ctx: ReadContext, groups: GroupTable, analog_channels: int) -> 
             key = f"{name_key(group.name)}:{name_key(parameter.name)}"
             expected = EXPECTED_TYPES.get(key)
             if expected and parameter.type_name not in expected:
-                ctx.report(PARAMETER_TYPE_UNEXPECTED, parameter.record.offset,
-                           f"{key} is {parameter.type_name}, expected {' or '.join(expected)}")
+                ctx.report(
+                    PARAMETER_TYPE_UNEXPECTED,
+                    parameter.record.offset,
+                    f"{key} is {parameter.type_name}, expected {' or '.join(expected)}",
+                )
             big = [d for d in parameter.dimensions if d > 127]
             if big:
-                ctx.report(DIMENSIONS_UNSIGNED, parameter.record.data_offset - len(parameter.dimensions),
-                           f"{key} has dimensions {list(parameter.dimensions)}")
+                ctx.report(
+                    DIMENSIONS_UNSIGNED,
+                    parameter.record.data_offset - len(parameter.dimensions),
+                    f"{key} has dimensions {list(parameter.dimensions)}",
+                )
             if not parameter.record.description:
                 empty.append(parameter.record)
         if empty:
             names = ", ".join(r.name.decode("latin-1") for r in empty[:5])
-            ctx.report(DESCRIPTION_EMPTY, empty[0].offset,
-                       f"group {group.name}: {len(empty)} records without a description ({names}"
-                       f"{', ...' if len(empty) > 5 else ''})")
+            ctx.report(
+                DESCRIPTION_EMPTY,
+                empty[0].offset,
+                f"group {group.name}: {len(empty)} records without a description ({names}"
+                f"{', ...' if len(empty) > 5 else ''})",
+            )
     for group_name, names in REQUIRED.items():
         group = groups.get(group_name)
         wanted = names if group_name != "ANALOG" or analog_channels else REQUIRED_WHEN_NO_CHANNELS
         missing = [n for n in wanted if group is None or n not in group.params]
         if missing:
             where = group.record.offset if group is not None and group.record is not None else 0
-            ctx.report(REQUIRED_PARAMETER_MISSING, where,
-                       f"{'group ' + group_name + ' is missing' if group is None else group_name + ' lacks'}: "
-                       f"{', '.join(missing)}")
+            ctx.report(
+                REQUIRED_PARAMETER_MISSING,
+                where,
+                f"{'group ' + group_name + ' is missing' if group is None else group_name + ' lacks'}: "
+                f"{', '.join(missing)}",
+            )

@@ -1,0 +1,32 @@
+"""The verdict vocabulary: what c3dfix makes of one file, the same word in every command.
+
+`check` says what `repair` would make of a file, `repair`, `convert`, `batch`, the report and
+the regression corpus say what it made of it.  The values are stored in users' batch reports
+and corpus baselines, so they never change; a new verdict is a new member.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+
+
+class Status(str, Enum):
+    CLEAN = "clean"  # read with nothing worse than info findings; the canonical form is written
+    REPAIRED = "repaired"  # quirks recovered; the canonical form is written and verified
+    REFUSED = "refused"  # not written: the output would lose information or cannot be stored
+    UNREADABLE = "unreadable"  # not a C3D file at all (or not openable)
+
+    def __str__(self) -> str:
+        return self.value
+
+    __format__ = str.__format__  # f"{status}" is the word, as json.dumps writes it
+
+    @property
+    def written(self) -> bool:
+        """An output exists for this verdict."""
+        return self in (Status.CLEAN, Status.REPAIRED)
+
+    @property
+    def failed(self) -> bool:
+        """The verdict makes a batch or a check exit non-zero."""
+        return self in (Status.REFUSED, Status.UNREADABLE)
