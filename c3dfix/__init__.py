@@ -8,24 +8,33 @@ True
 """
 
 from .codecs import Processor
+from .derivations import IdMode, StorageMode
 from .diff import DiffReport, diff
-from .errors import C3DError, ParameterTypeError, StrictModeError
+from .errors import C3DError, CanonicalError, ParameterTypeError, StrictModeError
 from .findings import Finding, Severity
 from .model import C3DFile
 from .reader import read
+from .repair import Outcome, repair
+from .status import Status
 from .writer import write
 
 __all__ = [
     "C3DError",
     "C3DFile",
+    "CanonicalError",
     "DiffReport",
     "Finding",
+    "IdMode",
+    "Outcome",
     "ParameterTypeError",
     "Processor",
     "Severity",
+    "Status",
+    "StorageMode",
     "StrictModeError",
     "diff",
     "read",
+    "repair",
     "write",
 ]
 __version__ = "0.1.0"

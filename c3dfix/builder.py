@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -33,7 +34,7 @@ class ParamSpec:
     def data(self, number_codec: Codec) -> bytes:
         count = int(np.prod(self.dimensions))
         if self.type_code == TYPE_CHAR:
-            strings = [self.value] if isinstance(self.value, str) else list(self.value)
+            strings = [self.value] if isinstance(self.value, str) else list(self.value)  # type: ignore[arg-type]
             width = self.dimensions[0] if self.dimensions else 1
             raw = b"".join(s.encode("latin-1").ljust(width, b" ")[:width] for s in strings)
             return raw.ljust(count, b" ")[:count]
@@ -178,6 +179,7 @@ def frame_bytes(
     if coordinates is not None and coordinates.shape[1]:
         frames = coordinates.shape[0]
         xyz = coordinates if float_storage else np.rint(coordinates / scale)
+        assert word4 is not None  # points come with their word 4
         parts.append(np.concatenate([xyz, word4[..., None]], axis=2).reshape(frames, 4 * coordinates.shape[1]))
     if analog is not None and analog.shape[1]:
         frames = analog.shape[0] // samples_per_frame
@@ -217,9 +219,13 @@ def compose(
         parameters, offsets = compile_parameter_section(groups, number_codec, order)
     points = 0 if coordinates is None else coordinates.shape[1]
     channels = 0 if analog is None else analog.shape[1]
-    frames = coordinates.shape[0] if points else (analog.shape[0] // samples_per_frame if channels else 0)
+    frames = 0
+    if coordinates is not None and points:
+        frames = coordinates.shape[0]
+    elif analog is not None and channels:
+        frames = analog.shape[0] // samples_per_frame
     stored_scale = -abs(scale) if float_storage else abs(scale)
-    values = {spec.name: (b"\0" * spec.size if spec.kind == "raw" else None) for spec in FIELDS}
+    values: dict[str, Any] = {spec.name: (b"\0" * spec.size if spec.kind == "raw" else None) for spec in FIELDS}
     values.update(
         parameter_block=2,
         key=0x50,

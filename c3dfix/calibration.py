@@ -7,28 +7,34 @@ evidence (ANALOG:FORMAT, or the values themselves, see :mod:`c3dfix.rules.analog
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TypeVar
+
 import numpy as np
 
 from .datasection import AnalogCalibration, pad
 from .errors import ParameterTypeError
 from .parameters import GroupTable, Parameter
 
+T = TypeVar("T")
+
+
+def overflow_parts(base: str, lookup: Callable[[str], T | None]) -> list[T]:
+    """``base``, ``base2``, ``base3`` ... in suffix order, up to the first missing suffix: one
+    logical array split into records of at most 255 entries (spec §6.3)."""
+    first = lookup(base)
+    family = [] if first is None else [first]
+    for suffix in range(2, 100):
+        part = lookup(f"{base}{suffix}")
+        if part is None:
+            break
+        family.append(part)
+    return family
+
 
 def overflow_family(groups: GroupTable, group: str, base: str) -> list[Parameter]:
-    """``base``, ``base2``, ``base3`` ... in suffix order: one logical array."""
     found = groups.get(group)
-    if found is None:
-        return []
-    family = []
-    first = found.get(base)
-    if first is not None:
-        family.append(first)
-    for suffix in range(2, 100):
-        parameter = found.get(f"{base}{suffix}")
-        if parameter is None:
-            break
-        family.append(parameter)
-    return family
+    return [] if found is None else overflow_parts(base, found.get)
 
 
 def trial_frame(parameter: Parameter | None) -> int | None:

@@ -17,9 +17,9 @@ from pathlib import Path
 
 from . import __version__
 from .batch import REPORT_NAME, Options, run_batch
-from .canonical import IDS_SEQUENTIAL, IDS_STANDARD, STORAGE_FLOAT, STORAGE_INT
 from .codecs import Processor
 from .corpus import BASELINE_NAME, run_corpus
+from .derivations import IdMode, StorageMode
 from .describe import describe, render_text
 from .diff import diff
 from .errors import C3DError, StrictModeError
@@ -266,8 +266,8 @@ def build_parser() -> argparse.ArgumentParser:
         )
         sub.add_argument(
             "--ids",
-            choices=[IDS_SEQUENTIAL, IDS_STANDARD],
-            default=IDS_SEQUENTIAL,
+            choices=[mode.value for mode in IdMode],
+            default=IdMode.SEQUENTIAL.value,
             help="group IDs 1..N in order, or fixed IDs for the common groups",
         )
         sub.add_argument("--in-place", action="store_true", help="allow OUTPUT = INPUT; the input is kept as .bak")
@@ -275,7 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "convert":
             sub.add_argument(
                 "--storage",
-                choices=[STORAGE_FLOAT, STORAGE_INT],
+                choices=[mode.value for mode in StorageMode],
                 default=None,
                 help="integer or float storage of points and analog (default: keep)",
             )
@@ -286,7 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("destination", metavar="DST")
     batch.add_argument("-j", "--jobs", type=int, default=0, help="worker processes (default: all cores)")
     batch.add_argument("--processor", choices=["intel", "dec", "mips"], default="intel")
-    batch.add_argument("--ids", choices=[IDS_SEQUENTIAL, IDS_STANDARD], default=IDS_SEQUENTIAL)
+    batch.add_argument("--ids", choices=[mode.value for mode in IdMode], default=IdMode.SEQUENTIAL.value)
     batch.add_argument("--report", help=f"JSON lines report (default DST/{REPORT_NAME})")
     batch.add_argument("--resume", action="store_true", help="skip files the report says are done")
     batch.add_argument("--dry-run", action="store_true", help="check and verify only, write no output")

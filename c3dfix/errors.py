@@ -29,3 +29,9 @@ class StrictModeError(C3DError):
     def __init__(self, finding):
         super().__init__(f"strict mode: {finding.code}: {finding.message}", finding.offset)
         self.finding = finding
+
+
+class CanonicalError(ValueError):
+    """The file was not written in the requested form: a value the target cannot hold (a NaN
+    in a DEC file), a layout that does not fit, or an output the diff harness proves would
+    lose information.  ``repair`` and ``convert`` exit 3 on it; nothing is written."""

@@ -8,36 +8,32 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass
-from enum import Enum
+
+from .enums import Word
 
 
-class Severity(str, Enum):
+class Severity(Word):
     """How much a finding matters; ordered, so ``severity >= Severity.WARNING`` reads as it says."""
 
     INFO = "info"
     WARNING = "warning"
     ERROR = "error"
 
-    def __str__(self) -> str:
-        return self.value
-
-    __format__ = str.__format__  # f"{severity:7}" pads the word, as in every report line
-
     @property
     def rank(self) -> int:
         return _RANK[self]
 
     # ordered by rank, not alphabetically as the str base class would (max() of findings too)
-    def __ge__(self, other: str) -> bool:  # type: ignore[override]
+    def __ge__(self, other: str) -> bool:
         return self.rank >= Severity(other).rank
 
-    def __gt__(self, other: str) -> bool:  # type: ignore[override]
+    def __gt__(self, other: str) -> bool:
         return self.rank > Severity(other).rank
 
-    def __le__(self, other: str) -> bool:  # type: ignore[override]
+    def __le__(self, other: str) -> bool:
         return not self > other
 
-    def __lt__(self, other: str) -> bool:  # type: ignore[override]
+    def __lt__(self, other: str) -> bool:
         return not self >= other
 
 
@@ -64,3 +60,18 @@ class Finding:
     def line(self) -> str:
         action = f" -> {self.action}" if self.action else ""
         return f"{self.severity:7} {self.code:28} @0x{self.offset:06x} ({self.offset}) {self.message}{action}"
+
+
+@dataclass(frozen=True)
+class Rule:
+    """A stable finding code with its severity and three sentences for FINDINGS.md: what it
+    means, the evidence that triggers it, what c3dfix does about it."""
+
+    code: str
+    severity: Severity
+    meaning: str
+    evidence: str
+    recovery: str
+
+    def finding(self, offset: int, message: str, action: str = "") -> Finding:
+        return Finding(self.code, self.severity, offset, message, action or self.recovery)

@@ -52,6 +52,13 @@ FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("event_labels", 396, 72, "char[18][4]"),
     FieldSpec("reserved_words_235_256", 468, 44, "raw"),
 )
+FIELD_OFFSETS = {spec.name: spec.offset for spec in FIELDS}
+
+
+def field_slice(name: str) -> slice:
+    """Where a header field's bytes lie in the 512-byte block."""
+    spec = next(spec for spec in FIELDS if spec.name == name)
+    return slice(spec.offset, spec.offset + spec.size)
 
 
 def _decode(spec: FieldSpec, raw: memoryview, codec: Codec) -> Any:

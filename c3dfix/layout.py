@@ -11,9 +11,12 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+from .datasection import BLOCK, round_up_to_block
+from .enums import Word
 
-class SpanKind:
-    """Span kinds; plain strings so that JSON output and tests can name them."""
+
+class SpanKind(Word):
+    """What a span is; the word appears in JSON output, reports and the HTML byte map."""
 
     HEADER = "header"
     PARAMETER_HEADER = "parameter_header"
@@ -24,7 +27,7 @@ class SpanKind:
     TAIL = "tail"
 
 
-class GapReason:
+class GapReason(Word):
     """Why bytes that belong to no record or frame are there."""
 
     BEFORE_PARAMETERS = "before_parameters"  # blocks between the header and the parameter section
@@ -33,6 +36,23 @@ class GapReason:
     UNPARSED = "unparsed"  # bytes after a chain that could not be followed
     SPARE = "spare"  # blocks between the parameter section and the data
     PADDING = "padding"  # fill after the last frame (up to a block boundary, or one zero block)
+
+
+class TailReason(Word):
+    """Why bytes after the parameter section are kept as a tail rather than frames."""
+
+    PARTIAL_FRAME = "partial_frame"  # the start of a frame the file ends inside
+    NO_DATA_SECTION = "no_data_section"  # nothing says what these bytes are
+
+
+def padding_end(buffer: memoryview, end: int) -> tuple[int, int]:
+    """Where the fill after the last frame ends: ``(padded, with_zero_block)``.  Writers pad
+    the last block, and some add one more all-zero block (spec §5.6); bytes past that are not
+    padding.  ``with_zero_block`` is ``padded`` when there is no such block."""
+    size = len(buffer)
+    padded = min(round_up_to_block(end), size)
+    extra_zero_block = size == padded + BLOCK and not any(buffer[padded:size])
+    return padded, size if extra_zero_block else padded
 
 
 class SpanLike:
@@ -66,7 +86,7 @@ class Span(SpanLike):
     reason: str = ""
 
 
-def gap(buffer: memoryview, start: int, end: int, reason: str) -> Span:
+def gap(buffer: memoryview, start: int, end: int, reason: GapReason) -> Span:
     return Span(SpanKind.GAP, start, buffer[start:end], reason)
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import bisect
 import dataclasses
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -19,13 +20,22 @@ import numpy as np
 from .calibration import overflow_family
 from .chain import ChainResult
 from .codecs import Codec, Processor
-from .datasection import AnalogCalibration, DataGeometry, PointData, decode_analog_raw, decode_points, scale_analog
+from .datasection import (
+    AnalogCalibration,
+    DataGeometry,
+    PointData,
+    Word4Kind,
+    block_offset,
+    decode_analog_raw,
+    decode_points,
+    scale_analog,
+)
 from .errors import StrictModeError
 from .findings import Finding, Severity
 from .header import Header
 from .layout import SpanLike, join
 from .parameters import Group, GroupTable, Parameter
-from .rules.data import check_frames
+from .records import TYPE_BYTE, TYPE_INT16
 
 
 def digest_arrays(*arrays: np.ndarray) -> str:
@@ -35,6 +45,18 @@ def digest_arrays(*arrays: np.ndarray) -> str:
         digest.update(repr((array.dtype.str, array.shape)).encode())
         digest.update(np.ascontiguousarray(array).tobytes())
     return digest.hexdigest()
+
+
+def first_number(parameter: Parameter | None, unsigned_counts: bool = False) -> float | None:
+    """The first value of a numeric parameter, or None when it is missing, text or empty.
+    ``unsigned_counts``: integers and bytes read as unsigned (counts, blocks: seed note 10)."""
+    if parameter is None or parameter.is_char:
+        return None
+    if unsigned_counts and parameter.type_code in (TYPE_BYTE, TYPE_INT16):
+        values = parameter.ints(unsigned=True).reshape(-1)
+    else:
+        values = parameter.floats().reshape(-1)
+    return float(values[0]) if values.size else None
 
 
 @dataclass(eq=False)
@@ -51,6 +73,9 @@ class C3DFile:
     calibration: AnalogCalibration
     spans: list[SpanLike]
     structural_findings: list[Finding] = field(default_factory=list)
+    # the content checks run on first access to the findings (they decode the points); the
+    # reader passes the registry's, so the model knows no rules
+    frame_check: Callable[[C3DFile], list[Finding]] | None = None
     source: str | None = None
 
     def __repr__(self) -> str:
@@ -67,10 +92,19 @@ class C3DFile:
     # parameters ---------------------------------------------------------------
     def __getitem__(self, key: str) -> Parameter:
         """``f["POINT:RATE"]``: the parameter by group and name (see :mod:`c3dfix.parameters`)."""
-        group, _, name = key.partition(":")
+        group_name, _, name = key.partition(":")
         if not name:
             raise KeyError(f"{key!r}: use GROUP:PARAMETER")
-        return self.groups[group][name]
+        if group_name not in self.groups:
+            raise KeyError(f"{key!r}: no group {group_name!r} in {self.source or 'this file'}")
+        group = self.groups[group_name]
+        if name not in group.params:
+            raise KeyError(f"{key!r}: group {group.name!r} has no parameter {name!r}")
+        return group.params[name]
+
+    def __contains__(self, key: object) -> bool:
+        """``"POINT:RATE" in f``: the same lookup rules as ``f[key]``."""
+        return isinstance(key, str) and self.get(key) is not None
 
     def get(self, key: str) -> Parameter | None:
         try:
@@ -101,11 +135,7 @@ class C3DFile:
 
     def first_value(self, key: str) -> float | None:
         """The first value of a numeric parameter, or None when it is missing, text or empty."""
-        parameter = self.get(key)
-        if parameter is None or parameter.is_char:
-            return None
-        values = parameter.floats().reshape(-1)
-        return float(values[0]) if values.size else None
+        return first_number(self.get(key))
 
     @property
     def rotation_region(self) -> tuple[int, int] | None:
@@ -116,7 +146,7 @@ class C3DFile:
         if not block or not used or block < 1 or used < 0:
             return None
         ratio = self.first_value("ROTATION:RATIO") or 1
-        start, length = (int(block) - 1) * 512, int(self.frame_count * ratio * used * 17 * 4)
+        start, length = block_offset(int(block)), int(self.frame_count * ratio * used * 17 * 4)
         return (start, length) if length > 0 and start + length <= self.size else None
 
     @property
@@ -134,7 +164,8 @@ class C3DFile:
     def findings(self) -> list[Finding]:
         """Every finding in file order: those of the structure (found while reading) and those
         of the frame contents (found on first access, which decodes the points)."""
-        found = sorted([*self.structural_findings, *check_frames(self)], key=lambda finding: finding.offset)
+        content = self.frame_check(self) if self.frame_check else []
+        found = sorted([*self.structural_findings, *content], key=lambda finding: finding.offset)
         starts = [span.offset for span in self.spans]
         located = []
         for finding in found:
@@ -171,6 +202,23 @@ class C3DFile:
     def points(self) -> np.ndarray:
         """float32 ``(frames, points, 4)``: x, y, z, residual (-1 = invalid); see PointData."""
         return self.decoded_points.points
+
+    def word_name(self, frame: int, word: int) -> str:
+        """Stored word ``word`` of frame ``frame`` for people: which point and axis, or which
+        analog sample and channel."""
+        g = self._geometry_or_empty()
+        if word < g.point_words:
+            return f"points[frame {frame}, point {word // 4}, {('x', 'y', 'z', 'word 4')[word % 4]}]"
+        sample, channel = divmod(word - g.point_words, max(g.analog_channels, 1))
+        return f"analog[sample {frame * g.samples_per_frame + sample}, channel {channel}]"
+
+    @property
+    def word4_halves(self) -> np.ndarray:
+        """``(n, 2)`` (frame, point) cells of a float file whose word 4 holds two int16 halves
+        instead of a real (D-06): converting or comparing them as reals would be wrong."""
+        if not self.point_count:
+            return np.empty((0, 2), dtype=np.intp)
+        return np.argwhere(self.decoded_points.word4_kind == Word4Kind.HALVES)
 
     @property
     def camera_masks(self) -> np.ndarray:
@@ -212,17 +260,7 @@ class C3DFile:
         return digest_arrays(self.points, self.camera_masks, self.analog_raw, self.analog)
 
     # writing ------------------------------------------------------------------
-    def to_bytes(
-        self,
-        canonical: bool = False,
-        processor: Processor | None = Processor.INTEL,
-        ids: str = "sequential",
-        storage: str | None = None,
-    ) -> bytes:
-        """The file as spans re-emitted in order: byte-identical to the input.  With
-        ``canonical=True``, the canonical form instead (:func:`c3dfix.canonical.canonical`)."""
-        if not canonical:
-            return join(self.spans)
-        from .canonical import canonical as canonical_form  # the writer builds on this module
-
-        return canonical_form(self, processor, ids, storage).data
+    def to_bytes(self) -> bytes:
+        """The file as its spans re-emitted in order: byte-identical to the input (the
+        canonical form is :func:`c3dfix.repair` or :func:`c3dfix.canonical.canonical`)."""
+        return join(self.spans)

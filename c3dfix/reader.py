@@ -14,29 +14,16 @@ import mmap
 import os
 from typing import BinaryIO
 
-from .calibration import calibration
-from .chain import ChainEnd
-from .codecs import codec
-from .datasection import BLOCK, DataGeometry, block_offset, round_up_to_block
+from .chain import ChainEnd, ChainResult
+from .datasection import BLOCK, DataGeometry, block_offset
 from .errors import C3DError
-from .header import DATA_FORMAT_KEY, HEADER_SIZE, Header
-from .layout import GapReason, Span, SpanKind, SpanLike, gap
+from .header import DATA_FORMAT_KEY, HEADER_SIZE
+from .layout import GapReason, Span, SpanKind, SpanLike, TailReason, gap, padding_end
 from .model import C3DFile
-from .parameters import build_groups
-from .rules import ReadContext
-from .rules.analog import resolve_calibration
-from .rules.chain import read_chain
-from .rules.data import check_no_data, check_size
-from .rules.groups import check_groups
-from .rules.header import check_header
-from .rules.names import check_names
-from .rules.processor import detect_processor
-from .rules.structure import resolve_structure
-from .rules.values import check_values
+from .rules import FRAME_CHECK, STAGES, ReadContext
+from .rules.base import PARAMETER_HEADER_SIZE
 
 Source = str | os.PathLike | bytes | bytearray | memoryview | BinaryIO
-
-PARAMETER_HEADER_SIZE = 4
 
 
 def _load(source: Source) -> tuple[memoryview, str | None]:
@@ -72,42 +59,24 @@ def read(source: Source, strict: bool = False) -> C3DFile:
         raise C3DError(f"parameter section pointer {parameter_block} lies outside the file", 0)
 
     ctx = ReadContext(buf, parameter_offset)
-    ctx.processor = detect_processor(ctx)
-    ctx.codec = codec(ctx.processor)
-    ctx.header = Header.decompile(buf[:HEADER_SIZE], ctx.codec)
-    check_header(ctx)
-
-    header_data = block_offset(ctx.header.data_start)
-    chain_start = parameter_offset + PARAMETER_HEADER_SIZE
-    ctx.bound = header_data if chain_start < header_data <= size else size
-    chain = read_chain(ctx)
-    groups, parameters = build_groups(chain.records, ctx.codec)
-    check_groups(ctx, groups, parameters)
-    check_names(ctx, groups)
-
-    geometry = resolve_structure(ctx, groups, chain.end)
-    if geometry is not None:
-        analog = resolve_calibration(ctx, groups, geometry)
-        check_size(ctx, geometry, _parameters_end(buf, parameter_offset, chain))
-    else:
-        analog = calibration(groups, 0, False, offsets_unsigned=False, samples_unsigned=False)
-        check_no_data(ctx, chain.end)
-    check_values(ctx, groups, geometry.analog_channels if geometry else 0)
-
-    spans = _tile(buf, parameter_offset, chain, geometry)
+    for stage in STAGES:
+        stage.run(ctx)
+    chain, geometry = ctx.require_chain(), ctx.geometry
+    assert ctx.processor is not None and ctx.calibration is not None  # set by the first and the analog stage
     c3d = C3DFile(
         buffer=buf,
         processor=ctx.processor,
-        codec=ctx.codec,
-        header=ctx.header,
+        codec=ctx.require_codec(),
+        header=ctx.require_header(),
         parameter_offset=parameter_offset,
         chain=chain,
-        groups=groups,
-        parameters=parameters,
+        groups=ctx.require_groups(),
+        parameters=ctx.parameters,
         geometry=geometry,
-        calibration=analog,
-        spans=spans,
+        calibration=ctx.calibration,
+        spans=_tile(buf, parameter_offset, chain, geometry),
         structural_findings=ctx.findings,
+        frame_check=FRAME_CHECK,
         source=name,
     )
     if strict:
@@ -115,12 +84,7 @@ def read(source: Source, strict: bool = False) -> C3DFile:
     return c3d
 
 
-def _parameters_end(buf: memoryview, parameter_offset: int, chain) -> int:
-    """End of the declared parameter blocks, or of the records if they run longer."""
-    return max(chain.end, parameter_offset + buf[parameter_offset + 2] * BLOCK)
-
-
-def _tile(buf: memoryview, parameter_offset: int, chain, geometry: DataGeometry | None) -> list[SpanLike]:
+def _tile(buf: memoryview, parameter_offset: int, chain: ChainResult, geometry: DataGeometry | None) -> list[SpanLike]:
     """Cut the whole buffer into spans, in file order, leaving no byte out."""
     size = len(buf)
     spans: list[SpanLike] = [Span(SpanKind.HEADER, 0, buf[:HEADER_SIZE])]
@@ -150,7 +114,10 @@ def _tile(buf: memoryview, parameter_offset: int, chain, geometry: DataGeometry 
         if size > max(declared_end, chain.end):  # nothing says what these bytes are: keep them as data
             spans.append(
                 Span(
-                    SpanKind.TAIL, max(declared_end, chain.end), buf[max(declared_end, chain.end) :], "no_data_section"
+                    SpanKind.TAIL,
+                    max(declared_end, chain.end),
+                    buf[max(declared_end, chain.end) :],
+                    TailReason.NO_DATA_SECTION,
                 )
             )
         return spans
@@ -161,7 +128,7 @@ def _tile(buf: memoryview, parameter_offset: int, chain, geometry: DataGeometry 
     return spans
 
 
-def _add_gap(spans: list[SpanLike], buf: memoryview, start: int, end: int, reason: str) -> None:
+def _add_gap(spans: list[SpanLike], buf: memoryview, start: int, end: int, reason: GapReason) -> None:
     if end > start:
         spans.append(gap(buf, start, end, reason))
 
@@ -173,13 +140,10 @@ def _tile_after_data(spans: list[SpanLike], buf: memoryview, geometry: DataGeome
     if end >= size:
         return
     if geometry.truncated:
-        spans.append(Span(SpanKind.TAIL, end, buf[end:size], "partial_frame"))
+        spans.append(Span(SpanKind.TAIL, end, buf[end:size], TailReason.PARTIAL_FRAME))
         return
-    padded = min(round_up_to_block(end), size)
+    padded, with_zero_block = padding_end(buf, end)
     _add_gap(spans, buf, end, padded, GapReason.PADDING)
-    extra = min(padded + BLOCK, size)
-    if extra > padded and not any(buf[padded:extra]) and extra == size:
-        spans.append(gap(buf, padded, extra, GapReason.PADDING))
-        return
-    if size > padded:
-        spans.append(Span(SpanKind.TAIL, padded, buf[padded:size]))
+    _add_gap(spans, buf, padded, with_zero_block, GapReason.PADDING)
+    if size > with_zero_block:
+        spans.append(Span(SpanKind.TAIL, with_zero_block, buf[with_zero_block:size]))

@@ -8,9 +8,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .canonical import IDS_SEQUENTIAL, CanonicalError, CanonicalResult, canonical
+from .canonical import CanonicalResult, canonical
 from .codecs import Processor
+from .derivations import IdMode, StorageMode
 from .diff import DiffReport, diff
+from .errors import CanonicalError
 from .findings import Finding, needs_attention
 from .model import C3DFile
 from .status import Status
@@ -35,11 +37,12 @@ class Outcome:
 def repair(
     source: C3DFile,
     processor: Processor | None = Processor.INTEL,
-    ids: str = IDS_SEQUENTIAL,
-    storage: str | None = None,
+    ids: IdMode | str = IdMode.SEQUENTIAL,
+    storage: StorageMode | str | None = None,
 ) -> Outcome:
-    """The canonical form of ``source``, written only if the diff harness proves it lost
-    nothing (within the quantisation bound of a storage conversion)."""
+    """The canonical form of ``source`` (``processor=None`` keeps the source's), written only
+    if the diff harness proves it lost nothing (within the quantisation bound of a storage
+    conversion)."""
     try:
         result = canonical(source, processor, ids=ids, storage=storage)
     except CanonicalError as error:

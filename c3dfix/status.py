@@ -7,19 +7,14 @@ and corpus baselines, so they never change; a new verdict is a new member.
 
 from __future__ import annotations
 
-from enum import Enum
+from .enums import Word
 
 
-class Status(str, Enum):
+class Status(Word):
     CLEAN = "clean"  # read with nothing worse than info findings; the canonical form is written
     REPAIRED = "repaired"  # quirks recovered; the canonical form is written and verified
     REFUSED = "refused"  # not written: the output would lose information or cannot be stored
     UNREADABLE = "unreadable"  # not a C3D file at all (or not openable)
-
-    def __str__(self) -> str:
-        return self.value
-
-    __format__ = str.__format__  # f"{status}" is the word, as json.dumps writes it
 
     @property
     def written(self) -> bool:

@@ -11,7 +11,10 @@ import os
 import tempfile
 
 from .codecs import Processor
+from .derivations import IdMode, StorageMode
+from .errors import CanonicalError
 from .model import C3DFile
+from .repair import repair
 
 PathLike = str | os.PathLike
 
@@ -49,13 +52,21 @@ def write(
     path: PathLike,
     canonical: bool = False,
     processor: Processor | None = Processor.INTEL,
-    ids: str = "sequential",
-    storage: str | None = None,
+    ids: IdMode | str = IdMode.SEQUENTIAL,
+    storage: StorageMode | str | None = None,
 ) -> int:
     """Write ``c3d`` to ``path`` (atomically); returns the number of bytes written.
 
     Lossless by default: the input comes back byte for byte.  With ``canonical=True`` the
-    canonical form (see :mod:`c3dfix.canonical`) in ``processor`` format is written."""
-    data = c3d.to_bytes(canonical=canonical, processor=processor, ids=ids, storage=storage)
+    canonical form (``processor=None`` keeps the source's) goes through the same verification
+    as ``c3dfix repair``, and :class:`~c3dfix.errors.CanonicalError` is raised, with nothing
+    written, when the output would lose information or cannot be stored."""
+    if not canonical:
+        data = c3d.to_bytes()
+    else:
+        outcome = repair(c3d, processor, ids=ids, storage=storage)
+        if outcome.output is None:
+            raise CanonicalError(f"{c3d.source or 'the file'}: not written: {outcome.reason}")
+        data = outcome.output
     write_atomic(path, data)
     return len(data)

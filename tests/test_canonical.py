@@ -53,10 +53,12 @@ from hypothesis import strategies as st
 
 import c3dfix
 from c3dfix import builder
-from c3dfix.canonical import STANDARD_IDS, CanonicalError, canonical
+from c3dfix.canonical import canonical
 from c3dfix.codecs import Processor
 from c3dfix.datasection import Word4Kind
+from c3dfix.derivations import STANDARD_IDS
 from c3dfix.diff import diff
+from c3dfix.errors import CanonicalError
 from c3dfix.records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16
 
 REPO = Path(__file__).resolve().parents[1]
@@ -1342,7 +1344,7 @@ def test_inexact_frame_value_is_refused():
     with pytest.raises(
         CanonicalError,
         match=r"^frame data cannot be stored as dec: .* cannot be stored exactly as "
-        r"a dec real$",
+        r"a dec real \(first at points\[frame 0, point 0, x\], byte \d+\); keep intel or mips for this file$",
     ):
         canonical(c3dfix.read(_float_frames([tiny])), Processor.DEC)
     f = c3dfix.read(_float_frames([struct.unpack("<I", struct.pack("<f", 2.0**-128))[0]]))
@@ -1470,7 +1472,10 @@ def test_rotation_block_dec_cannot_hold_is_refused():
     raw[region[0] + 20 : region[0] + 24] = struct.pack("<I", 0x7FA00001)  # a signalling NaN
     f = c3dfix.read(bytes(raw))
     assert dec_cannot_hold(f) == ["ROTATION block"]
-    with pytest.raises(CanonicalError, match=r"^ROTATION data cannot be stored as dec: "):
+    with pytest.raises(
+        CanonicalError,
+        match=r"^ROTATION data at byte \d+ cannot be stored as dec: .*; keep intel or mips for this file$",
+    ):
         canonical(f, Processor.DEC)
     mips = canonical(f, Processor.MIPS)
     assert frame_problems(f, parse(mips.data)) == []

@@ -13,7 +13,7 @@ import pytest
 
 import c3dfix
 from c3dfix.layout import tiling_errors
-from c3dfix.rules import RULES
+from c3dfix.rules import READER_RULES
 
 REPO = Path(__file__).resolve().parents[1]
 CORPUS = REPO / "corpus"
@@ -59,7 +59,7 @@ def test_generator_is_deterministic(tmp_path):
     assert json.loads((tmp_path / "MANIFEST.json").read_text()) == MANIFEST
 
 
-@pytest.mark.parametrize("code", sorted(RULES))
+@pytest.mark.parametrize("code", sorted(rule.code for rule in READER_RULES))
 def test_every_rule_has_a_file_with_its_quirk_and_clean_files_without(code):
     with_quirk = [name for name, entry in MANIFEST.items() if code in entry["findings"]]
     assert with_quirk, f"no corpus file shows {code}"

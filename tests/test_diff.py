@@ -50,11 +50,13 @@ from hypothesis import strategies as st
 
 import c3dfix
 from c3dfix.builder import GroupSpec, compose, scalar, standard_groups
-from c3dfix.canonical import SALVAGE_GROUP, CanonicalError, canonical
+from c3dfix.canonical import canonical
 from c3dfix.cli import main as cli_main
 from c3dfix.codecs import Processor
 from c3dfix.datasection import BLOCK
+from c3dfix.derivations import ADDED_DESCRIPTION, SALVAGE_GROUP
 from c3dfix.diff import CLASSES, KEPT, LOST, REENCODED, diff
+from c3dfix.errors import CanonicalError
 from c3dfix.header import MAX_EVENTS
 from c3dfix.model import C3DFile
 from c3dfix.parameters import name_key
@@ -302,7 +304,7 @@ def _unique_params(c: C3DFile, original: bool) -> dict:
     for p in c.parameters:
         if p.group is None or p.group.synthetic:
             continue
-        if not original and (p.group.name == SALVAGE_GROUP or p.record.description == b"added by c3dfix"):
+        if not original and (p.group.name == SALVAGE_GROUP or p.record.description == ADDED_DESCRIPTION):
             continue
         table[(name_key(p.group.name), name_key(p.name))].append(p)
     return {k: v[0] for k, v in table.items() if len(v) == 1}

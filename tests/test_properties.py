@@ -41,9 +41,11 @@ from strategies import DS_HEADER, DS_PARAM, TRUNCATE, FileModel, QuirkCase, quir
 import c3dfix
 from c3dfix.builder import GroupSpec, ParamSpec, compose
 from c3dfix.builder import standard_groups as builder_standard_groups
-from c3dfix.canonical import IDS_SEQUENTIAL, IDS_STANDARD, CanonicalError, canonical
+from c3dfix.canonical import canonical
 from c3dfix.codecs import Processor, codec
+from c3dfix.derivations import IdMode
 from c3dfix.diff import LOST, diff
+from c3dfix.errors import CanonicalError
 from c3dfix.findings import Severity
 from c3dfix.layout import tiling_errors
 from c3dfix.parameters import name_key
@@ -276,21 +278,21 @@ def test_valid_files_raise_no_warnings(model):
 
 
 @FAST
-@given(valid_files(), st.sampled_from(TARGETS), st.sampled_from([IDS_SEQUENTIAL, IDS_STANDARD]))
+@given(valid_files(), st.sampled_from(TARGETS), st.sampled_from(list(IdMode)))
 def test_canonical_keeps_every_value(model, target, ids):
     assume(_target_fits(model, target))
     check_canonical_values(model, target, ids)
 
 
 @FAST
-@given(valid_files(), st.sampled_from(list(Processor)), st.sampled_from([IDS_SEQUENTIAL, IDS_STANDARD]))
+@given(valid_files(), st.sampled_from(list(Processor)), st.sampled_from(list(IdMode)))
 def test_canonical_is_idempotent(model, target, ids):
     assume(_target_fits(model, target))
     check_idempotent(model, target, ids)
 
 
 @FAST
-@given(valid_files(), st.sampled_from(TARGETS), st.sampled_from([IDS_SEQUENTIAL, IDS_STANDARD]))
+@given(valid_files(), st.sampled_from(TARGETS), st.sampled_from(list(IdMode)))
 def test_diff_of_canonical_is_equivalent_and_complete(model, target, ids):
     assume(_target_fits(model, target))
     check_diff_accounts(model, target, ids)
@@ -319,7 +321,7 @@ def test_valid_files_raise_no_warnings_slow(model):
 
 @pytest.mark.slow
 @SLOW
-@given(valid_files(), st.sampled_from(TARGETS), st.sampled_from([IDS_SEQUENTIAL, IDS_STANDARD]))
+@given(valid_files(), st.sampled_from(TARGETS), st.sampled_from(list(IdMode)))
 def test_canonical_keeps_every_value_slow(model, target, ids):
     assume(_target_fits(model, target))
     check_canonical_values(model, target, ids)
@@ -327,7 +329,7 @@ def test_canonical_keeps_every_value_slow(model, target, ids):
 
 @pytest.mark.slow
 @SLOW
-@given(valid_files(), st.sampled_from(list(Processor)), st.sampled_from([IDS_SEQUENTIAL, IDS_STANDARD]))
+@given(valid_files(), st.sampled_from(list(Processor)), st.sampled_from(list(IdMode)))
 def test_canonical_is_idempotent_slow(model, target, ids):
     assume(_target_fits(model, target))
     check_idempotent(model, target, ids)
@@ -335,7 +337,7 @@ def test_canonical_is_idempotent_slow(model, target, ids):
 
 @pytest.mark.slow
 @SLOW
-@given(valid_files(), st.sampled_from(TARGETS), st.sampled_from([IDS_SEQUENTIAL, IDS_STANDARD]))
+@given(valid_files(), st.sampled_from(TARGETS), st.sampled_from(list(IdMode)))
 def test_diff_of_canonical_is_equivalent_and_complete_slow(model, target, ids):
     assume(_target_fits(model, target))
     check_diff_accounts(model, target, ids)

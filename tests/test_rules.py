@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 import c3dfix
+from c3dfix.derivations import REWRITES
 from c3dfix.errors import StrictModeError
 from c3dfix.findings import Severity
-from c3dfix.rules import FAMILIES, RULES
+from c3dfix.rules import FAMILIES, RULES, STAGES
 
 CORPUS = Path(__file__).resolve().parents[1] / "corpus"
 
@@ -25,11 +26,31 @@ def codes(f: c3dfix.C3DFile) -> set[str]:
 
 
 def test_codes_are_unique_and_documented():
-    all_rules = [rule for family in FAMILIES for rule in family.RULES]
+    """Reader and canonical writer share one code space: no code twice, none undocumented."""
+    all_rules = [*(rule for family in FAMILIES for rule in family.RULES), *REWRITES]
     assert len(all_rules) == len(RULES)
     for rule in all_rules:
         assert rule.code.isupper() and rule.severity in tuple(Severity)
         assert rule.meaning and rule.evidence and rule.recovery
+
+
+def test_the_reader_runs_the_registry_stages_in_order(monkeypatch):
+    """The registry is the pipeline: read() runs exactly STAGES, in order (FINDINGS.md's order)."""
+    calls: list[str] = []
+    originals = [stage.run for stage in STAGES]
+    stages = tuple(type(stage)(stage.family, _recording(stage.run, stage.family.__name__, calls)) for stage in STAGES)
+    monkeypatch.setattr("c3dfix.reader.STAGES", stages)
+    read("clean_intel_float")
+    assert calls == [stage.family.__name__ for stage in STAGES]
+    assert [stage.run for stage in STAGES] == originals
+
+
+def _recording(run, name, calls):
+    def recorded(ctx):
+        calls.append(name)
+        run(ctx)
+
+    return recorded
 
 
 def test_findings_are_in_file_order_with_their_span():

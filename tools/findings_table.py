@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from c3dfix import canonical
+from c3dfix import derivations
 from c3dfix.rules import FAMILIES
 
 TARGET = Path(__file__).resolve().parents[1] / "FINDINGS.md"
@@ -23,16 +23,19 @@ def render() -> str:
     lines = [
         "# Finding codes",
         "",
-        "Every quirk the reader recognises, by family. Generated from `c3dfix/rules/` by",
+        "Every quirk the reader recognises, by family, in the order the reader runs its stages.",
+        "Generated from the registry in `c3dfix/rules/__init__.py` by",
         "`python tools/findings_table.py`; do not edit by hand. Severity `info` is a legal",
         "oddity, `warning` a quirk that was recovered, `error` damage that was worked around.",
         "IDs in parentheses (P-07, D-11, ...) refer to the quirk catalogue of the C3D format reference.",
-        "The last section lists what the canonical writer (`repair`, `convert`) reports about its rewrites.",
+        "The last section lists the declared rewrites of the canonical writer (`repair`, `convert`),",
+        "from `c3dfix/derivations.py`: what it reports about them, and the codes the diff accepts them under.",
         "",
     ]
-    for family in (*FAMILIES, canonical):
-        title = family.__name__.rsplit(".", 1)[-1]
-        summary = (family.__doc__ or "").strip().splitlines()[0]
+    sections = [(family.__name__.rsplit(".", 1)[-1], family.__doc__, family.RULES) for family in FAMILIES]
+    sections.append(("canonical writer", derivations.__doc__, derivations.REWRITES))
+    for title, doc, rules in sections:
+        summary = (doc or "").strip().splitlines()[0]
         lines += [
             f"## {title}",
             "",
@@ -41,7 +44,7 @@ def render() -> str:
             "| code | severity | meaning | evidence | recovery |",
             "|---|---|---|---|---|",
         ]
-        for rule in family.RULES:
+        for rule in rules:
             cells = (rule.code, rule.severity, rule.meaning, rule.evidence, rule.recovery)
             lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
         lines.append("")

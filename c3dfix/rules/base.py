@@ -1,36 +1,37 @@
-"""What a rule is, and the context rules read from and report into.
+"""The context the reader's stages read from and report into.
 
-A rule is a stable finding code with its severity and three sentences (what it means, the
-evidence that triggers it, what the reader does about it); the function that detects and
-recovers it lives next to it in its family module.  The registry in
-:mod:`c3dfix.rules` lists every family, so the code table in FINDINGS.md and the reader's
-pipeline come from the same place.
+A rule (:class:`~c3dfix.findings.Rule`) is a stable finding code; the function that detects
+and recovers it lives next to it in its family module.  The registry in :mod:`c3dfix.rules`
+lists the stages in the order the reader runs them, so the code table in FINDINGS.md and the
+reader's pipeline come from the same place.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TypeVar
 
+from ..chain import ChainResult
 from ..codecs import Codec, Processor
-from ..findings import Finding, Severity
+from ..datasection import AnalogCalibration, DataGeometry
+from ..findings import Finding, Rule
 from ..header import Header
+from ..parameters import GroupTable, Parameter
+
+T = TypeVar("T")
 
 
-@dataclass(frozen=True)
-class Rule:
-    code: str
-    severity: Severity
-    meaning: str
-    evidence: str
-    recovery: str
+PARAMETER_HEADER_SIZE = 4  # 01 50 nblocks processor: the bytes before the first record
 
-    def finding(self, offset: int, message: str, action: str = "") -> Finding:
-        return Finding(self.code, self.severity, offset, message, action or self.recovery)
+
+class StageOrderError(RuntimeError):
+    """A stage ran before the stage that provides what it reads: a bug in the registry order."""
 
 
 @dataclass(eq=False)
 class ReadContext:
-    """Everything the reader has established so far; stages fill it in order."""
+    """Everything the reader has established so far; the stages of :data:`c3dfix.rules.STAGES`
+    fill it in order, and the reader builds the model from it."""
 
     buffer: memoryview
     parameter_offset: int
@@ -38,6 +39,11 @@ class ReadContext:
     codec: Codec | None = None
     header: Header | None = None
     bound: int = 0
+    chain: ChainResult | None = None
+    groups: GroupTable | None = None
+    parameters: list[Parameter] = field(default_factory=list)
+    geometry: DataGeometry | None = None
+    calibration: AnalogCalibration | None = None
     findings: list[Finding] = field(default_factory=list)
 
     @property
@@ -52,3 +58,21 @@ class ReadContext:
         finding = rule.finding(offset, message, action)
         self.findings.append(finding)
         return finding
+
+    def require_codec(self) -> Codec:
+        return _required(self.codec, "codec")
+
+    def require_header(self) -> Header:
+        return _required(self.header, "header")
+
+    def require_chain(self) -> ChainResult:
+        return _required(self.chain, "chain")
+
+    def require_groups(self) -> GroupTable:
+        return _required(self.groups, "groups")
+
+
+def _required(value: T | None, what: str) -> T:
+    if value is None:
+        raise StageOrderError(f"no {what} yet: a stage runs before the one that reads it")
+    return value

@@ -7,7 +7,7 @@ that they hold something.
 from __future__ import annotations
 
 from ..findings import Severity
-from ..header import EVENT_LABEL_KEY, FIELDS, MAX_EVENTS
+from ..header import EVENT_LABEL_KEY, FIELD_OFFSETS, FIELDS, MAX_EVENTS
 from .base import ReadContext, Rule
 
 LABEL_RANGE_SECTION = Rule(
@@ -43,13 +43,17 @@ RULES = (LABEL_RANGE_SECTION, RESERVED_WORDS_NONZERO, EVENT_COUNT_INVALID, EVENT
 
 
 def check_header(ctx: ReadContext) -> None:
-    header = ctx.header
+    header = ctx.require_header()
     if header.label_range_key or header.label_range_block:
-        ctx.report(LABEL_RANGE_SECTION, 294, f"words 148-149 = {header.label_range_key}, {header.label_range_block}")
+        ctx.report(
+            LABEL_RANGE_SECTION,
+            FIELD_OFFSETS["label_range_key"],
+            f"words 148-149 = {header.label_range_key}, {header.label_range_block}",
+        )
     for spec in FIELDS:
         if spec.name.startswith("reserved") and any(header.raw[spec.offset : spec.offset + spec.size]):
             ctx.report(RESERVED_WORDS_NONZERO, spec.offset, f"{spec.name} holds non-zero bytes")
     if not 0 <= header.event_count <= MAX_EVENTS:
-        ctx.report(EVENT_COUNT_INVALID, 300, f"header event count {header.event_count}")
+        ctx.report(EVENT_COUNT_INVALID, FIELD_OFFSETS["event_count"], f"header event count {header.event_count}")
     elif header.event_count and header.event_label_key != EVENT_LABEL_KEY:
-        ctx.report(EVENT_LABELS_SHORT_FORM, 298, f"word 150 = {header.event_label_key}")
+        ctx.report(EVENT_LABELS_SHORT_FORM, FIELD_OFFSETS["event_label_key"], f"word 150 = {header.event_label_key}")

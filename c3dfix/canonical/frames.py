@@ -1,0 +1,130 @@
+"""The frames and the bytes after them, in the target processor's format.
+
+Frames are copied verbatim when the processor stays, converted in bulk (one numpy pass over
+the section) when it changes.  Bytes after the data keep their offset modulo 512, so block
+pointers into them (ROTATION:DATA_START) move by whole blocks; the ROTATION block, the only
+tail with a known structure, is converted, everything else copied as it is.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable
+
+import numpy as np
+
+from ..codecs import Codec, NotRepresentable, Processor, transcode_reals
+from ..datasection import BLOCK, round_up_to_block
+from ..derivations import PARAMETER_SYNCED
+from ..errors import CanonicalError
+from ..findings import Finding
+from ..layout import SpanKind
+from ..model import C3DFile
+from ..storage import ConvertedFrames
+from .zeros import negative_zeros
+
+
+def frame_bytes(c3d: C3DFile, target: Codec, converted: ConvertedFrames | None, zeros: Counter[str]) -> bytes:
+    """The frames in ``target``'s format; -0.0 reals that become +0.0 are counted in ``zeros``."""
+    if converted is not None:
+        return converted.data
+    g = c3d.geometry
+    if g is None or g.frames == 0 or g.frame_size == 0:
+        return b""
+    raw = c3d.buffer[g.start : g.end]
+    if c3d.codec.processor is target.processor:
+        return bytes(raw)
+    words = g.frame_size // g.word_size
+    if not g.float_storage:
+        return target.encode_int16(c3d.codec.strided(raw, 0, g.frames, g.frame_size, words, "uint16"))
+    return _float_frames(c3d, raw, words, target, zeros)
+
+
+def _float_frames(c3d: C3DFile, raw: memoryview, words: int, target: Codec, zeros: Counter[str]) -> bytes:
+    g = c3d.geometry
+    assert g is not None
+    source = c3d.codec
+    cells = c3d.word4_halves
+    columns = cells[:, 1] * 4 + 3
+    region = np.frombuffer(raw, np.uint8).reshape(g.frames, words, 4).copy()
+    region[cells[:, 0], columns] = 0  # not a real: converted below as two int16
+    if target.processor is Processor.DEC:
+        zeros["frames"] += negative_zeros(region, source)
+    try:
+        out = bytearray(transcode_reals(region.tobytes(), source, target))
+    except NotRepresentable as error:
+        frame, word = _first_unstorable(region, source, target)
+        raise CanonicalError(
+            f"frame data cannot be stored as {target.processor.label}: {error} "
+            f"(first at {c3d.word_name(frame, word)}, byte {g.start + frame * g.frame_size + word * 4}); "
+            f"keep {' or '.join(p.label for p in Processor if p is not target.processor)} for this file"
+        ) from error
+    if len(cells):
+        # word 4 written as two int16 halves (D-06) is converted as two int16, not as a real
+        half_values = source.strided(raw, 0, g.frames, g.frame_size, 2 * words, "uint16")
+        for frame, column in zip(cells[:, 0], columns):
+            at = int(frame) * g.frame_size + int(column) * 4
+            out[at : at + 4] = target.encode_int16(half_values[frame, 2 * column : 2 * column + 2])
+    return bytes(out)
+
+
+def _first_unstorable(region: np.ndarray, source: Codec, target: Codec) -> tuple[int, int]:
+    """(frame, word) of the first real ``target`` cannot hold: bisection over whole-array
+    conversions, so the error path stays vectorized too."""
+
+    def storable(words: np.ndarray) -> bool:
+        try:
+            transcode_reals(words.tobytes(), source, target)
+        except NotRepresentable:
+            return False
+        return True
+
+    def first_bad(count: int, part: Callable[[int], np.ndarray]) -> int:
+        low, high = 0, count  # part(high) fails; find the smallest such length
+        while high - low > 1:
+            middle = (low + high) // 2
+            low, high = (middle, high) if storable(part(middle)) else (low, middle)
+        return high - 1
+
+    frame = first_bad(region.shape[0], lambda n: region[:n])
+    word = first_bad(region.shape[1], lambda n: region[frame, :n])
+    return frame, word
+
+
+class Tail:
+    """The source's bytes after the data, and where the canonical layout puts them."""
+
+    def __init__(self, c3d: C3DFile):
+        self.c3d = c3d
+        self.spans = [span for span in c3d.spans if span.kind == SpanKind.TAIL]
+
+    @property
+    def start(self) -> int:
+        return self.spans[0].offset if self.spans else 0
+
+    def placed_at(self, body_end: int) -> int:
+        """Where the tail goes after ``body_end`` bytes of header, parameters and frames: the
+        next block boundary plus the source's offset within its block."""
+        return round_up_to_block(body_end) + self.start % BLOCK
+
+    def moved_blocks(self, body_end: int) -> int:
+        return (self.placed_at(body_end) - self.start) // BLOCK if self.spans else 0
+
+    def bytes(self, target: Codec, notes: list[Finding], zeros: Counter[str]) -> bytes:
+        """The tail in the target's format: the ROTATION block converted, the rest copied."""
+        tail = b"".join(span.to_bytes() for span in self.spans)
+        region = self.c3d.rotation_region
+        if self.c3d.processor is target.processor or region is None or region[0] < self.start:
+            return tail
+        begin, length = region[0] - self.start, region[1]
+        if target.processor is Processor.DEC:
+            zeros["ROTATION block"] += negative_zeros(tail[begin : begin + length], self.c3d.codec)
+        try:
+            converted = transcode_reals(tail[begin : begin + length], self.c3d.codec, target)
+        except NotRepresentable as error:
+            raise CanonicalError(
+                f"ROTATION data at byte {region[0]} cannot be stored as {target.processor.label}: {error}; "
+                "keep intel or mips for this file"
+            ) from error
+        notes.append(PARAMETER_SYNCED.finding(region[0], f"ROTATION block of {length} bytes converted"))
+        return tail[:begin] + converted + tail[begin + length :]

@@ -1,0 +1,260 @@
+"""The parameter section on its way out: groups with their records, looked up by name.
+
+The writer builds one :class:`ParameterSection` from the source model, lets the structural
+rules (:mod:`c3dfix.canonical.sync`) adjust it, lays it out once its size is known, and
+compiles it once.  Every record keeps the source's name bytes, lock flag, type, dimensions and
+description; only the value bytes are converted to the target processor here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..calibration import overflow_parts
+from ..codecs import Codec, NotRepresentable, transcode_reals
+from ..datasection import BLOCK
+from ..derivations import (
+    ADDED_DESCRIPTION,
+    ARRAY_PART,
+    GROUP_RECORD_ADDED,
+    MAX_GROUPS,
+    MAX_PARAMETER_BLOCKS,
+    STANDARD_IDS,
+    IdMode,
+    groups_in_canonical_order,
+    orphans_group_description,
+    orphans_group_name,
+)
+from ..errors import CanonicalError
+from ..findings import Finding
+from ..model import C3DFile
+from ..parameters import Group, Parameter, name_key
+from ..records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, GroupRecord, ParameterRecord
+from ..rules.base import PARAMETER_HEADER_SIZE
+
+PARAMETER_SECTION_KEY = 0x50  # byte 1 of the parameter section (byte 0 is legacy, written as 1)
+
+
+def convert_values(data: bytes | memoryview, type_code: int, source: Codec, target: Codec) -> bytes:
+    """Parameter value bytes re-encoded for another processor (chars and bytes unchanged)."""
+    if source.processor is target.processor or type_code in (TYPE_CHAR, TYPE_BYTE) or not data:
+        return bytes(data)
+    try:
+        if type_code == TYPE_INT16:
+            return target.encode_int16(source.uint16(data))
+        return transcode_reals(data, source, target)
+    except NotRepresentable as error:
+        raise CanonicalError(f"cannot store a value as {target.processor.label}: {error}") from error
+
+
+def encode_values(values: Sequence[float] | np.ndarray, type_code: int, target: Codec) -> bytes:
+    """Numbers as value bytes of ``type_code`` in ``target``'s format (integers wrap as stored)."""
+    if type_code == TYPE_INT16:
+        return target.encode_int16(values)
+    if type_code == TYPE_FLOAT:
+        return target.encode_float32(values)
+    if type_code == TYPE_BYTE:
+        return (np.asarray(values, dtype=np.int64) & 0xFF).astype(np.uint8).tobytes()
+    raise ValueError("characters are not encoded here")
+
+
+@dataclass
+class OutRecord:
+    """One record in the target format; ``type_code`` None for a group record."""
+
+    name: bytes
+    name_length: int  # negative: locked (seed note 9)
+    type_code: int | None
+    dimensions: tuple[int, ...]
+    data: bytes
+    description: bytes
+    source_offset: int = 0  # where the value came from in the source (0 for added records)
+
+    @classmethod
+    def added(
+        cls,
+        name: str,
+        type_code: int | None,
+        dimensions: tuple[int, ...] = (),
+        data: bytes = b"",
+        description: bytes = ADDED_DESCRIPTION,
+        locked: bool = False,
+    ) -> OutRecord:
+        raw = name.encode("ascii")
+        return cls(raw, -len(raw) if locked else len(raw), type_code, dimensions, data, description)
+
+    @property
+    def key(self) -> str:
+        return name_key(self.name)
+
+    def values(self, target: Codec) -> np.ndarray:
+        """The numbers stored, as float64 (integers unsigned, as counts are)."""
+        if self.type_code == TYPE_INT16:
+            return target.uint16(self.data).astype(np.float64)
+        if self.type_code == TYPE_FLOAT:
+            return target.float64(self.data)
+        return np.frombuffer(self.data, dtype=np.uint8).astype(np.float64)
+
+    def set_values(self, values: np.ndarray, target: Codec) -> None:
+        """Store ``values`` in the record's own type (integers truncated unless it is real)."""
+        assert self.type_code is not None
+        numbers = values if self.type_code == TYPE_FLOAT else values.astype(np.int64)
+        self.data = encode_values(numbers, self.type_code, target)
+
+    def as_record(self, group_id: int) -> GroupRecord | ParameterRecord:
+        common = {
+            "offset": 0,
+            "raw": memoryview(b""),
+            "name_length": self.name_length,
+            "name": self.name,
+            "next_field_offset": 0,
+            "next_offset": 0,
+            "description_length": None,
+            "description": self.description,
+        }
+        if self.type_code is None:
+            return GroupRecord(group_id=-group_id, **common)  # type: ignore[arg-type]
+        return ParameterRecord(
+            group_id=group_id,
+            type_code=self.type_code,
+            dimensions=self.dimensions,
+            data_offset=0,
+            data=memoryview(self.data),
+            **common,  # type: ignore[arg-type]
+        )
+
+
+@dataclass
+class OutGroup:
+    """A group record and its parameters, in canonical order.  ``source_id`` is the group's ID
+    in the source (None for a group c3dfix adds)."""
+
+    name: str
+    head: OutRecord
+    params: list[OutRecord] = field(default_factory=list)
+    source_id: int | None = None
+
+    @property
+    def key(self) -> str:
+        return name_key(self.name)
+
+    def find(self, name: str) -> list[OutRecord]:
+        """Every record of ``name``, in order (a repeated one: readers differ in which they use)."""
+        return [record for record in self.params if record.key == name]
+
+    def family(self, base: str) -> list[OutRecord]:
+        """``base``, ``base2``, ... in suffix order: one logical array (spec §6.3)."""
+        return overflow_parts(base, {record.key: record for record in self.params}.get)
+
+
+def family_part_name(base: str, index: int) -> str:
+    """The name of part ``index`` (from 0) of an overflow family: LABELS, LABELS2, ..."""
+    return base + (str(index + 1) if index else "")
+
+
+def part_ranges(count: int) -> Iterable[tuple[int, int]]:
+    """(index, start) of each part of an array of ``count`` entries, ARRAY_PART per record."""
+    return enumerate(range(0, count, ARRAY_PART))
+
+
+class ParameterSection:
+    """The groups of the canonical file, looked up by name, laid out and compiled once."""
+
+    def __init__(self, target: Codec):
+        self.target = target
+        self.groups: list[OutGroup] = []
+
+    @classmethod
+    def from_source(cls, c3d: C3DFile, target: Codec, notes: list[Finding]) -> ParameterSection:
+        """Groups in order of first appearance of their group record or first parameter, each
+        with its parameters in source order; orphans get a group record of their own."""
+        section = cls(target)
+        for group in groups_in_canonical_order(c3d):
+            section.groups.append(_out_group(group, target, notes))
+        return section
+
+    def has(self, name: str) -> bool:
+        return any(group.key == name for group in self.groups)
+
+    def group(self, name: str) -> OutGroup:
+        """The first group of ``name``; a missing one is added (a required group, seed note 12)."""
+        for group in self.groups:
+            if group.key == name:
+                return group
+        self.groups.append(OutGroup(name, OutRecord.added(name, None)))
+        return self.groups[-1]
+
+    def records(self) -> Iterable[tuple[OutGroup, OutRecord]]:
+        for group in self.groups:
+            yield group, group.head
+            for record in group.params:
+                yield group, record
+
+    def assign_ids(self, mode: IdMode) -> list[int]:
+        """Group IDs in group order: 1..N, or the fixed IDs of the common groups first."""
+        names = [group.name for group in self.groups]
+        if len(names) > MAX_GROUPS:
+            raise CanonicalError(f"{len(names)} groups: a C3D file holds at most 127 (the ID is a signed byte)")
+        if mode == IdMode.SEQUENTIAL:
+            return list(range(1, len(names) + 1))
+        taken = {STANDARD_IDS[name_key(n)] for n in names if name_key(n) in STANDARD_IDS}
+        assigned: list[int] = []
+        used: set[int] = set()
+        spare = (i for i in range(1, MAX_GROUPS + 1) if i not in taken)
+        for name in names:
+            fixed = STANDARD_IDS.get(name_key(name))
+            assigned.append(fixed if fixed is not None and fixed not in used else next(spare))
+            used.add(assigned[-1])
+        return assigned
+
+    def blocks(self) -> int:
+        """Blocks the compiled section takes: header bytes, records, the terminating zero."""
+        body = sum(record.as_record(1).compiled_length() for _, record in self.records())
+        blocks = -(-(PARAMETER_HEADER_SIZE + body + 1) // BLOCK)
+        if blocks > MAX_PARAMETER_BLOCKS:
+            raise CanonicalError(f"the parameter section needs {blocks} blocks (at most 255)")
+        return blocks
+
+    def compile(self, ids: list[int]) -> bytes:
+        group_ids = {id(group): gid for group, gid in zip(self.groups, ids)}
+        flat = list(self.records())
+        body = b"".join(
+            record.as_record(group_ids[id(group)]).compile(self.target, next_offset=0 if i == len(flat) - 1 else None)
+            for i, (group, record) in enumerate(flat)
+        )
+        blocks = self.blocks()
+        header = bytes([1, PARAMETER_SECTION_KEY, blocks, self.target.processor.value])
+        return (header + body).ljust(blocks * BLOCK, b"\0")
+
+
+def _out_group(group: Group, target: Codec, notes: list[Finding]) -> OutGroup:
+    if group.record is None:
+        name = orphans_group_name(group.id)
+        head = OutRecord.added(name, None, description=orphans_group_description(group.id))
+        notes.append(
+            GROUP_RECORD_ADDED.finding(
+                min(p.record.offset for p in group.params),
+                f"{len(group.params)} parameters with id {group.id} had no group record",
+                f"group {name} added",
+            )
+        )
+    else:
+        name = group.name
+        head = OutRecord(group.record.name, group.record.name_length, None, (), b"", group.record.description)
+    return OutGroup(name, head, [_out_parameter(p, target) for p in group.params], group.id)
+
+
+def _out_parameter(parameter: Parameter, target: Codec) -> OutRecord:
+    record = parameter.record
+    return OutRecord(
+        record.name,
+        record.name_length,
+        record.type_code,
+        record.dimensions,
+        convert_values(record.data, record.type_code, parameter.codec, target),
+        record.description,
+        record.data_offset,
+    )

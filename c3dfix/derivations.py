@@ -1,0 +1,330 @@
+"""Everything the canonical form derives rather than copies, defined once.
+
+The canonical writer writes these values; the byte-diff harness accepts a difference between
+a file and its rewrite only where B holds exactly what is derived here, under the code of the
+rewrite that makes it.  The two used to re-derive the same facts in parallel, and a miss in
+one showed up only as ``repair`` refusing a file (fontTools avoids this by compiling and
+decompiling from one table definition; this module is that definition for c3dfix).
+
+It holds three kinds of fact:
+
+* the names and descriptions of what c3dfix adds (the added-parameter marker, the orphans
+  group, the salvage group) and the options of the canonical form (ID modes, storage);
+* the declared rewrites: each a :class:`~c3dfix.rules.base.Rule` whose code the writer reports
+  and the diff cites, listed in :data:`REWRITES`;
+* the derived values: the header words and the structural parameters computed from the
+  reconciled model of the source.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .enums import Word
+from .findings import Rule, Severity
+from .header import DATA_FORMAT_KEY
+from .records import TYPE_FLOAT, TYPE_INT16
+
+if TYPE_CHECKING:
+    from .model import C3DFile
+    from .parameters import Group
+
+# --- what c3dfix adds, and how it names it -------------------------------------------------------
+
+ADDED_DESCRIPTION = b"added by c3dfix"  # the description of every required record c3dfix adds
+LONG_FRAMES_DESCRIPTION = b"Number of frames beyond 65535"  # spec C12's own wording
+SALVAGE_GROUP = "C3DFIX_SALVAGE"
+SALVAGE_PREFIX = "BYTES_"
+ORPHANS_PREFIX = "ORPHANS_ID"
+
+
+def orphans_group_name(group_id: int) -> str:
+    """The group record written for parameters whose group record is missing."""
+    return f"{ORPHANS_PREFIX}{group_id}"
+
+
+def orphans_group_description(group_id: int) -> bytes:
+    return f"c3dfix: parameters whose group record (id {group_id}) was missing".encode()
+
+
+def salvage_name(offset: int) -> str:
+    """The salvage parameter holding the unparsed bytes that started at ``offset`` in the source."""
+    return f"{SALVAGE_PREFIX}{offset}"
+
+
+def salvage_description(length: int, offset: int) -> bytes:
+    return f"{length} unparsed bytes from offset {offset}".encode()
+
+
+def groups_in_canonical_order(c3d: C3DFile) -> list[Group]:
+    """Groups in order of first appearance of their group record or of their first parameter
+    (seed note 7: parameters may come first).  Two groups of one name (Vicon's two PROCESSING
+    groups) stay two groups: a record belongs to the group record whose ID it carries."""
+    owner = {id(g.record): g for g in c3d.groups if g.record is not None}
+    for parameter in c3d.parameters:
+        assert parameter.group is not None  # the reader attaches every parameter to a group
+        owner[id(parameter.record)] = parameter.group
+    seen: dict[int, Group] = {}
+    for record in c3d.chain.records:
+        group = owner[id(record)]
+        seen.setdefault(id(group), group)
+    return list(seen.values())
+
+
+# --- options of the canonical form -----------------------------------------------------------------
+
+
+class IdMode(Word):
+    SEQUENTIAL = "sequential"  # group IDs 1..N in canonical order
+    STANDARD = "standard"  # fixed IDs for the common groups (STANDARD_IDS), the rest after them
+
+
+class StorageMode(Word):
+    FLOAT = "float"
+    INT = "int"
+
+
+STANDARD_IDS = {
+    "POINT": 1,
+    "ANALOG": 2,
+    "FORCE_PLATFORM": 3,
+    "TRIAL": 4,
+    "EVENT": 5,
+    "EVENT_CONTEXT": 6,
+    "SUBJECTS": 7,
+    "MANUFACTURER": 8,
+    "PROCESSING": 9,
+    "ANALYSIS": 10,
+    "ROTATION": 11,
+    "SEG": 12,
+    "FPLOC": 13,
+    "SUBJECT": 14,
+}
+MAX_GROUPS = 127  # the group ID is a signed byte
+MAX_PARAMETER_BLOCKS = 255  # the block count is one byte
+WORD_MAX = 65535  # largest count a 16-bit header word or POINT:FRAMES holds
+ARRAY_PART = 255  # entries per record of an overflow family (LABELS, LABELS2, ...; spec §6.3)
+ARRAY_FILLS = {"SCALE": (TYPE_FLOAT, 1.0), "OFFSET": (TYPE_INT16, 0)}  # ANALOG arrays: type, default entry
+
+# --- the declared rewrites ---------------------------------------------------------------------------
+
+STORAGE_CONVERTED = Rule(
+    "STORAGE_CONVERTED",
+    Severity.INFO,
+    "frames converted between integer and float storage",
+    "convert --storage",
+    "coordinates and analog re-quantised; the largest error is reported",
+)
+ID_RENUMBERED = Rule(
+    "ID_RENUMBERED",
+    Severity.INFO,
+    "group IDs were renumbered",
+    "canonical ID order",
+    "every parameter carries its group's new ID",
+)
+GROUP_RECORD_ADDED = Rule(
+    "GROUP_RECORD_ADDED",
+    Severity.WARNING,
+    "a group record was written for orphan parameters",
+    "parameters without a group record",
+    f"group {ORPHANS_PREFIX}<group id> added",
+)
+HEADER_SYNCED = Rule(
+    "HEADER_SYNCED",
+    Severity.INFO,
+    "a header word was rewritten from the reconciled model",
+    "header and model disagree",
+    "header word rewritten",
+)
+PARAMETER_SYNCED = Rule(
+    "PARAMETER_SYNCED",
+    Severity.WARNING,
+    "a structural parameter was rewritten to match the data",
+    "the parameter disagrees with the reconciled model",
+    "value rewritten",
+)
+PARAMETER_ADDED = Rule(
+    "PARAMETER_ADDED",
+    Severity.WARNING,
+    "a required parameter was added (seed notes 12, 17)",
+    "the required parameter is missing",
+    "added with a derived or null value",
+)
+PARAMETER_NOT_ADDED = Rule(
+    "PARAMETER_NOT_ADDED",
+    Severity.INFO,
+    "a missing per-channel array was not added for more than 255 channels",
+    "ANALOG:SCALE or OFFSET missing, ANALOG:USED > 255",
+    "left out: its default is what every reader assumes, and readers disagree on overflow parts (SCALE2, ...)",
+)
+PARAMETER_PADDED = Rule(
+    "PARAMETER_PADDED",
+    Severity.WARNING,
+    "ANALOG:SCALE or OFFSET padded to ANALOG:USED entries (V-08)",
+    "fewer entries than channels",
+    "padded with 1.0 / 0",
+)
+GAP_SALVAGED = Rule(
+    "GAP_SALVAGED",
+    Severity.WARNING,
+    "bytes no record could claim were kept in a parameter",
+    "an unparsed gap in the parameter section",
+    f"stored in {SALVAGE_GROUP}:{SALVAGE_PREFIX}<offset>",
+)
+GAP_DROPPED = Rule(
+    "GAP_DROPPED",
+    Severity.INFO,
+    "padding, slack or spare blocks were not copied",
+    "gap bytes that carry no information",
+    "dropped; the diff lists them",
+)
+LABEL_RANGE_ZEROED = Rule(
+    "LABEL_RANGE_ZEROED",
+    Severity.INFO,
+    "header words 148-149 zeroed (the legacy label/range section is not carried along, spec C9)",
+    "words 148-149 non-zero",
+    "zeroed",
+)
+NEGATIVE_ZERO_CLEARED = Rule(
+    "NEGATIVE_ZERO_CLEARED",
+    Severity.INFO,
+    "negative zeros were stored as +0.0: DEC has no -0.0",
+    "reals equal to -0.0 in a file converted to DEC",
+    "stored as +0.0; the count and where they were is reported",
+)
+LAYOUT_RECOMPUTED = Rule(
+    "LAYOUT_RECOMPUTED",
+    Severity.INFO,
+    "record pointers and the parameter-section header were recomputed for the canonical layout",
+    "every canonical write (never reported as a finding: it is the canonical form itself)",
+    "next-offsets exact, block count and processor byte of the written section",
+)
+REWRITES = (
+    STORAGE_CONVERTED,
+    ID_RENUMBERED,
+    GROUP_RECORD_ADDED,
+    HEADER_SYNCED,
+    PARAMETER_SYNCED,
+    PARAMETER_ADDED,
+    PARAMETER_NOT_ADDED,
+    PARAMETER_PADDED,
+    GAP_SALVAGED,
+    GAP_DROPPED,
+    LABEL_RANGE_ZEROED,
+    NEGATIVE_ZERO_CLEARED,
+    LAYOUT_RECOMPUTED,
+)
+
+# --- derived header words --------------------------------------------------------------------------
+
+LABEL_RANGE_WORDS = ("label_range_key", "label_range_block")  # zeroed by LABEL_RANGE_ZEROED
+
+
+def reconciled_scale(c3d: C3DFile) -> float:
+    """The point scale the header and POINT:SCALE share (a storage conversion brings its own)."""
+    if c3d.geometry is not None:
+        return c3d.geometry.scale
+    return c3d.header.scale or -1.0
+
+
+def frame_range(first_frame: int, frames: int) -> tuple[int, int]:
+    """Header words 4 and 5 for ``frames`` frames: a long file (more than 65535) that cannot
+    keep its first frame number says 1..65535 and leaves the count to POINT:LONG_FRAMES."""
+    first = first_frame or 1
+    if frames > WORD_MAX and first + frames - 1 > WORD_MAX:
+        return 1, WORD_MAX
+    return min(first, WORD_MAX), min(first + frames - 1, WORD_MAX) if frames else 0
+
+
+def rate_ratio(c3d: C3DFile) -> int:
+    """Header word 10 of a file without analog channels: ANALOG:RATE / POINT:RATE when that
+    is a whole number (readers check it, C9), else the word as it was."""
+    analog_rate = c3d.first_value("ANALOG:RATE")
+    point_rate = c3d.point_rate
+    if analog_rate and point_rate and np.isfinite(analog_rate / point_rate):
+        ratio = analog_rate / point_rate
+        if ratio == int(ratio) and 1 <= ratio <= WORD_MAX:
+            return int(ratio)
+    return c3d.header.analog_samples_per_frame
+
+
+def header_words(c3d: C3DFile, *, parameter_block: int, data_block: int | None, scale: float) -> dict[str, object]:
+    """The structural header words of the canonical form of ``c3d``, for a layout whose
+    parameter section starts at ``parameter_block`` and data at ``data_block`` (None: not
+    derived, the file has no data section).  Every other header word is copied."""
+    g = c3d.geometry
+    first, last = frame_range(c3d.header.first_frame, c3d.frame_count)
+    words: dict[str, object] = {
+        "parameter_block": parameter_block,
+        "key": DATA_FORMAT_KEY,
+        "point_count": g.point_count if g else 0,
+        "analog_per_frame": g.analog_channels * g.samples_per_frame if g else 0,
+        "first_frame": first,
+        "last_frame": last,
+        "scale": scale,
+        "analog_samples_per_frame": g.samples_per_frame if g and g.analog_channels else rate_ratio(c3d),
+        "frame_rate": c3d.point_rate,
+    }
+    if data_block is not None:
+        words["data_start"] = data_block
+    return words
+
+
+def same_word(stored: object, derived: object) -> bool:
+    """Header words compare as stored: reals at binary32 precision, counts exactly."""
+    if isinstance(derived, float):
+        return bool(np.float32(float(stored)) == np.float32(derived))  # type: ignore[arg-type]
+    return stored == derived
+
+
+# --- derived structural parameters -----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class StructuralValue:
+    """A parameter the canonical form guarantees.  ``synced``: an existing record's first value
+    is rewritten to ``value`` (PARAMETER_SYNCED); otherwise the source's value wins and the
+    record is only added, with ``value``, when it is missing (PARAMETER_ADDED)."""
+
+    group: str
+    name: str
+    type_code: int
+    value: float
+    synced: bool
+    locked: bool = True
+
+    @property
+    def key(self) -> str:
+        return f"{self.group}:{self.name}"
+
+
+def structural_values(c3d: C3DFile, frames: int, scale: float) -> list[StructuralValue]:
+    """What POINT, ANALOG and FORCE_PLATFORM must hold for ``frames`` frames at ``scale``."""
+    g = c3d.geometry
+    points = g.point_count if g else 0
+    channels = g.analog_channels if g else 0
+    samples = g.samples_per_frame if g else 1
+    rate = c3d.point_rate
+    values = [
+        StructuralValue("POINT", "USED", TYPE_INT16, points, synced=True),
+        StructuralValue("POINT", "SCALE", TYPE_FLOAT, scale, synced=True),
+        StructuralValue("POINT", "RATE", TYPE_FLOAT, rate, synced=False),
+        StructuralValue("POINT", "DATA_START", TYPE_INT16, 0, synced=False),  # the block: set with the layout
+        StructuralValue("POINT", "FRAMES", TYPE_INT16, min(frames, WORD_MAX), synced=True),
+        StructuralValue("ANALOG", "USED", TYPE_INT16, channels, synced=True),
+        StructuralValue("FORCE_PLATFORM", "USED", TYPE_INT16, 0, synced=False, locked=False),
+    ]
+    if channels:
+        values += [
+            StructuralValue("ANALOG", "RATE", TYPE_FLOAT, rate * samples, synced=False),
+            StructuralValue("ANALOG", "GEN_SCALE", TYPE_FLOAT, 1.0, synced=False),
+        ]
+    return values
+
+
+def frames_counted_elsewhere(c3d: C3DFile) -> bool:
+    """A count above 65535 frames already has a home (spec C12): no POINT:LONG_FRAMES is added."""
+    return c3d.get("POINT:LONG_FRAMES") is not None or c3d.get("TRIAL:ACTUAL_END_FIELD") is not None

@@ -1,0 +1,85 @@
+"""The byte-diff harness: prove that a rewritten file lost nothing.
+
+Two views of the same question, combined in one report:
+
+* :mod:`~c3dfix.diff.semantic` — does B mean what A means (structure, events, every group
+  and parameter by name, every frame word)?
+* :mod:`~c3dfix.diff.accounting` — what became of every byte of A (kept, re-encoded,
+  rewritten under a declared rewrite's code, discarded padding, or lost)?
+
+A and B are equivalent when there is no semantic difference and no lost byte.  A value a
+rewrite changes (POINT:USED after a point-count reconciliation, a header word) is not a
+difference only when B holds exactly what :mod:`c3dfix.derivations` derives, and the rewrite
+is cited by its code; a rewrite never excuses a change of type or dimensions, except the ones
+it is documented to make.  DEC has no -0.0: a -0.0 that becomes +0.0 in a DEC file decodes
+identically and counts as re-encoded.  The diff reads B's bytes itself: it never trusts the
+writer's model of what it wrote.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import C3DFile
+from ..reader import Source, read
+from .accounting import ByteAccounting
+from .report import CLASSES, DISCARDED, KEPT, LOST, REENCODED, REWRITTEN, ByteClass, ByteRange, Difference, DiffReport
+from .semantic import SemanticComparison
+
+__all__ = [
+    "CLASSES",
+    "DISCARDED",
+    "KEPT",
+    "LOST",
+    "REENCODED",
+    "REWRITTEN",
+    "ByteClass",
+    "ByteRange",
+    "DiffReport",
+    "Difference",
+    "diff",
+]
+
+
+def _load(source: Source | C3DFile) -> C3DFile:
+    return source if isinstance(source, C3DFile) else read(source)
+
+
+def storage_bound(a: C3DFile, b: C3DFile) -> tuple[float, float] | None:
+    """(coordinates, analog): half a step of B's integer storage when A is float storage, the
+    bound a faithful float -> integer conversion keeps; None when the storage is the same."""
+    ga, gb = a.geometry, b.geometry
+    if ga is None or gb is None or ga.float_storage == gb.float_storage:
+        return None
+    if gb.float_storage:
+        return 0.0, 0.0  # integer -> float is exact
+    steps = np.abs(b.calibration.scales * b.calibration.gen_scale) if b.analog_channels else np.zeros(1)
+    return abs(gb.scale) / 2, float(steps.max()) / 2
+
+
+def diff(a: Source | C3DFile, b: Source | C3DFile, tolerance: float | None = None) -> DiffReport:
+    """Compare A (the original) with B (a rewrite of it); see the module docstring.
+
+    ``tolerance``: the largest accepted difference of coordinates and analog values.  None
+    (the default) is bit-exact, except across a storage change, where the bound B's integer
+    storage implies (half a scale step, coordinates and analog each their own) is applied and
+    stated in the report."""
+    file_a, file_b = _load(a), _load(b)
+    bound = storage_bound(file_a, file_b) if tolerance is None else None
+    tolerances = bound or (tolerance or 0.0, tolerance or 0.0)
+    semantic = SemanticComparison(file_a, file_b, tolerances).run()
+    ranges = ByteAccounting(semantic).run()  # may add header differences to the semantic list
+    return DiffReport(
+        file_a.size,
+        file_b.size,
+        ranges=ranges,
+        differences=semantic.differences,
+        rewrites=semantic.rewrites,
+        tolerance=max(tolerances),
+        tolerance_note=(
+            f"storage change: coordinates within {tolerances[0]:g}, analog within {tolerances[1]:g} "
+            "(half a scale step of B's integer storage)"
+            if bound
+            else ""
+        ),
+    )

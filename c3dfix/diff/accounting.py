@@ -1,0 +1,226 @@
+"""Byte accounting: what became of every byte of A.
+
+Every span of A is classed, byte range by byte range: *kept* (same bytes, same or another
+place), *re-encoded* (a processor conversion of a value that decodes identically),
+*rewritten* under the code of a declared rewrite (:mod:`c3dfix.derivations`: ID renumbering,
+layout, header sync, padding of analog arrays...), *discarded* padding (gap bytes that carry
+no information), or *lost*.  What a value's bytes are depends on the semantic comparison, which
+runs first.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+
+from ..codecs import NotRepresentable, transcode_reals
+from ..datasection import BLOCK
+from ..derivations import (
+    HEADER_SYNCED,
+    ID_RENUMBERED,
+    LABEL_RANGE_WORDS,
+    LABEL_RANGE_ZEROED,
+    LAYOUT_RECOMPUTED,
+    SALVAGE_GROUP,
+    header_words,
+    reconciled_scale,
+    same_word,
+)
+from ..findings import Rule
+from ..header import FIELDS
+from ..layout import GapReason, SpanKind, SpanLike
+from ..parameters import Group, Parameter
+from ..records import GroupRecord, ParameterRecord
+from ..rules.base import PARAMETER_HEADER_SIZE
+from .report import DISCARDED, KEPT, LOST, REENCODED, REWRITTEN, ByteClass, ByteRange
+from .semantic import SemanticComparison
+from .values import same_header_value
+
+EVENT_AREA = {"event_label_key", "event_count", "event_times", "event_status", "event_labels"}
+
+
+class ByteAccounting:
+    def __init__(self, semantic: SemanticComparison):
+        self.semantic = semantic
+        self.a, self.b = semantic.a, semantic.b
+        self.ranges: list[ByteRange] = []
+
+    def account(
+        self, offset: int, length: int, klass: ByteClass, span: str, rule: str = "", zero: bool | None = None
+    ) -> None:
+        if length <= 0:
+            return
+        last = self.ranges[-1] if self.ranges else None
+        if (
+            last
+            and (last.klass, last.span, last.rule, last.zero) == (klass, span, rule, zero)
+            and last.offset + last.length == offset
+        ):
+            last.length += length
+        else:
+            self.ranges.append(ByteRange(offset, length, klass, span, rule, zero))
+
+    def run(self) -> list[ByteRange]:
+        semantic = self.semantic
+        counterpart: dict[int, Parameter | Group | None] = {
+            id(pa.record): semantic.b_params.get(pkey) for pkey, pa in semantic.a_params.items()
+        }
+        for gkey, group_a in semantic.a_groups.items():
+            if group_a.record is not None:
+                counterpart[id(group_a.record)] = semantic.b_groups.get(gkey)
+        salvaged = b"".join(bytes(p.record.data) for key, p in semantic.b_params.items() if key[0] == SALVAGE_GROUP)
+        b_tail = b"".join(bytes(s.raw) for s in self.b.spans if s.kind == SpanKind.TAIL)
+        for span in self.a.spans:
+            label = span.describe()
+            if span.kind == SpanKind.HEADER:
+                self.header()
+            elif span.kind == SpanKind.PARAMETER_HEADER:
+                start = self.b.parameter_offset
+                same = span.raw == self.b.buffer[start : start + PARAMETER_HEADER_SIZE]
+                self.account(
+                    span.offset, span.length, KEPT if same else REWRITTEN, label, _code(same, LAYOUT_RECOMPUTED)
+                )
+            elif isinstance(span, (GroupRecord, ParameterRecord)):
+                self.record(span, counterpart.get(id(span)), label)
+            elif span.kind == SpanKind.GAP and span.raw == self.b.buffer[span.offset : span.end]:
+                self.account(span.offset, span.length, KEPT, label)  # the same bytes at the same place
+            elif span.kind == SpanKind.GAP and span.reason == GapReason.UNPARSED:
+                self.account(span.offset, span.length, KEPT if span.to_bytes() in salvaged else LOST, label)
+            elif span.kind == SpanKind.GAP:
+                self.account(span.offset, span.length, DISCARDED, label, zero=not any(span.raw))
+            elif span.kind == SpanKind.DATA:
+                self.data(span.offset, span.length, label)
+            elif span.kind == SpanKind.TAIL:
+                self.account(span.offset, span.length, self.tail_class(span, b_tail), label)
+        return self.ranges
+
+    # the header ------------------------------------------------------------------------------------
+    def header(self) -> None:
+        a, b = self.a.header, self.b.header
+        event_difference = any(d.where.startswith("header event") for d in self.semantic.differences)
+        for spec in FIELDS:
+            label = f"header {spec.name}"
+            at = slice(spec.offset, spec.offset + spec.size)
+            if a.raw[at] == b.raw[at]:
+                self.account(spec.offset, spec.size, KEPT, label)
+            elif spec.name in EVENT_AREA:
+                self.account(spec.offset, spec.size, LOST if event_difference else REENCODED, label)
+            elif same_header_value(a.values[spec.name], b.values[spec.name], self.semantic.dec):
+                self.account(spec.offset, spec.size, REENCODED, label)
+            elif (code := self.header_rule(spec.name)) is not None:
+                self.account(spec.offset, spec.size, REWRITTEN, label, code)
+            else:
+                self.semantic.differ(label, "value", a.values[spec.name], b.values[spec.name])
+                self.account(spec.offset, spec.size, LOST, label)
+
+    @cached_property
+    def derived_header(self) -> dict[str, object]:
+        """What the canonical form derives from A, for B's own layout and scale."""
+        b = self.b
+        return header_words(
+            self.a,
+            parameter_block=b.parameter_offset // BLOCK + 1,
+            data_block=b.geometry.start // BLOCK + 1 if b.geometry else None,
+            scale=reconciled_scale(b),
+        )
+
+    def header_rule(self, name: str) -> str | None:
+        """The code under which B's header word is accepted, or None."""
+        derived = self.derived_header
+        stored = self.b.header.values[name]
+        if name in LABEL_RANGE_WORDS:
+            return LABEL_RANGE_ZEROED.code if stored == 0 else None
+        if name == "data_start" and "data_start" not in derived:
+            return HEADER_SYNCED.code  # no data section: nothing to point at
+        if name in derived and same_word(stored, derived[name]):
+            return HEADER_SYNCED.code
+        return None
+
+    # records -----------------------------------------------------------------------------------------
+    def record(self, record: GroupRecord | ParameterRecord, counterpart: Parameter | Group | None, label: str) -> None:
+        if counterpart is None:
+            self.account(record.offset, record.length, LOST, label)
+            return
+        rb = counterpart.record
+        if rb is None:  # an orphan group got a record in B: nothing of A to account here
+            return
+        name_end = record.next_field_offset
+        same_prefix = record.name_length == rb.name_length and record.name == rb.name
+        self.account(record.offset, 1, KEPT if same_prefix else LOST, label)
+        same_id = record.group_id == rb.group_id
+        self.account(record.offset + 1, 1, KEPT if same_id else REWRITTEN, label, _code(same_id, ID_RENUMBERED))
+        self.account(record.offset + 2, name_end - record.offset - 2, KEPT if record.name == rb.name else LOST, label)
+        at_a, at_b = name_end - record.offset, rb.next_field_offset - rb.offset
+        same_next = record.raw[at_a : at_a + 2] == rb.raw[at_b : at_b + 2]
+        self.account(name_end, 2, KEPT if same_next else REWRITTEN, label, _code(same_next, LAYOUT_RECOMPUTED))
+        body = name_end + 2
+        if isinstance(record, ParameterRecord):
+            assert isinstance(rb, ParameterRecord)
+            body = self.parameter_body(record, rb, body, label)
+        same_description = record.description == rb.description
+        self.account(body, record.end - body, KEPT if same_description else LOST, label)
+
+    def parameter_body(self, record: ParameterRecord, rb: ParameterRecord, body: int, label: str) -> int:
+        """Type, dimensions and value bytes; returns where the description starts."""
+        rule = self.semantic.rewritten.get(id(record), "")
+        if id(record) in self.semantic.different:
+            head, data = LOST, LOST
+        else:
+            head = KEPT if (record.type_code, record.dimensions) == (rb.type_code, rb.dimensions) else REWRITTEN
+            data = KEPT if record.data == rb.data else (REWRITTEN if rule else REENCODED)
+        self.account(body, record.data_offset - body, head, label, rule if head == REWRITTEN else "")
+        self.account(record.data_offset, len(record.data), data, label, rule if data == REWRITTEN else "")
+        return record.data_offset + len(record.data)
+
+    # frames and what follows them ------------------------------------------------------------------
+    def data(self, offset: int, length: int, label: str) -> None:
+        """The frames: lost word by word where values differ (so the accounting shows where and
+        how much), whole when the frames cannot be matched; the rest kept or re-encoded."""
+        ga, gb = self.a.geometry, self.b.geometry
+        assert ga is not None
+        lost = self.semantic.lost_words
+        if self.semantic.data_lost and lost is None:
+            self.account(offset, length, LOST, label)
+            return
+        same_bytes = gb is not None and self.a.buffer[ga.start : ga.end] == self.b.buffer[gb.start : gb.end]
+        if lost is None or not lost.size:
+            self.account(offset, length, KEPT if same_bytes else REENCODED, label)
+            return
+        assert gb is not None  # words were compared, so B has frames
+        good = KEPT if self.a.processor is self.b.processor and ga.frame_size == gb.frame_size else REENCODED
+        # runs of consecutive lost words: breaks where the next index is not the previous + 1
+        breaks = np.flatnonzero(np.diff(lost) != 1) + 1
+        starts, ends = lost[np.r_[0, breaks]], lost[np.r_[breaks - 1, lost.size - 1]] + 1
+        at = offset
+        for first, end in zip(starts.tolist(), ends.tolist()):
+            begin = offset + first * ga.word_size
+            self.account(at, begin - at, good, label)
+            self.account(begin, (end - first) * ga.word_size, LOST, label)
+            at = offset + end * ga.word_size
+        self.account(at, offset + length - at, good, label)
+
+    def tail_class(self, span: SpanLike, b_tail: bytes) -> ByteClass:
+        """Bytes after the data are kept; a ROTATION block among them is reals, re-encoded when
+        the processors differ, with the bytes around it kept in the same places."""
+        ra, rb = self.a.rotation_region, self.b.rotation_region
+        holds_rotation = ra is not None and span.offset <= ra[0] < span.end
+        if not (holds_rotation and self.a.processor is not self.b.processor):
+            return KEPT if span.to_bytes() in b_tail else LOST
+        if ra is None or rb is None or ra[1] != rb[1] or not span.offset <= ra[0] < ra[0] + ra[1] <= span.end:
+            return LOST
+        try:
+            converted = transcode_reals(self.a.buffer[ra[0] : ra[0] + ra[1]], self.a.codec, self.b.codec)
+        except NotRepresentable:
+            return LOST
+        before, after = ra[0] - span.offset, span.end - (ra[0] + ra[1])
+        same_around = (
+            self.a.buffer[span.offset : ra[0]] == self.b.buffer[rb[0] - before : rb[0]]
+            and self.a.buffer[ra[0] + ra[1] : span.end] == self.b.buffer[rb[0] + rb[1] : rb[0] + rb[1] + after]
+        )
+        return REENCODED if same_around and converted == self.b.buffer[rb[0] : rb[0] + rb[1]] else LOST
+
+
+def _code(same: bool, rule: Rule) -> str:
+    """No rewrite code for bytes that stayed the same."""
+    return "" if same else rule.code

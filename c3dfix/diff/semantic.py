@@ -1,0 +1,401 @@
+"""Semantic comparison: does B mean what A means?
+
+The reconciled structure (frames, points, channels, rates), all 18 header event slots, every
+group and parameter matched by name (never by ID) with its type, dimensions, value bits after
+processor decoding, description bytes and lock flag, and every stored frame word, bit for bit
+after processor decoding (or, across a storage conversion, every coordinate and analog value
+within a stated bound).  A value that differs is accepted only where B holds exactly what a
+declared rewrite of :mod:`c3dfix.derivations` derives; the code of that rewrite is recorded,
+so the byte accounting can class the bytes as rewritten under it.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+
+from ..codecs import NotRepresentable, Processor, transcode_reals
+from ..datasection import DataGeometry, block_offset
+from ..derivations import (
+    ADDED_DESCRIPTION,
+    ARRAY_FILLS,
+    GAP_SALVAGED,
+    GROUP_RECORD_ADDED,
+    LONG_FRAMES_DESCRIPTION,
+    NEGATIVE_ZERO_CLEARED,
+    ORPHANS_PREFIX,
+    PARAMETER_ADDED,
+    PARAMETER_PADDED,
+    PARAMETER_SYNCED,
+    SALVAGE_GROUP,
+    STORAGE_CONVERTED,
+    groups_in_canonical_order,
+    orphans_group_name,
+    reconciled_scale,
+    structural_values,
+)
+from ..findings import Rule
+from ..header import MAX_EVENTS, field_slice
+from ..model import C3DFile, first_number
+from ..parameters import Group, Parameter, name_key
+from ..records import TYPE_BYTE, TYPE_INT16, GroupRecord, ParameterRecord
+from .report import MAX_LISTED, Difference
+from .values import cleared_zeros, frame_words, parameter_values, same_numbers, same_values, show
+
+GroupKey = tuple[str, int]  # (name key, occurrence)
+ParameterKey = tuple[str, int, str, int]  # (group key, occurrence, name key, occurrence)
+ADDED_FAMILIES = ("LABELS", *ARRAY_FILLS)  # parameter families the writer adds or pads
+
+
+def group_key(group: Group) -> str:
+    return orphans_group_name(group.id) if group.synthetic else name_key(group.name)
+
+
+def group_name(parameter: Parameter) -> str:
+    return parameter.group.name if parameter.group is not None else "?"
+
+
+def index(c3d: C3DFile) -> tuple[dict[GroupKey, Group], dict[ParameterKey, Parameter]]:
+    """Groups keyed (name key, occurrence) and parameters keyed (group key, occurrence, name key,
+    occurrence): a lookup that survives renumbered IDs and repeated names."""
+    groups: dict[GroupKey, Group] = {}
+    params: dict[ParameterKey, Parameter] = {}
+    seen: Counter[str] = Counter()
+    for group in groups_in_canonical_order(c3d):  # the order the writer keeps: occurrences match
+        key = group_key(group)
+        occurrence = seen[key]
+        seen[key] += 1
+        groups[(key, occurrence)] = group
+        names: Counter[str] = Counter()
+        for parameter in group.params:
+            pkey = name_key(parameter.name)
+            params[(key, occurrence, pkey, names[pkey])] = parameter
+            names[pkey] += 1
+    return groups, params
+
+
+class SemanticComparison:
+    """Compares A and B; afterwards ``rewritten`` maps id(A record) to the code of the rewrite
+    that explains its new value, ``different`` holds the A records that changed without one,
+    and ``data_lost`` says whether any frame word differs."""
+
+    def __init__(self, a: C3DFile, b: C3DFile, tolerances: tuple[float, float]):
+        self.a, self.b = a, b
+        self.coordinate_tolerance, self.analog_tolerance = tolerances
+        self.dec = Processor.DEC in (a.processor, b.processor)
+        self.a_groups, self.a_params = index(a)
+        self.b_groups, self.b_params = index(b)
+        self.differences: list[Difference] = []
+        self.rewrites: list[str] = []
+        self.rewritten: dict[int, str] = {}
+        self.different: set[int] = set()
+        self.data_lost = False
+        # flat indices (frame * words per frame + word) of A's frame words that differ; None
+        # with data_lost: the frames cannot be matched at all
+        self.lost_words: np.ndarray | None = None
+        self.cleared: Counter[str] = Counter()  # -0.0 read as +0.0 across DEC, by where
+
+    def run(self) -> SemanticComparison:
+        self.structure()
+        self.parameters()
+        self.data()
+        total = sum(self.cleared.values())
+        if total:
+            places = ", ".join(f"{where} {count}" for where, count in self.cleared.most_common())
+            self.rewrites.append(f"{total} negative zeros are +0.0 in B by {NEGATIVE_ZERO_CLEARED.code} ({places})")
+        return self
+
+    def count_cleared(self, where: str, a: np.ndarray, b: np.ndarray) -> None:
+        count = cleared_zeros(a, b) if self.dec else 0
+        if count:
+            self.cleared[where] += count
+
+    def differ(self, where: str, what: str, a: object, b: object) -> None:
+        self.differences.append(Difference(where, what, show(a), show(b)))
+
+    # structure and header ------------------------------------------------------------------------
+    def structure(self) -> None:
+        a, b = self.a, self.b
+        for what, va, vb in (
+            ("frames", a.frame_count, b.frame_count),
+            ("points", a.point_count, b.point_count),
+            ("analog channels", a.analog_channels, b.analog_channels),
+            (
+                "samples per frame",
+                a.samples_per_frame if a.analog_channels else 0,
+                b.samples_per_frame if b.analog_channels else 0,
+            ),
+            ("point rate", np.float32(a.point_rate), np.float32(b.point_rate)),
+        ):
+            if not (va == vb or (np.isnan(va) and np.isnan(vb))):
+                self.differ("structure", what, va, vb)
+        ha, hb = a.header.values, b.header.values
+        if a.processor is b.processor:  # the same format: compare the stored bits of every time
+            times_at = field_slice("event_times")
+            times = np.frombuffer(a.header.raw[times_at], np.uint32) == np.frombuffer(b.header.raw[times_at], np.uint32)
+        else:
+            times = same_numbers(ha["event_times"], hb["event_times"], self.dec)
+            self.count_cleared("header", ha["event_times"], hb["event_times"])
+        for slot in range(MAX_EVENTS):
+            if (
+                not times[slot]
+                or ha["event_labels"][slot] != hb["event_labels"][slot]
+                or ha["event_status"][slot] != hb["event_status"][slot]
+            ):
+                self.differ(
+                    f"header event {slot + 1}",
+                    "label, time or status",
+                    (ha["event_labels"][slot], float(ha["event_times"][slot]), int(ha["event_status"][slot])),
+                    (hb["event_labels"][slot], float(hb["event_times"][slot]), int(hb["event_status"][slot])),
+                )
+        for name in ("event_label_key", "event_count"):
+            if ha[name] != hb[name]:
+                self.differ(f"header {name}", "value", ha[name], hb[name])
+
+    # parameters -----------------------------------------------------------------------------------
+    def parameters(self) -> None:
+        for gkey, group_a in self.a_groups.items():
+            group_b = self.b_groups.get(gkey)
+            if group_b is None:
+                self.differ(f"group {group_a.name}", "missing in B", "present", "absent")
+            elif group_a.record is not None and group_b.record is not None:
+                self.compare_prefix(f"group {group_a.name}", group_a.record, group_b.record)
+        for pkey, pa in self.a_params.items():
+            where = f"{group_name(pa)}:{pa.name}" + (f" (#{pkey[3] + 1})" if pkey[3] else "")
+            pb = self.b_params.get(pkey)
+            if pb is None:
+                self.differ(where, "missing in B", parameter_values(pa), "absent")
+                continue
+            self.compare_parameter(where, f"{pkey[0]}:{pkey[2]}", pa, pb)
+        for pkey, pb in self.b_params.items():
+            if pkey not in self.a_params:
+                rule = self.addition_rule(pkey, pb)
+                where = f"{group_name(pb)}:{pb.name}"
+                if rule is None:
+                    self.differ(where, "added in B", "absent", parameter_values(pb))
+                else:
+                    self.rewrites.append(f"{where} added ({rule.code})")
+
+    def compare_parameter(self, where: str, key: str, pa: Parameter, pb: Parameter) -> None:
+        ra, rb = pa.record, pb.record
+        self.compare_prefix(where, ra, rb)
+        va, vb = parameter_values(pa), parameter_values(pb)
+        if ra.type_code == rb.type_code and ra.dimensions == rb.dimensions and same_values(va, vb, self.dec):
+            if isinstance(va, np.ndarray) and isinstance(vb, np.ndarray):
+                self.count_cleared(where, va, vb)
+            return
+        rule = self.value_rule(key, pa, pb)
+        if rule is not None:
+            self.rewritten[id(ra)] = rule.code
+            self.rewrites.append(f"{where} by {rule.code}: {show(va)} -> {show(vb)}")
+            return
+        self.different.add(id(ra))
+        if ra.type_code != rb.type_code:
+            self.differ(where, "type", pa.type_name, pb.type_name)
+        elif ra.dimensions != rb.dimensions:
+            self.differ(where, "dimensions", list(ra.dimensions), list(rb.dimensions))
+        else:
+            self.differ(where, "value", va, vb)
+
+    def compare_prefix(self, where: str, ra: GroupRecord | ParameterRecord, rb: GroupRecord | ParameterRecord) -> None:
+        for what, va, vb in (
+            ("name bytes", ra.name, rb.name),
+            ("lock flag", ra.locked, rb.locked),
+            ("description", ra.description, rb.description),
+        ):
+            if va != vb:
+                self.differ(where, what, va, vb)
+
+    def value_rule(self, key: str, pa: Parameter, pb: Parameter) -> Rule | None:
+        """The declared rewrite that explains B's value of ``key``, or None.  Only the changes
+        each rewrite is documented to make are accepted (see CANONICAL.md)."""
+        ra, rb = pa.record, pb.record
+        same_shape = ra.type_code == rb.type_code and ra.dimensions == rb.dimensions
+        if pa.is_char or pb.is_char:
+            return None
+        first_b = first_number(pb, unsigned_counts=True)
+        if first_b is None:
+            return None
+        rest_same = same_values(parameter_values(pa)[1:], parameter_values(pb)[1:], self.dec)  # only the first
+        a, b = self.a, self.b
+        if key == "POINT:DATA_START":  # recomputed, and stored as int16 (C8)
+            ok = (
+                ra.dimensions == rb.dimensions
+                and rb.type_code == TYPE_INT16
+                and b.geometry is not None
+                and block_offset(int(first_b)) == b.geometry.start
+            )
+            return PARAMETER_SYNCED if ok else None
+        synced = {v.key: v for v in structural_values(a, a.frame_count, reconciled_scale(a)) if v.synced}
+        if key in synced and key != "POINT:SCALE":
+            widened = ra.type_code == TYPE_BYTE and rb.type_code == TYPE_INT16 and ra.dimensions == rb.dimensions
+            ok = (same_shape or widened) and rest_same and first_b == synced[key].value
+            return PARAMETER_SYNCED if ok else None
+        if key == "POINT:SCALE" and same_shape and rest_same and a.geometry and b.geometry:
+            if a.geometry.float_storage != b.geometry.float_storage:
+                return STORAGE_CONVERTED if (first_b < 0) == b.geometry.float_storage else None
+            return PARAMETER_SYNCED if np.float32(first_b) == np.float32(synced[key].value) else None
+        if key in ("ANALOG:SCALE", "ANALOG:OFFSET") and ra.type_code == rb.type_code:
+            ga, gb = a.geometry, b.geometry
+            if self.analog_tolerance and ga and gb and ga.float_storage and not gb.float_storage:
+                return STORAGE_CONVERTED  # the analog values themselves are compared within the bound
+            return self.padding_rule(key, pa, pb)
+        if key == "ROTATION:DATA_START" and same_shape and rest_same:
+            return self.rotation_rule(pa, first_b)
+        return None
+
+    def padding_rule(self, key: str, pa: Parameter, pb: Parameter) -> Rule | None:
+        if len(pa.dimensions) > 1 or len(pb.dimensions) != 1:
+            return None
+        va, vb = pa.floats().reshape(-1), pb.floats().reshape(-1)
+        _, fill = ARRAY_FILLS[key.partition(":")[2]]
+        if vb.size > va.size and same_values(va, vb[: va.size], self.dec) and np.all(vb[va.size :] == fill):
+            return PARAMETER_PADDED
+        return None
+
+    def rotation_rule(self, pa: Parameter, new_block: float) -> Rule | None:
+        """The ROTATION block moved with the tail: B's pointer lands on A's block (its bytes, or
+        its reals re-encoded when the processors differ)."""
+        old = first_number(pa, unsigned_counts=True)
+        region = self.a.rotation_region
+        if old is None or region is None:
+            return None
+        start_a, start_b = block_offset(int(old)), block_offset(int(new_block))
+        length = region[1]
+        try:
+            expected = transcode_reals(self.a.buffer[start_a : start_a + length], self.a.codec, self.b.codec)
+        except NotRepresentable:
+            return None
+        return PARAMETER_SYNCED if expected == self.b.buffer[start_b : start_b + length] else None
+
+    def addition_rule(self, pkey: ParameterKey, pb: Parameter) -> Rule | None:
+        """A parameter only B has is accepted when it is one the writer adds: salvaged bytes,
+        a required parameter, a padded array part, the long frame count, or an orphans group."""
+        group, name = pkey[0], pkey[2]
+        if group == SALVAGE_GROUP:
+            return GAP_SALVAGED
+        description = pb.record.description
+        if description == ADDED_DESCRIPTION and self._addable(f"{group}:{name}"):
+            return PARAMETER_ADDED
+        if f"{group}:{name}" == "POINT:LONG_FRAMES" and description == LONG_FRAMES_DESCRIPTION:
+            return PARAMETER_ADDED if first_number(pb) == self.a.frame_count else None
+        if group.startswith(ORPHANS_PREFIX):
+            return GROUP_RECORD_ADDED
+        return None
+
+    def _addable(self, key: str) -> bool:
+        if key in {v.key for v in structural_values(self.a, self.a.frame_count, reconciled_scale(self.a))}:
+            return True
+        group, _, name = key.partition(":")
+        return group in ("POINT", "ANALOG") and any(name.rstrip("0123456789") == base for base in ADDED_FAMILIES)
+
+    # data -------------------------------------------------------------------------------------------
+    def data(self) -> None:
+        a, b = self.a, self.b
+        ga, gb = a.geometry, b.geometry
+        if (
+            ga is None
+            or gb is None
+            or a.frame_count != b.frame_count
+            or a.point_count != b.point_count
+            or a.analog_channels != b.analog_channels
+            or ga.point_words + ga.analog_words != gb.point_words + gb.analog_words
+        ):
+            self.data_lost = ga is not None and ga.frames > 0
+            return  # reported as a structural difference
+        if ga.float_storage == gb.float_storage:
+            self.same_storage(ga, gb)
+        else:
+            self.converted_storage()
+
+    def same_storage(self, ga: DataGeometry, gb: DataGeometry) -> None:
+        """Every stored frame word equal: the bytes (same processor) or the exact values."""
+        a, b = self.a, self.b
+        if a.processor is b.processor and ga.frame_size == gb.frame_size:
+            # the same format: the stored bits themselves (NaN payloads, DEC dirty zeros) must match
+            shape = (ga.frames, ga.frame_size // ga.word_size, ga.word_size)
+            stored_a = np.frombuffer(a.buffer[ga.start : ga.end], np.uint8).reshape(shape)
+            stored_b = np.frombuffer(b.buffer[gb.start : gb.end], np.uint8).reshape(shape)
+            if np.array_equal(stored_a, stored_b):
+                return
+            bad = (stored_a != stored_b).any(axis=2)
+            words_a, words_b = frame_words(a), frame_words(b)
+        else:
+            words_a, words_b = frame_words(a), frame_words(b)
+            bad = ~same_numbers(words_a, words_b, self.dec) if ga.float_storage else words_a != words_b
+            if ga.float_storage:
+                self.count_cleared("frames", words_a, words_b)
+        if bad.any():
+            self.lose_words(np.flatnonzero(bad))
+            for frame, word in np.argwhere(bad)[:MAX_LISTED]:
+                self.differ(
+                    a.word_name(int(frame), int(word)),
+                    "stored value",
+                    words_a[frame, word].item(),
+                    words_b[frame, word].item(),
+                )
+            if bad.sum() > MAX_LISTED:
+                self.differ("frames", "stored values", f"{int(bad.sum())} words differ", "")
+
+    def lose_words(self, flat: np.ndarray) -> None:
+        self.data_lost = True
+        known = self.lost_words if self.lost_words is not None else np.empty(0, dtype=np.intp)
+        self.lost_words = np.union1d(known, flat)
+
+    def converted_storage(self) -> None:
+        """Integer <-> float storage: coordinates of valid points and analog values within the
+        tolerance; validity, residual byte and cameras exactly."""
+        a, b = self.a, self.b
+        valid_a, valid_b = a.points[..., 3] >= 0, b.points[..., 3] >= 0
+        compared = valid_a & valid_b
+        g = a.geometry
+        assert g is not None
+        words = g.frame_size // g.word_size
+        bad = self.compare_values(
+            np.where(compared[..., None], a.points[..., :3], 0),
+            np.where(compared[..., None], b.points[..., :3], 0),
+            "points",
+            ("x", "y", "z"),
+            self.coordinate_tolerance,
+        )
+        if bad is not None:
+            frame, point, axis = np.nonzero(bad)
+            self.lose_words(frame * words + point * 4 + axis)
+        residual_a = np.where(valid_a, a.decoded_points.word4.astype(np.int32) & 0xFF, -1)
+        residual_b = np.where(valid_b, b.decoded_points.word4.astype(np.int32) & 0xFF, -1)
+        for name, va, vb in (
+            ("residual byte (-1 = invalid)", residual_a, residual_b),
+            ("camera mask", a.camera_masks, b.camera_masks),
+        ):
+            if not np.array_equal(va, vb):
+                frames, points = np.nonzero(va != vb)
+                self.lose_words(frames * words + points * 4 + 3)
+                frame, point = frames[0], points[0]
+                self.differ(
+                    f"{name}[frame {frame}, point {point}]", "value", int(va[frame, point]), int(vb[frame, point])
+                )
+        bad = self.compare_values(a.analog, b.analog, "analog", None, self.analog_tolerance)
+        if bad is not None:
+            sample, channel = np.nonzero(bad)
+            frame, sub_sample = np.divmod(sample, max(g.samples_per_frame, 1))
+            self.lose_words(frame * words + g.point_words + sub_sample * g.analog_channels + channel)
+
+    def compare_values(
+        self, va: np.ndarray, vb: np.ndarray, name: str, axes: tuple[str, ...] | None, tolerance: float
+    ) -> np.ndarray | None:
+        """The mask of values further apart than ``tolerance`` (None when there is none)."""
+        with np.errstate(invalid="ignore"):
+            bad = ~(np.isclose(va, vb, rtol=0, atol=tolerance) | (np.isnan(va) & np.isnan(vb)))
+        if not bad.any():
+            return None
+        for at in np.argwhere(bad)[:MAX_LISTED]:
+            where = (
+                f"{name}[frame {at[0]}, point {at[1]}, {axes[at[2]]}]"
+                if axes
+                else f"{name}[sample {at[0]}, channel {at[1]}]"
+            )
+            self.differ(where, "value", float(va[tuple(at)]), float(vb[tuple(at)]))
+        if bad.sum() > MAX_LISTED:
+            self.differ(name, "values", f"{int(bad.sum())} differ", "")
+        return bad

@@ -1,0 +1,45 @@
+"""c3dfix.write: lossless by default, canonical only through repair's verification."""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import c3dfix
+from c3dfix import builder
+from c3dfix.codecs import Processor
+
+CORPUS = Path(__file__).resolve().parents[1] / "corpus"
+
+
+def test_lossless_write_is_the_input_byte_for_byte(tmp_path):
+    source = CORPUS / "combo_dec_orphans_missing_description_length.c3d"
+    written = c3dfix.write(c3dfix.read(source), tmp_path / "copy.c3d")
+    assert (tmp_path / "copy.c3d").read_bytes() == source.read_bytes() and written == source.stat().st_size
+
+
+@pytest.mark.parametrize("processor", [Processor.INTEL, Processor.MIPS, None])
+def test_canonical_write_is_what_repair_verified(tmp_path, processor):
+    f = c3dfix.read(CORPUS / "clean_dec_int.c3d")
+    c3dfix.write(f, tmp_path / "out.c3d", canonical=True, processor=processor)
+    outcome = c3dfix.repair(f, processor)
+    assert outcome.status == c3dfix.Status.CLEAN and outcome.output is not None
+    assert (tmp_path / "out.c3d").read_bytes() == outcome.output
+    assert c3dfix.read(tmp_path / "out.c3d").processor is (processor or Processor.DEC)
+
+
+def test_canonical_write_refuses_what_repair_refuses(tmp_path):
+    """A NaN coordinate cannot be DEC: write raises CanonicalError, as repair exits 3, and
+    leaves no file behind."""
+    groups = builder.standard_groups(1, 0, 2)
+    data = bytearray(bytes(builder.compose(groups, coordinates=np.zeros((2, 1, 3)), word4=np.zeros((2, 1), np.int16))))
+    start = c3dfix.read(bytes(data)).geometry.start
+    data[start : start + 4] = struct.pack("<I", 0x7FC00000)
+    f = c3dfix.read(bytes(data))
+    assert c3dfix.repair(f, Processor.DEC).status == c3dfix.Status.REFUSED
+    with pytest.raises(c3dfix.CanonicalError, match="cannot be stored as dec"):
+        c3dfix.write(f, tmp_path / "out.c3d", canonical=True, processor=Processor.DEC)
+    assert not (tmp_path / "out.c3d").exists()
