@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import importlib
 import json
 import os
 import re
@@ -358,7 +359,7 @@ def test_an_internal_error_on_one_file_does_not_stop_the_batch(
 
 
 def test_a_file_the_diff_harness_rejects_is_refused_with_its_verdict(tmp_path, capsys, small_src, monkeypatch):
-    import c3dfix.repair as repair_module
+    repair_module = importlib.import_module("c3dfix.repair")  # the module: c3dfix.repair is the function
 
     real_diff = repair_module.diff
 

@@ -562,8 +562,9 @@ def _word(c: C3DFile, buf: bytes, offset: int):
 
 
 def check_flip(report, a: C3DFile, before, after, where: str) -> None:
-    """One flipped frame word: a lost data section and a difference named ``where``, or, when
-    the word decodes as before (:func:`_reencoded`), equivalence with the data re-encoded."""
+    """One flipped frame word: that word's bytes lost (and only those) and a difference named
+    ``where``, or, when the word decodes as before (:func:`_reencoded`), equivalence with the
+    data re-encoded."""
     assert_tiles(report, a.size)
     data_ranges = [r for r in report.ranges if r.span.startswith("data")]
     assert data_ranges
@@ -572,7 +573,8 @@ def check_flip(report, a: C3DFile, before, after, where: str) -> None:
         assert all(r.klass == REENCODED for r in data_ranges), data_ranges
     else:
         assert_found(report, where, "stored value")
-        assert all(r.klass == LOST for r in data_ranges), data_ranges
+        lost = [r for r in data_ranges if r.klass == LOST]
+        assert sum(r.length for r in lost) == a.geometry.word_size and len(lost) == 1, data_ranges
 
 
 @pytest.mark.parametrize("storage", ["int", "float"])
@@ -810,12 +812,15 @@ def test_float_to_int_within_reported_error(path):
     bound = max(result.coordinate_error, result.analog_error)
     actual = _max_error(a, b)
     assert actual <= bound * (1 + 1e-9), f"the reported error {bound} understates the real one {actual}"
-    exact = diff(a, b)
+    exact = diff(a, b, tolerance=0.0)
     if actual > 0:
         assert not exact.equivalent, exact.summary()
         assert any(d.where.startswith(("points", "analog")) for d in exact.differences), wheres(exact)
         tight = diff(a, b, tolerance=actual * (1 - 1e-6))
         assert not tight.equivalent, "a tolerance below the real error must not pass"
+    implied = diff(a, b)  # no tolerance given: the storage change is recognised and its bound stated
+    assert implied.equivalent, implied.summary()
+    assert "half a scale step" in implied.tolerance_note and "tolerance: storage change" in implied.summary()
     report = diff(a, b, tolerance=bound * (1 + 1e-9))
     assert report.equivalent, report.summary()
     assert_tiles(report, a.size)
@@ -1035,8 +1040,8 @@ def test_residual_difference_marks_data_lost():
     b[_word_offset(c, 0, 1, 3)] ^= 0x01  # residual 5 -> 4 of a valid point
     report = diff(a, bytes(b))
     assert_found(report, "points[frame 0, point 1, word 4]", "stored value")
-    data_ranges = [r for r in report.ranges if r.span.startswith("data")]
-    assert data_ranges and all(r.klass == LOST for r in data_ranges), data_ranges
+    lost = [r for r in report.ranges if r.span.startswith("data") and r.klass == LOST]
+    assert [(r.offset, r.length) for r in lost] == [(_word_offset(c, 0, 1, 3) - c.geometry.start + a.geometry.start, 2)]
 
 
 @pytest.mark.parametrize("what", ["lock flag", "name bytes", "description"])

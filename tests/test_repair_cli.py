@@ -392,8 +392,8 @@ def test_rotation_block_dec_cannot_hold_is_refused(tmp_path):
     result = run_process(["repair", source, "-o", out, "--processor", "dec"])
     assert result.returncode == EXIT_REFUSED and not out.exists() and result.stdout == ""
     assert result.stderr.splitlines() == [
-        f"c3dfix: {source}: not written: ROTATION data cannot be stored as dec: Inf "
-        f"or NaN cannot be stored as a VAX F_floating value"
+        f"c3dfix: {source}: not written: ROTATION data at byte {c3dfix.read(source).rotation_region[0]} cannot be "
+        f"stored as dec: Inf or NaN cannot be stored as a VAX F_floating value; keep intel or mips for this file"
     ]
     assert run_process(["repair", source, "-o", out, "--processor", "mips"]).returncode == EXIT_OK
     assert leftovers(tmp_path) == []

@@ -45,6 +45,9 @@ def _load(source: Source | C3DFile) -> C3DFile:
     return source if isinstance(source, C3DFile) else read(source)
 
 
+FLOAT32_ROUNDING = 2.0**-23  # one rounding of each of the two decoded float32 values, relative
+
+
 def storage_bound(a: C3DFile, b: C3DFile) -> tuple[float, float] | None:
     """(coordinates, analog): half a step of B's integer storage when A is float storage, the
     bound a faithful float -> integer conversion keeps; None when the storage is the same."""
@@ -67,7 +70,8 @@ def diff(a: Source | C3DFile, b: Source | C3DFile, tolerance: float | None = Non
     file_a, file_b = _load(a), _load(b)
     bound = storage_bound(file_a, file_b) if tolerance is None else None
     tolerances = bound or (tolerance or 0.0, tolerance or 0.0)
-    semantic = SemanticComparison(file_a, file_b, tolerances).run()
+    # coordinates decode to float32 on both sides: allow their rounding on top of the half step
+    semantic = SemanticComparison(file_a, file_b, tolerances, relative=FLOAT32_ROUNDING if bound else 0.0).run()
     ranges = ByteAccounting(semantic).run()  # may add header differences to the semantic list
     return DiffReport(
         file_a.size,

@@ -80,9 +80,12 @@ class SemanticComparison:
     that explains its new value, ``different`` holds the A records that changed without one,
     and ``data_lost`` says whether any frame word differs."""
 
-    def __init__(self, a: C3DFile, b: C3DFile, tolerances: tuple[float, float]):
+    def __init__(self, a: C3DFile, b: C3DFile, tolerances: tuple[float, float], relative: float = 0.0):
+        """``tolerances``: (coordinates, analog), absolute; ``relative``: a further bound
+        relative to B's value (the float32 rounding of decoded coordinates)."""
         self.a, self.b = a, b
         self.coordinate_tolerance, self.analog_tolerance = tolerances
+        self.relative = relative
         self.dec = Processor.DEC in (a.processor, b.processor)
         self.a_groups, self.a_params = index(a)
         self.b_groups, self.b_params = index(b)
@@ -386,7 +389,7 @@ class SemanticComparison:
     ) -> np.ndarray | None:
         """The mask of values further apart than ``tolerance`` (None when there is none)."""
         with np.errstate(invalid="ignore"):
-            bad = ~(np.isclose(va, vb, rtol=0, atol=tolerance) | (np.isnan(va) & np.isnan(vb)))
+            bad = ~(np.isclose(va, vb, rtol=self.relative, atol=tolerance) | (np.isnan(va) & np.isnan(vb)))
         if not bad.any():
             return None
         for at in np.argwhere(bad)[:MAX_LISTED]:
