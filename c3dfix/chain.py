@@ -59,6 +59,9 @@ class ChainResult:
     ended_by: str = ChainEnd.BOUND
     stop_offset: int = 0  # where the walk stopped
     stop_detail: str = ""
+    # the walk ran into the end of the file before the chain ended (no terminator, no next-offset
+    # 0): the file was cut inside its parameter section (spec §9.2), not damaged in place
+    cut: bool = False
     findings: list[Finding] = field(default_factory=list)
 
     def spans(self) -> list:
@@ -74,7 +77,7 @@ class ChainResult:
         self.records.extend(other.records)
         self.slack.extend(([skipped] if skipped is not None and skipped.length else []) + other.slack)
         self.findings.extend(other.findings)
-        self.end, self.ended_by = other.end, other.ended_by
+        self.end, self.ended_by, self.cut = other.end, other.ended_by, other.cut
         self.stop_offset, self.stop_detail = other.stop_offset, other.stop_detail
 
 
@@ -162,5 +165,6 @@ def walk_chain(
             )
             break
     result.end = pos
+    result.cut = bound == len(buf) and result.ended_by in (ChainEnd.BOUND, ChainEnd.UNPARSEABLE)
     result.slack, result.findings = walk.slack, walk.findings
     return result

@@ -36,7 +36,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, event, example, given, note, settings
 from hypothesis import strategies as st
-from strategies import DS_HEADER, DS_PARAM, TRUNCATE, FileModel, QuirkCase, quirk_cases, valid_files
+from strategies import DS_PARAM, TRUNCATE, FileModel, QuirkCase, quirk_cases, valid_files
 
 import c3dfix
 from c3dfix.builder import GroupSpec, ParamSpec, compose
@@ -354,11 +354,6 @@ def known_repair_bug(case: QuirkCase) -> str:
         return "truncated inside the first frame: test_repair_of_file_cut_inside_its_first_frame"
     if partial and not any(case.damaged[-partial:]):
         return "the partial last frame is all zero: test_repair_keeps_an_all_zero_partial_frame"
-    if case.model.frames == 0 and ({DS_HEADER, DS_PARAM} & set(case.quirks)):
-        return "no frames, zero blocks read as frames: test_zero_frames_with_a_wrong_data_start"
-    _right, wrong = case.details.get(DS_HEADER, (0, 0))
-    if 3 <= wrong <= case.details["parameter_blocks"] + 1:
-        return "header word 9 inside the parameter section: test_header_data_start_inside_the_parameters"
     _right, wrong = case.details.get(DS_PARAM, (0, 0))
     if (
         TRUNCATE in case.details
@@ -562,16 +557,6 @@ def _two_block_file(notes_at: int) -> tuple[bytes, list]:
     return bytes(composed.data), groups
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="a header word 9 that points inside the parameter section (block 3 of a 2-block section "
-    "at block 2) bounds the record walk before the data start is reconciled: POINT:DATA_START "
-    "(4) wins, but the records behind block 3 are read as RECORD_CROSSES_DATA, salvaged as "
-    "bytes, and ANALOG:SCALE/OFFSET... are re-added with defaults; repair calls the result "
-    "equivalent although parameters and scaled analog values changed; when POINT itself "
-    "lies behind block 3, the frames are read from block 3 (inside the parameters)",
-)
 @pytest.mark.parametrize("notes_at", [1, 0], ids=["analog_behind_the_cut", "point_behind_the_cut"])
 def test_header_data_start_inside_the_parameters(notes_at):
     # shrunk from test_repair_recovers_the_original: quirks=['data_start_header'], header word 9 = 3 for data
@@ -592,13 +577,6 @@ def test_header_data_start_inside_the_parameters(notes_at):
     }
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="a file with 0 frames whose header word 9 points at spare zero blocks before the real "
-    "data start (= end of file): the reading that leaves 'trailing bytes' beats the one with "
-    "'no data', and the zero blocks are decoded as 128 frames (FRAMES_ZERO_WITH_DATA)",
-)
 def test_zero_frames_with_a_wrong_data_start():
     # shrunk from test_repair_recovers_the_original_slow: quirks=['block_count_extra_blocks', 'data_start_header'],
     # intel, int, P=1, A=0, N=0, two zero blocks inserted (data start 5 = end of file), header word 9 = 3

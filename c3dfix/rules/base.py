@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from ..chain import ChainResult
 from ..codecs import Codec, Processor
 from ..findings import Finding, Severity
 from ..header import Header
@@ -38,6 +39,7 @@ class ReadContext:
     codec: Codec | None = None
     header: Header | None = None
     bound: int = 0
+    chain: ChainResult | None = None  # the record chain, once walked
     findings: list[Finding] = field(default_factory=list)
 
     @property

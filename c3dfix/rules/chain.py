@@ -9,12 +9,13 @@ stays a gap span.
 from __future__ import annotations
 
 from ..chain import AnyRecord, ChainEnd, ChainResult, Walk, decompile_record, plausible_record_at, printable, walk_chain
-from ..datasection import BLOCK
+from ..datasection import BLOCK, block_offset
 from ..findings import Severity
 from ..layout import GapReason, gap
-from ..parameters import name_key
+from ..parameters import build_groups, name_key
 from ..records import GroupRecord, ParameterRecord, RecordError, decompile_prefix
 from .base import ReadContext, Rule
+from .structure import count_value, parameter
 
 RECORD_SLACK = Rule(
     "RECORD_SLACK",
@@ -265,9 +266,32 @@ def _scan(ctx: ReadContext, start: int, bound: int) -> int | None:
     return None
 
 
+def _bound_behind_the_records(ctx: ReadContext, start: int) -> int | None:
+    """The data start POINT:DATA_START names when the chain runs on past a bound set by header
+    word 9 (X-01 with word 9 inside a multi-block parameter section), or None.
+
+    Header word 9 is known before the records are, so it bounds the walk; but when it points
+    inside the parameter section, the records behind it would be cut off before
+    POINT:DATA_START, the master copy, could win.  A trial walk to the end of the file is
+    taken as the truth only when it ends properly and its own POINT:DATA_START lies behind
+    its last record and behind word 9: then word 9 is the wrong one.  A record that really
+    runs into the frames (RECORD_CROSSES_DATA) gives no such chain."""
+    if ctx.bound >= ctx.size:
+        return None
+    trial = walk_chain(ctx.buffer, start, ctx.size, ctx.codec, BRIDGES, RESCUES)
+    if trial.broken or trial.cut or trial.end <= ctx.bound:
+        return None
+    block = count_value(parameter(build_groups(trial.records, ctx.codec)[0], "POINT:DATA_START"))
+    if block is None or block < 2:
+        return None
+    data_start = block_offset(block)
+    return data_start if trial.end <= data_start <= ctx.size and data_start > ctx.bound else None
+
+
 def read_chain(ctx: ReadContext) -> ChainResult:
     """Walk the chain with the bridges, resynchronise after breaks, look past an early end."""
     start = ctx.parameter_offset + 4
+    ctx.bound = _bound_behind_the_records(ctx, start) or ctx.bound
     chain = walk_chain(ctx.buffer, start, ctx.bound, ctx.codec, BRIDGES, RESCUES)
     while chain.broken:
         _report_break(ctx, chain)
@@ -282,6 +306,7 @@ def read_chain(ctx: ReadContext) -> ChainResult:
         _look_past_end(ctx, chain)
     ctx.findings.extend(chain.findings)
     _report_framing(ctx, chain)
+    ctx.chain = chain
     return chain
 
 

@@ -156,6 +156,7 @@ class Candidate:
 
 
 def parameter(groups: GroupTable, key: str) -> Parameter | None:
+    """``GROUP:NAME`` looked up in ``groups``, or None."""
     group, name = key.split(":")
     found = groups.get(group)
     return found.get(name) if found is not None else None
@@ -170,7 +171,8 @@ def _first_number(p: Parameter | None, unsigned: bool = True) -> float | None:
     return float(values.reshape(-1)[0])
 
 
-def _count(p: Parameter | None) -> int | None:
+def count_value(p: Parameter | None) -> int | None:
+    """The first value of a count parameter, or None unless it is a whole number >= 0."""
     value = _first_number(p)
     return int(value) if value is not None and value >= 0 and value == int(value) else None
 
@@ -203,7 +205,7 @@ class Structure:
             [
                 c
                 for c in (
-                    Candidate(_count(parameter(groups, "POINT:DATA_START")), "POINT:DATA_START"),
+                    Candidate(count_value(parameter(groups, "POINT:DATA_START")), "POINT:DATA_START"),
                     Candidate(header.data_start, "header word 9"),
                 )
                 if c.value is not None and c.value > 1 and chain_end <= block_offset(c.value) <= ctx.size
@@ -211,7 +213,7 @@ class Structure:
         )
         self.point_counts = _dedupe(
             [
-                Candidate(_count(parameter(groups, "POINT:USED")), "POINT:USED"),
+                Candidate(count_value(parameter(groups, "POINT:USED")), "POINT:USED"),
                 Candidate(header.point_count, "header word 2"),
             ]
         )
@@ -229,7 +231,7 @@ class Structure:
 
     def _analog_candidates(self) -> list[Candidate]:
         header = self.header
-        channels = _count(parameter(self.groups, "ANALOG:USED"))
+        channels = count_value(parameter(self.groups, "ANALOG:USED"))
         word10 = header.analog_samples_per_frame
         analog_rate = _first_number(parameter(self.groups, "ANALOG:RATE"))
         point_rate = _first_number(parameter(self.groups, "POINT:RATE")) or header.frame_rate
@@ -298,7 +300,13 @@ class Structure:
         padded = round_up_to_block(end)
         if size <= padded or (size == padded + BLOCK and not any(self.ctx.buffer[padded:size])):
             return FIT_PADDED if frames else FIT_NO_DATA
+        if not frames and self._zero_from(start):
+            return FIT_NO_DATA  # spare zero blocks before the end, not frames nobody declared
         return FIT_TAIL
+
+    def _zero_from(self, start: int) -> bool:
+        """Nothing but zero bytes from ``start`` to the end of the file."""
+        return not np.frombuffer(self.ctx.buffer, np.uint8, offset=start).any()
 
     def _zero_last_frame(self, start: int, frame_size: int, frames: int, fit: int) -> int:
         """1 when a padded fit's last frame is nothing but zero fill: a count that reads the
@@ -333,7 +341,7 @@ class Structure:
         if fit in (FIT_NO_DATA, FIT_TAIL) and frames.value == 0:
             frame_size = (4 * points.value + channels * samples) * (4 if scale.value < 0 else 2)
             available = max(0, self.ctx.size - block_offset(block.value)) // frame_size if frame_size else 0
-            if available:
+            if available and not self._zero_from(block_offset(block.value)):
                 frames = chosen[4] = Candidate(available, "data size")
         geometry = DataGeometry(
             start=block_offset(block.value),
@@ -409,7 +417,7 @@ def _report_choice(ctx: ReadContext, structure: Structure, chosen: dict[str, Can
 def _invalid_data_starts(ctx: ReadContext, structure: Structure) -> list[Candidate]:
     """Data start values that could not even be candidates (0, 1, inside the parameters)."""
     found = [
-        Candidate(_count(parameter(structure.groups, "POINT:DATA_START")), "POINT:DATA_START"),
+        Candidate(count_value(parameter(structure.groups, "POINT:DATA_START")), "POINT:DATA_START"),
         Candidate(ctx.header.data_start, "header word 9"),
     ]
     valid = {c.value for c in structure.data_starts}
