@@ -11,6 +11,7 @@ hold (a hostile frame count costs nothing).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import Enum
 
 import numpy as np
 
@@ -79,6 +80,75 @@ class DataGeometry:
     @property
     def truncated(self) -> bool:
         return self.frame_size > 0 and self.declared_frames > self.available_frames
+
+
+class Cut(str, Enum):
+    """Where an incomplete source ends (``SourceExtent.cut``)."""
+
+    NONE = "none"  # complete: every declared frame is in the file
+    PARAMETERS = "parameters"  # the record chain runs into the end of the file before it ends
+    BEFORE_DATA = "before_data"  # the chain is whole, the file ends before the declared data start
+    DATA = "data"  # the file ends inside a frame, or at a frame boundary before the declared count
+
+    def __str__(self) -> str:
+        return self.value
+
+
+@dataclass(frozen=True)
+class SourceExtent:
+    """What the source declares against what the file holds (spec §5.6, D-01).
+
+    A writer given an incomplete source writes the recovered frames but must not shrink what
+    the source declares: the counts below are the stored ones (header words 2, 3, 10 and
+    POINT:USED / ANALOG:USED, None when missing), whatever the data prove, so a 51-point
+    trial cut after its header stays a 51-point trial with 0 frames.  The reader reports
+    ``SOURCE_TRUNCATED`` exactly when ``complete`` is false, with :meth:`describe` as the
+    message."""
+
+    cut: Cut
+    offset: int  # where the source is cut: the first missing byte of the data, or the cut record
+    file_size: int
+    declared_frames: int  # the frame count the reader chose among the declared ones
+    recovered_frames: int  # whole frames in the file (decoded)
+    frame_size: int  # bytes per frame of the chosen layout; 0 when no layout was found
+    partial_frame_bytes: int  # bytes of the cut frame after the last whole one
+    data_start: int | None  # byte offset of frame 0 as read or declared; None when nothing declares one
+    header_points: int  # header word 2
+    header_analog_values: int  # header word 3 (channels x samples per frame)
+    header_samples_per_frame: int  # header word 10
+    used_points: int | None  # POINT:USED
+    used_analog: int | None  # ANALOG:USED
+
+    @property
+    def complete(self) -> bool:
+        return self.cut is Cut.NONE
+
+    def describe(self) -> str:
+        """What was declared and what was recovered, in one line."""
+        data = f"data for {self.recovered_frames:,} of {self.declared_frames:,} declared frames"
+        if self.cut is Cut.PARAMETERS:
+            where = (
+                f"the parameter chain ends inside a record at byte {self.offset:,}"
+                if self.offset < self.file_size
+                else f"the parameter chain is cut at byte {self.offset:,} before it ends"
+            )
+            return f"{where}; the file ends at byte {self.file_size:,}" + (f"; {data}" if self.declared_frames else "")
+        if self.cut is Cut.BEFORE_DATA:
+            return (
+                f"the file ends at byte {self.file_size:,}, before the data start at byte {self.data_start:,}; {data}"
+            )
+        if self.partial_frame_bytes:
+            return (
+                f"{data}; frame {self.recovered_frames + 1:,} is cut after "
+                f"{self.partial_frame_bytes:,} of {self.frame_size:,} bytes"
+            )
+        if self.cut is Cut.DATA:
+            return (
+                f"{data}; the file ends after frame {self.recovered_frames:,}"
+                if self.recovered_frames
+                else (f"{data}; the file ends at the data start")
+            )
+        return f"all {self.declared_frames:,} declared frames are in the file"
 
 
 @dataclass(frozen=True)

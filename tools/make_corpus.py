@@ -759,7 +759,7 @@ def _():
 # --- data section -------------------------------------------------------------------------------
 
 
-@case("truncated", "the file ends in the middle of frame 13 of 20 (D-01)", {"DATA_TRUNCATED"})
+@case("truncated", "the file ends in the middle of frame 13 of 20 (D-01)", {"DATA_TRUNCATED", "SOURCE_TRUNCATED"})
 def _():
     sample = make_sample(170, False)
     file = build(sample)
@@ -1020,7 +1020,7 @@ def _():
 @case(
     "combo_mips_swapped_truncated",
     "MIPS, byte-swapped next-offset and a truncated last frame",
-    {"NEXT_OFFSET_BAD", "DATA_TRUNCATED"},
+    {"NEXT_OFFSET_BAD", "DATA_TRUNCATED", "SOURCE_TRUNCATED"},
 )
 def _():
     sample = make_sample(221, True)

@@ -11,16 +11,19 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..calibration import trial_frame
-from ..datasection import BLOCK, DataGeometry, block_offset, round_up_to_block
+from ..datasection import BLOCK, Cut, DataGeometry, SourceExtent, block_offset, round_up_to_block
 from ..errors import ParameterTypeError
 from ..findings import Severity
 from ..parameters import GroupTable, Parameter
 from .base import ReadContext, Rule
+
+if TYPE_CHECKING:
+    from ..model import C3DFile
 
 DATA_START_MISMATCH = Rule(
     "DATA_START_MISMATCH",
@@ -120,8 +123,26 @@ HEADER_FIRST_FRAME_ZERO = Rule(
     "header word 4 is 0",
     "count = last - first + 1 is still used as a fallback",
 )
+SOURCE_TRUNCATED = Rule(
+    "SOURCE_TRUNCATED",
+    Severity.ERROR,
+    "the source is incomplete: the file ends before what it declares, inside the parameter section, before "
+    "the data start, inside a frame or at a frame boundary short of the declared frame count (D-01); no "
+    "reading of header and parameters explains its size, so the geometry is the declared one, not a proven one",
+    "the record chain runs into the end of the file before it ends; or frames are declared and the declared "
+    "data start lies past the end of the file; or every header and parameter reading leaves the file shorter "
+    "than its declared frames",
+    "what is there is read (whole frames decoded, a partial frame kept as a tail span, a cut record as a gap); "
+    "the declared frame, point and analog counts are kept for the writer (SourceExtent)",
+)
+_RECOVERED = {
+    Cut.PARAMETERS: "the records before the cut are read, the cut record is kept as an unparsed gap",
+    Cut.BEFORE_DATA: "no frames decoded",
+    Cut.DATA: "the whole frames are decoded, a partial frame is kept as a tail span",
+}
 
 RULES = (
+    SOURCE_TRUNCATED,
     DATA_START_MISMATCH,
     POINT_COUNT_MISMATCH,
     ANALOG_COUNT_MISMATCH,
@@ -498,15 +519,71 @@ def _report_rates(ctx: ReadContext, groups: GroupTable) -> None:
         ctx.report(HEADER_FIRST_FRAME_ZERO, 6, f"header frame range 0..{ctx.header.last_frame}")
 
 
+def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | None) -> SourceExtent:
+    """Where the file ends against what it declares: the one place that decides whether a
+    source is complete (the reader's finding and the writer both ask here)."""
+    header, size = ctx.header, ctx.size
+    declared = structure.frame_counts[0].value if structure.frame_counts else 0
+    if geometry is not None:
+        declared = geometry.declared_frames
+    starts = [
+        block_offset(block)
+        for block in (count_value(parameter(structure.groups, "POINT:DATA_START")), header.data_start)
+        if block is not None and block > 1
+    ]
+    past_the_end = [start for start in starts if start > size]
+    data_start = geometry.start if geometry is not None else min(past_the_end, default=None)
+    if ctx.chain is not None and ctx.chain.cut:
+        cut, offset = Cut.PARAMETERS, ctx.chain.end
+    elif geometry is None and declared and past_the_end:
+        cut, offset = Cut.BEFORE_DATA, size
+    elif geometry is not None and geometry.truncated:
+        cut, offset = Cut.DATA, geometry.end
+    else:
+        cut, offset = Cut.NONE, size
+    return SourceExtent(
+        cut=cut,
+        offset=offset,
+        file_size=size,
+        declared_frames=declared,
+        recovered_frames=geometry.frames if geometry is not None else 0,
+        frame_size=geometry.frame_size if geometry is not None else 0,
+        partial_frame_bytes=size - geometry.end if geometry is not None and geometry.truncated else 0,
+        data_start=data_start,
+        header_points=header.point_count,
+        header_analog_values=header.analog_per_frame,
+        header_samples_per_frame=header.analog_samples_per_frame,
+        used_points=count_value(parameter(structure.groups, "POINT:USED")),
+        used_analog=count_value(parameter(structure.groups, "ANALOG:USED")),
+    )
+
+
+def source_extent(c3d: C3DFile) -> SourceExtent:
+    """What ``c3d`` declares against what its file holds, as the reader judged it when it
+    reported (or did not report) SOURCE_TRUNCATED."""
+    ctx = ReadContext(c3d.buffer, c3d.parameter_offset, c3d.processor, c3d.codec, c3d.header, chain=c3d.chain)
+    return _extent(ctx, Structure(ctx, c3d.groups, c3d.chain.end), c3d.geometry)
+
+
 def resolve_structure(ctx: ReadContext, groups: GroupTable, chain_end: int) -> DataGeometry | None:
+    """The data geometry the evidence supports (None when nothing points at a data section),
+    with a finding for every disagreement and one SOURCE_TRUNCATED for an incomplete source."""
     structure = Structure(ctx, groups, chain_end)
     chosen = structure.choose()
-    if chosen is None:
-        return None
-    geometry, choice, fit = chosen
-    _report_choice(ctx, structure, choice, fit)
-    if geometry.scale == 0:
-        ctx.report(SCALE_ZERO, 12, "point scale is 0")
-    _report_unsigned(ctx, groups, geometry, fit)
-    _report_rates(ctx, groups)
+    geometry = None
+    if chosen is not None:
+        geometry, choice, fit = chosen
+        _report_choice(ctx, structure, choice, fit)
+        if geometry.scale == 0:
+            ctx.report(SCALE_ZERO, 12, "point scale is 0")
+        _report_unsigned(ctx, groups, geometry, fit)
+        _report_rates(ctx, groups)
+    extent = _extent(ctx, structure, geometry)
+    if not extent.complete:
+        ctx.report(
+            SOURCE_TRUNCATED,
+            extent.offset,
+            extent.describe(),
+            f"{_RECOVERED[extent.cut]}; the declared counts are kept for the writer",
+        )
     return geometry
