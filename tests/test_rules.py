@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import c3dfix
+from c3dfix import builder
 from c3dfix.errors import StrictModeError
 from c3dfix.findings import Severity
 from c3dfix.rules import FAMILIES, RULES
@@ -200,3 +201,38 @@ def test_word4_quirks_decode_as_the_spec_says():
     assert (halves.points[..., 3] >= 0).sum() > 0
     marker = read("invalid_marker_65535")
     assert (marker.points[..., 3] == -1).sum() == (np.array(marker.decoded_points.word4) < 0).sum()
+
+
+def _float_analog_file(offset: int, samples: list[float]) -> c3dfix.C3DFile:
+    groups = builder.standard_groups(0, 1, len(samples), float_storage=True, analog_offset=offset)
+    analog = np.array(samples, dtype=np.float64).reshape(-1, 1)
+    return c3dfix.read(bytes(builder.compose(groups, float_storage=True, analog=analog).data))
+
+
+def test_signed_float_samples_spanning_16_bits_keep_a_signed_offset():
+    # OFFSET -1 and samples over 0..65535 (most of them high, so they sit nearer 65535 than -1 on
+    # average): a signed float file, which neither reading explains better; signed is the default
+    f = _float_analog_file(-1, [0.0, 20000.0, 40000.0, 50000.0, 60000.0, 65535.0])
+    assert "ANALOG_OFFSET_UNSIGNED" not in codes(f)
+    assert f.calibration.offsets.tolist() == [-1.0]
+    assert f.analog[:, 0].tolist() == [1.0, 20001.0, 40001.0, 50001.0, 60001.0, 65536.0]
+
+
+def test_offset_binary_float_samples_read_the_offset_unsigned():
+    # the 16bitanalog.c3d pattern: counts around 32768 and OFFSET 32768 stored as int16 -32768; signed,
+    # every sample would lie 65536 counts from its offset, which no 16-bit converter produces
+    f = _float_analog_file(-32768, [32760.0, 32768.0, 32790.0, 32751.0])
+    finding = next(x for x in f.findings if x.code == "ANALOG_OFFSET_UNSIGNED")
+    assert "up to 65558 counts" in finding.message  # 32790 - (-32768)
+    assert f.calibration.offsets.tolist() == [32768.0]
+    assert f.analog[:, 0].tolist() == [-8.0, 0.0, 22.0, -17.0]
+
+
+def test_signed_integer_samples_around_a_negative_offset_stay_signed():
+    # int16 samples on both sides of 0 around OFFSET -1: the unsigned reading would put the positive
+    # ones 65535 counts from the offset
+    groups = builder.standard_groups(0, 1, 4, float_storage=False, analog_offset=-1)
+    analog = np.array([[-300.0], [-2.0], [5.0], [400.0]])
+    f = c3dfix.read(bytes(builder.compose(groups, float_storage=False, analog=analog).data))
+    assert "ANALOG_OFFSET_UNSIGNED" not in codes(f)
+    assert f.analog_raw.dtype == np.int16 and f.calibration.offsets.tolist() == [-1.0]

@@ -3,7 +3,7 @@
 No flag says that 16-bit analog offsets are unsigned unless ANALOG:FORMAT says UNSIGNED, and
 some files (16-bit offset-binary ADCs) need the unsigned reading without it (D-11).  The
 evidence used here is the data itself: an offset that reads negative as int16 is read
-unsigned when the channel's samples sit near the unsigned value and far from the signed one.
+unsigned only when the samples show what a signed reading cannot explain.
 """
 
 from __future__ import annotations
@@ -34,8 +34,8 @@ ANALOG_OFFSET_UNSIGNED = Rule(
     "ANALOG_OFFSET_UNSIGNED",
     Severity.WARNING,
     "analog offsets are unsigned although ANALOG:FORMAT does not say so, or says SIGNED (D-11)",
-    "an OFFSET is negative as int16 and every such channel's samples lie nearer its "
-    "unsigned reading than its signed one",
+    "an OFFSET is negative as int16, some channel's samples lie further from the signed offset than a 16-bit "
+    "count can, and every such channel's samples lie within 16-bit reach of the unsigned offset",
     "offsets (and integer samples) read unsigned",
 )
 ANALOG_CALIBRATION_SHORT = Rule(
@@ -62,10 +62,26 @@ RULES = (
 )
 
 
+# (sample - offset) of a 16-bit converter's counts: what a reading of the offsets must explain
+COUNT_RANGE = (-32768, 32767)
+
+
+def _explained(samples: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Per channel: every sample lies within a 16-bit count range of the channel's offset."""
+    low, high = COUNT_RANGE
+    distance = samples - offsets
+    return ((distance >= low) & (distance <= high)).all(axis=0)
+
+
 def _offset_evidence(ctx: ReadContext, groups: GroupTable, geometry: DataGeometry) -> str:
-    """Why the offsets must be read unsigned, or "" when they need not be: for every channel
-    whose OFFSET is negative as int16, the unsigned reading of offset (and, in integer
-    files, of the samples) must sit nearer the samples than the signed one."""
+    """Why the offsets must be read unsigned, or "" when they need not be.
+
+    Signed is the documented default, so the data must show something a signed reading
+    cannot explain: for some channel whose OFFSET is negative as int16, samples that lie
+    further from the signed offset than any 16-bit count can (an offset-binary ADC centred
+    on 32768 reads -32768 signed, 65536 counts off), while the unsigned reading puts every
+    such channel's samples within 16-bit reach of its offset.  Samples spanning 0..65535
+    around an OFFSET of -1 fit neither reading, so they stay signed (D-11)."""
     family = [p for p in overflow_family(groups, "ANALOG", "OFFSET") if p.type_name != "float"]
     signed = family_values(family, unsigned=False)
     if signed is None or not (signed < 0).any() or geometry.frames == 0:
@@ -77,17 +93,16 @@ def _offset_evidence(ctx: ReadContext, groups: GroupTable, geometry: DataGeometr
         return ""
     as_unsigned = decode_analog_raw(ctx.buffer, geometry, ctx.codec, unsigned=True)[:, negative].astype(float)
     as_signed = decode_analog_raw(ctx.buffer, geometry, ctx.codec, unsigned=False)[:, negative].astype(float)
-    if not np.all((as_unsigned >= 0) & (as_unsigned <= 65535)):
-        return ""  # not 16-bit offset-binary counts (e.g. pre-scaled floats): nothing to say
-    distance_unsigned = np.abs(as_unsigned - unsigned[negative]).mean(axis=0)
-    distance_signed = np.abs(as_signed - signed[negative]).mean(axis=0)
-    if not (distance_unsigned < distance_signed).all():
+    unexplained = ~_explained(as_signed, signed[negative])
+    if not unexplained.any() or not _explained(as_unsigned, unsigned[negative]).all():
         return ""
-    first = negative[0]
+    at = int(np.argmax(unexplained))
+    channel = negative[at]
+    furthest = np.abs(as_signed[:, at] - signed[channel]).max()
     return (
-        f"OFFSET[{first + 1}] reads {int(signed[first])} signed; the samples of that channel lie "
-        f"{distance_unsigned[0]:.0f} counts from its unsigned value {int(unsigned[first])} on average, "
-        f"{distance_signed[0]:.0f} from the signed one"
+        f"OFFSET[{channel + 1}] reads {int(signed[channel])} signed, and samples of that channel lie up to "
+        f"{furthest:.0f} counts from it, beyond any 16-bit count; read unsigned ({int(unsigned[channel])}), "
+        f"every such channel lies within 16-bit reach of its offset"
     )
 
 
