@@ -125,7 +125,11 @@ class SourceExtent:
 
     def describe(self) -> str:
         """What was declared and what was recovered, in one line."""
-        data = f"data for {self.recovered_frames:,} of {self.declared_frames:,} declared frames"
+        data = (
+            f"data for {self.recovered_frames:,} of {self.declared_frames:,} declared frames"
+            if self.declared_frames or self.cut is not Cut.DATA
+            else f"no frame count declared; data for {self.recovered_frames:,} whole frames"
+        )
         if self.cut is Cut.PARAMETERS:
             where = (
                 f"the parameter chain ends inside a record at byte {self.offset:,}"

@@ -160,6 +160,8 @@ RULES = (
 )
 
 FIT_EXACT, FIT_PADDED, FIT_TAIL, FIT_TRUNCATED, FIT_NO_DATA = 0, 1, 3, 4, 5
+ROUGHNESS_FRAMES = 64  # whole frames a truncated file's candidate layouts are compared on
+DECISIVELY_SMOOTHER = 0.5  # how much smoother another layout must be to beat the preferred one
 LONG_SOURCES = ("POINT:LONG_FRAMES", "TRIAL:ACTUAL_START/END_FIELD")
 FIT_NAMES = {
     FIT_EXACT: "fits exactly",
@@ -325,9 +327,10 @@ class Structure:
             return FIT_NO_DATA  # spare zero blocks before the end, not frames nobody declared
         return FIT_TAIL
 
-    def _zero_from(self, start: int) -> bool:
-        """Nothing but zero bytes from ``start`` to the end of the file."""
-        return not np.frombuffer(self.ctx.buffer, np.uint8, offset=start).any()
+    def _zero_from(self, start: int, end: int | None = None) -> bool:
+        """Nothing but zero bytes from ``start`` to ``end`` (the end of the file)."""
+        end = self.ctx.size if end is None else end
+        return not np.frombuffer(self.ctx.buffer, np.uint8, count=end - start, offset=start).any()
 
     def _zero_last_frame(self, start: int, frame_size: int, frames: int, fit: int) -> int:
         """1 when a padded fit's last frame is nothing but zero fill: a count that reads the
@@ -336,6 +339,52 @@ class Structure:
             return 0
         end = start + frames * frame_size
         return 0 if any(self.ctx.buffer[end - frame_size : end]) else 1
+
+    def _roughness(self, start: int, frame_size: int, float_storage: bool) -> float | None:
+        """How far the words of consecutive frames jump, relative to their size, over the first
+        whole frames of a layout (None with fewer than three).  Real signals are smooth from
+        frame to frame; a layout off by a few words reads coordinates as analog samples and
+        residual words as coordinates, and jumps by about the values themselves."""
+        word = 4 if float_storage else 2
+        frames = min(ROUGHNESS_FRAMES, (self.ctx.size - start) // frame_size) if frame_size else 0
+        if frames < 3:
+            return None
+        kind = "float32" if float_storage else "int16"
+        words = self.ctx.codec.strided(self.ctx.buffer, start, frames, frame_size, frame_size // word, kind)
+        values = np.clip(np.nan_to_num(words.astype(np.float64)), -1e30, 1e30)
+        magnitude = np.abs(values).mean()
+        return float(np.abs(np.diff(values, axis=0)).mean() / magnitude) if magnitude else None
+
+    def _most_plausible(self, scored: list, best: tuple) -> tuple:
+        """A truncated file fits no reading, so the size cannot tell layouts apart; the content
+        can.  A data start that would leave non-zero bytes unread after an earlier candidate
+        start loses to it (short-copy cut short: POINT:DATA_START 14 against the header's
+        proven 9, with frames in blocks 9..13).  Then another layout wins over the preferred
+        one only when its frames are decisively smoother (kyowadengyo cut short: POINT:USED 12
+        against the header's proven 11)."""
+        truncated = [entry for entry in scored if entry[0][0] == FIT_TRUNCATED]
+        earliest = min(entry[1][0] for entry in truncated)
+        if best[1][0] > earliest and not self._zero_from(earliest, best[1][0]):
+            truncated = [entry for entry in truncated if entry[1][0] == earliest]
+            best = min(truncated, key=lambda entry: entry[0])
+        roughness: dict[tuple, float | None] = {}
+
+        def rough(layout: tuple) -> float | None:
+            if layout not in roughness:
+                roughness[layout] = self._roughness(*layout)
+            return roughness[layout]
+
+        preferred = rough(best[1])
+        if preferred is None:
+            return best
+        smoother = [
+            entry
+            for entry in truncated
+            if entry[1] != best[1]
+            and (value := rough(entry[1])) is not None
+            and value < DECISIVELY_SMOOTHER * preferred
+        ]
+        return min(smoother, key=lambda entry: (rough(entry[1]), entry[0])) if smoother else best
 
     def choose(self) -> tuple[DataGeometry, dict[str, Candidate], int] | None:
         if not self.data_starts:
@@ -348,15 +397,19 @@ class Structure:
             self.analog_layouts,
             self.frame_counts or [Candidate(0, "none")],
         )
+        scored = []
         for choice in itertools.product(*(list(enumerate(f)) for f in fields)):
             ranks = sum(rank for rank, _ in choice)
             block, points, scale, (channels, samples), frames = (c.value for _, c in choice)
             frame_size = (4 * points + channels * samples) * (4 if scale < 0 else 2)
             fit = self.fit(block_offset(block), frame_size, frames)
             score = (fit, self._zero_last_frame(block_offset(block), frame_size, frames, fit), ranks)
+            scored.append((score, (block_offset(block), frame_size, scale < 0), [c for _, c in choice]))
             if best is None or score < best[0]:
-                best = (score, [c for _, c in choice])
-        (fit, _, _), chosen = best
+                best = scored[-1]
+        if best[0][0] == FIT_TRUNCATED:
+            best = self._most_plausible(scored, best)
+        (fit, _, _), _, chosen = best
         block, points, scale, layout, frames = chosen
         channels, samples = layout.value
         if fit in (FIT_NO_DATA, FIT_TAIL) and frames.value == 0:
@@ -519,6 +572,16 @@ def _report_rates(ctx: ReadContext, groups: GroupTable) -> None:
         ctx.report(HEADER_FIRST_FRAME_ZERO, 6, f"header frame range 0..{ctx.header.last_frame}")
 
 
+def _counted_and_cut(structure: Structure, geometry: DataGeometry) -> bool:
+    """Nothing declares a frame count, the frames were counted from the data size (D-09), and
+    the data end inside a frame with bytes that are not zero fill: a recording whose writer
+    never finished it (Ghostly_Emg: 4 731 frames and 182 bytes of the next)."""
+    if any(candidate.value for candidate in structure.frame_counts):
+        return False
+    rest = min(geometry.file_size - geometry.end, geometry.frame_size)
+    return 0 < rest < geometry.frame_size and not structure._zero_from(geometry.end, geometry.end + rest)
+
+
 def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | None) -> SourceExtent:
     """Where the file ends against what it declares: the one place that decides whether a
     source is complete (the reader's finding and the writer both ask here)."""
@@ -539,8 +602,11 @@ def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | Non
         cut, offset = Cut.BEFORE_DATA, size
     elif geometry is not None and geometry.truncated:
         cut, offset = Cut.DATA, geometry.end
+    elif geometry is not None and _counted_and_cut(structure, geometry):
+        cut, offset, declared = Cut.DATA, geometry.end, 0
     else:
         cut, offset = Cut.NONE, size
+    partial = cut is Cut.DATA and geometry is not None
     return SourceExtent(
         cut=cut,
         offset=offset,
@@ -548,7 +614,7 @@ def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | Non
         declared_frames=declared,
         recovered_frames=geometry.frames if geometry is not None else 0,
         frame_size=geometry.frame_size if geometry is not None else 0,
-        partial_frame_bytes=size - geometry.end if geometry is not None and geometry.truncated else 0,
+        partial_frame_bytes=size - geometry.end if partial else 0,
         data_start=data_start,
         header_points=header.point_count,
         header_analog_values=header.analog_per_frame,
