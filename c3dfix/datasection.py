@@ -132,15 +132,13 @@ class SourceExtent:
         )
         if self.cut is Cut.PARAMETERS:
             where = (
-                f"the parameter chain ends inside a record at byte {self.offset:,}"
+                f"the parameter chain ends inside a record at byte {self.offset}"
                 if self.offset < self.file_size
-                else f"the parameter chain is cut at byte {self.offset:,} before it ends"
+                else f"the parameter chain is cut at byte {self.offset} before it ends"
             )
-            return f"{where}; the file ends at byte {self.file_size:,}" + (f"; {data}" if self.declared_frames else "")
+            return f"{where}; the file ends at byte {self.file_size}" + (f"; {data}" if self.declared_frames else "")
         if self.cut is Cut.BEFORE_DATA:
-            return (
-                f"the file ends at byte {self.file_size:,}, before the data start at byte {self.data_start:,}; {data}"
-            )
+            return f"the file ends at byte {self.file_size}, before the data start at byte {self.data_start}; {data}"
         if self.partial_frame_bytes:
             return (
                 f"{data}; frame {self.recovered_frames + 1:,} is cut after "

@@ -332,6 +332,21 @@ class Structure:
         end = self.ctx.size if end is None else end
         return not np.frombuffer(self.ctx.buffer, np.uint8, count=end - start, offset=start).any()
 
+    def _frames_held(self, start: int, frame_size: int) -> int:
+        """Whole frames from ``start`` up to the frame holding the last non-zero byte: when no
+        count is declared, zero fill after the data is padding, not frames (D-09)."""
+        if not frame_size or start >= self.ctx.size:
+            return 0
+        data = np.frombuffer(self.ctx.buffer, np.uint8, offset=start)
+        end, chunk = data.size, 1 << 16
+        while end > 0:  # from the back, a chunk at a time: the content usually ends in the last one
+            content = np.flatnonzero(data[max(0, end - chunk) : end])
+            if content.size:
+                last = max(0, end - chunk) + int(content[-1])
+                return min(data.size // frame_size, last // frame_size + 1)
+            end -= chunk
+        return 0
+
     def _zero_last_frame(self, start: int, frame_size: int, frames: int, fit: int) -> int:
         """1 when a padded fit's last frame is nothing but zero fill: a count that reads the
         block padding as a frame loses against one that does not (D-10)."""
@@ -414,8 +429,8 @@ class Structure:
         channels, samples = layout.value
         if fit in (FIT_NO_DATA, FIT_TAIL) and frames.value == 0:
             frame_size = (4 * points.value + channels * samples) * (4 if scale.value < 0 else 2)
-            available = max(0, self.ctx.size - block_offset(block.value)) // frame_size if frame_size else 0
-            if available and not self._zero_from(block_offset(block.value)):
+            available = self._frames_held(block_offset(block.value), frame_size)
+            if available:
                 frames = chosen[4] = Candidate(available, "data size")
         geometry = DataGeometry(
             start=block_offset(block.value),
@@ -572,12 +587,10 @@ def _report_rates(ctx: ReadContext, groups: GroupTable) -> None:
         ctx.report(HEADER_FIRST_FRAME_ZERO, 6, f"header frame range 0..{ctx.header.last_frame}")
 
 
-def _counted_and_cut(structure: Structure, geometry: DataGeometry) -> bool:
-    """Nothing declares a frame count, the frames were counted from the data size (D-09), and
-    the data end inside a frame with bytes that are not zero fill: a recording whose writer
-    never finished it (Ghostly_Emg: 4 731 frames and 182 bytes of the next)."""
-    if any(candidate.value for candidate in structure.frame_counts):
-        return False
+def _ends_inside_a_frame(structure: Structure, geometry: DataGeometry) -> bool:
+    """The data end inside a frame with bytes that are not zero fill.  When nothing declares a
+    frame count (D-09) that is the one sign of a recording whose writer never finished it
+    (Ghostly_Emg: 4 731 frames counted from the size, and 182 bytes of the next)."""
     rest = min(geometry.file_size - geometry.end, geometry.frame_size)
     return 0 < rest < geometry.frame_size and not structure._zero_from(geometry.end, geometry.end + rest)
 
@@ -586,9 +599,8 @@ def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | Non
     """Where the file ends against what it declares: the one place that decides whether a
     source is complete (the reader's finding and the writer both ask here)."""
     header, size = ctx.header, ctx.size
-    declared = structure.frame_counts[0].value if structure.frame_counts else 0
-    if geometry is not None:
-        declared = geometry.declared_frames
+    counted = not any(candidate.value for candidate in structure.frame_counts)  # nothing declares a count (D-09)
+    declared = 0 if counted else geometry.declared_frames if geometry is not None else structure.frame_counts[0].value
     starts = [
         block_offset(block)
         for block in (count_value(parameter(structure.groups, "POINT:DATA_START")), header.data_start)
@@ -600,10 +612,8 @@ def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | Non
         cut, offset = Cut.PARAMETERS, ctx.chain.end
     elif geometry is None and declared and past_the_end:
         cut, offset = Cut.BEFORE_DATA, size
-    elif geometry is not None and geometry.truncated:
+    elif geometry is not None and (geometry.truncated or (counted and _ends_inside_a_frame(structure, geometry))):
         cut, offset = Cut.DATA, geometry.end
-    elif geometry is not None and _counted_and_cut(structure, geometry):
-        cut, offset, declared = Cut.DATA, geometry.end, 0
     else:
         cut, offset = Cut.NONE, size
     partial = cut is Cut.DATA and geometry is not None
