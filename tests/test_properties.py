@@ -354,14 +354,17 @@ def known_repair_bug(case: QuirkCase) -> str:
         return "truncated inside the first frame: test_repair_of_file_cut_inside_its_first_frame"
     if partial and not any(case.damaged[-partial:]):
         return "the partial last frame is all zero: test_repair_keeps_an_all_zero_partial_frame"
-    _right, wrong = case.details.get(DS_PARAM, (0, 0))
+    right, wrong = case.details.get(DS_PARAM, (0, 0))
+    low, high = sorted((right, wrong))
     if (
         TRUNCATE in case.details
         and wrong >= case.details["parameter_blocks"] + 2
         and (wrong - 1) * 512 <= len(case.damaged)
+        and not any(case.damaged[(low - 1) * 512 : (high - 1) * 512])
     ):
         # not a bug: once the file is truncated, both data starts leave a truncated file, and the spec
-        # makes POINT:DATA_START the master copy; only the content of the skipped block could tell
+        # makes POINT:DATA_START the master copy; only the content of the skipped blocks could tell, and
+        # they are all zero
         return "ambiguous: truncated, and a plausible wrong POINT:DATA_START"
     return ""
 
