@@ -87,6 +87,7 @@ def _offset_evidence(ctx: ReadContext, groups: GroupTable, geometry: DataGeometr
     if signed is None or not (signed < 0).any() or geometry.frames == 0:
         return ""
     unsigned = family_values(family, unsigned=True)
+    assert unsigned is not None and ctx.codec is not None
     channels = min(geometry.analog_channels, signed.size)
     negative = [c for c in range(channels) if signed[c] < 0]
     if not negative:
@@ -117,9 +118,9 @@ def resolve_calibration(ctx: ReadContext, groups: GroupTable, geometry: DataGeom
     group = groups.get("ANALOG")
     unsigned = fmt == "UNSIGNED"
     if unsigned:
-        ctx.report(ANALOG_FORMAT_UNSIGNED, group["FORMAT"].record.data_offset, "ANALOG:FORMAT = UNSIGNED")
+        ctx.report(ANALOG_FORMAT_UNSIGNED, _offset_of(groups, "FORMAT"), "ANALOG:FORMAT = UNSIGNED")
     elif fmt is not None and fmt != "SIGNED":
-        ctx.report(ANALOG_FORMAT_EMPTY, group["FORMAT"].record.data_offset, f"ANALOG:FORMAT = {fmt!r}")
+        ctx.report(ANALOG_FORMAT_EMPTY, _offset_of(groups, "FORMAT"), f"ANALOG:FORMAT = {fmt!r}")
     if channels and not unsigned:
         evidence = _offset_evidence(ctx, groups, geometry)
         if evidence:

@@ -9,6 +9,7 @@ stays a gap span.
 from __future__ import annotations
 
 from ..chain import AnyRecord, ChainEnd, ChainResult, Walk, decompile_record, plausible_record_at, printable, walk_chain
+from ..codecs import Codec
 from ..datasection import BLOCK, block_offset
 from ..findings import Severity
 from ..layout import GapReason, gap
@@ -230,6 +231,11 @@ def rescue_missing_description_length(walk: Walk, pos: int, error: RecordError) 
 RESCUES = (rescue_missing_description_length,)
 
 
+def _codec(ctx: ReadContext) -> Codec:
+    assert ctx.codec is not None, "the processor is known before the chain is walked"
+    return ctx.codec
+
+
 def _strong_record_at(ctx: ReadContext, pos: int, bound: int) -> bool:
     """A record with an ASCII name whose non-zero next-offset leads to a plausible record or
     terminator: strong enough evidence to resynchronise on (junk rarely chains)."""
@@ -237,7 +243,7 @@ def _strong_record_at(ctx: ReadContext, pos: int, bound: int) -> bool:
     if pos + 1 >= bound or buf[pos] == 0 or buf[pos + 1] == 0:
         return False
     try:
-        record = decompile_record(buf, pos, bound, ctx.codec)
+        record = decompile_record(buf, pos, bound, _codec(ctx))
     except RecordError:
         return False
     if not all(0x21 <= byte < 0x7F for byte in record.name[:1]) or not all(0x20 <= b < 0x7F for b in record.name):
@@ -246,14 +252,14 @@ def _strong_record_at(ctx: ReadContext, pos: int, bound: int) -> bool:
     return (
         following is not None
         and following > pos
-        and plausible_record_at(buf, following, bound, ctx.codec)
+        and plausible_record_at(buf, following, bound, _codec(ctx))
         and (following >= bound or buf[following] == 0 or _decodes(ctx, following, bound))
     )
 
 
 def _decodes(ctx: ReadContext, pos: int, bound: int) -> bool:
     try:
-        decompile_record(ctx.buffer, pos, bound, ctx.codec)
+        decompile_record(ctx.buffer, pos, bound, _codec(ctx))
         return True
     except RecordError:
         return False
@@ -278,10 +284,10 @@ def _bound_behind_the_records(ctx: ReadContext, start: int) -> int | None:
     runs into the frames (RECORD_CROSSES_DATA) gives no such chain."""
     if ctx.bound >= ctx.size:
         return None
-    trial = walk_chain(ctx.buffer, start, ctx.size, ctx.codec, BRIDGES, RESCUES)
+    trial = walk_chain(ctx.buffer, start, ctx.size, _codec(ctx), BRIDGES, RESCUES)
     if trial.broken or trial.cut or trial.end <= ctx.bound:
         return None
-    block = count_value(parameter(build_groups(trial.records, ctx.codec)[0], "POINT:DATA_START"))
+    block = count_value(parameter(build_groups(trial.records, _codec(ctx))[0], "POINT:DATA_START"))
     if block is None or block < 2:
         return None
     data_start = block_offset(block)
@@ -292,14 +298,14 @@ def read_chain(ctx: ReadContext) -> ChainResult:
     """Walk the chain with the bridges, resynchronise after breaks, look past an early end."""
     start = ctx.parameter_offset + 4
     ctx.bound = _bound_behind_the_records(ctx, start) or ctx.bound
-    chain = walk_chain(ctx.buffer, start, ctx.bound, ctx.codec, BRIDGES, RESCUES)
+    chain = walk_chain(ctx.buffer, start, ctx.bound, _codec(ctx), BRIDGES, RESCUES)
     while chain.broken:
         _report_break(ctx, chain)
         resume = _scan(ctx, chain.end + 1, ctx.bound)
         if resume is None:
             break
         chain.extend(
-            walk_chain(ctx.buffer, resume, ctx.bound, ctx.codec, BRIDGES, RESCUES),
+            walk_chain(ctx.buffer, resume, ctx.bound, _codec(ctx), BRIDGES, RESCUES),
             gap(ctx.buffer, chain.end, resume, GapReason.UNPARSED),
         )
     if not chain.broken:
@@ -323,7 +329,7 @@ def _report_break(ctx: ReadContext, chain: ChainResult) -> None:
 def _decodes_beyond(ctx: ReadContext, pos: int) -> bool:
     """Would the record at ``pos`` decompile if the section were not cut at the data start?"""
     try:
-        record = decompile_record(ctx.buffer, pos, ctx.size, ctx.codec)
+        record = decompile_record(ctx.buffer, pos, ctx.size, _codec(ctx))
     except RecordError:
         return False
     return record.end > ctx.bound and printable(record.name)
@@ -354,7 +360,7 @@ def _look_past_end(ctx: ReadContext, chain: ChainResult) -> None:
             )
         )
         return
-    hidden = walk_chain(buf, resume, section_end, ctx.codec, BRIDGES, RESCUES)
+    hidden = walk_chain(buf, resume, section_end, _codec(ctx), BRIDGES, RESCUES)
     known = {(r.group_id, name_key(r.name)) for r in chain.records}
     repeats = [r for r in hidden.records if (r.group_id, name_key(r.name)) in known]
     if repeats or hidden.broken or not hidden.records:

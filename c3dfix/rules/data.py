@@ -125,6 +125,7 @@ def check_size(ctx: ReadContext, geometry: DataGeometry, parameters_end: int) ->
 
 
 def check_no_data(ctx: ReadContext, parameters_end: int) -> None:
+    assert ctx.header is not None, "the header is decoded before the data section"
     ctx.report(
         NO_DATA_SECTION,
         16,

@@ -222,8 +222,9 @@ class Structure:
 
     def __init__(self, ctx: ReadContext, groups: GroupTable, chain_end: int):
         self.ctx, self.groups, self.chain_end = ctx, groups, chain_end
-        header = ctx.header
-        self.header = header
+        assert ctx.header is not None and ctx.codec is not None, "the header is decoded before the structure"
+        header = self.header = ctx.header
+        self.codec = ctx.codec
         self.data_starts = _dedupe(
             [
                 c
@@ -365,7 +366,7 @@ class Structure:
         if frames < 3:
             return None
         kind = "float32" if float_storage else "int16"
-        words = self.ctx.codec.strided(self.ctx.buffer, start, frames, frame_size, frame_size // word, kind)
+        words = self.codec.strided(self.ctx.buffer, start, frames, frame_size, frame_size // word, kind)
         values = np.clip(np.nan_to_num(words.astype(np.float64)), -1e30, 1e30)
         magnitude = np.abs(values).mean()
         return float(np.abs(np.diff(values, axis=0)).mean() / magnitude) if magnitude else None
@@ -404,7 +405,6 @@ class Structure:
     def choose(self) -> tuple[DataGeometry, dict[str, Candidate], int] | None:
         if not self.data_starts:
             return None
-        best = None
         fields = (
             self.data_starts,
             self.point_counts,
@@ -420,8 +420,7 @@ class Structure:
             fit = self.fit(block_offset(block), frame_size, frames)
             score = (fit, self._zero_last_frame(block_offset(block), frame_size, frames, fit), ranks)
             scored.append((score, (block_offset(block), frame_size, scale < 0), [c for _, c in choice]))
-            if best is None or score < best[0]:
-                best = scored[-1]
+        best = min(scored, key=lambda entry: entry[0])
         if best[0][0] == FIT_TRUNCATED:
             best = self._most_plausible(scored, best)
         (fit, _, _), _, chosen = best
@@ -474,7 +473,7 @@ def _report_choice(ctx: ReadContext, structure: Structure, chosen: dict[str, Can
             f"used {winner.source} = {_show(winner.value)}: the data {how}",
         )
     channels, samples = chosen["analog"].value
-    word3 = ctx.header.analog_per_frame
+    word3 = structure.header.analog_per_frame
     if word3 != channels * samples and not any(c.value != chosen["analog"].value for c in structure.analog_layouts):
         ctx.report(
             ANALOG_COUNT_MISMATCH,
@@ -483,8 +482,8 @@ def _report_choice(ctx: ReadContext, structure: Structure, chosen: dict[str, Can
             f"used {channels} channels x {samples} samples: the data {how}",
         )
     analog_rate = _first_number(parameter(structure.groups, "ANALOG:RATE"))
-    point_rate = _first_number(parameter(structure.groups, "POINT:RATE")) or ctx.header.frame_rate
-    ratio = analog_rate / point_rate if _samples_per_frame(analog_rate, point_rate) else None
+    point_rate = _first_number(parameter(structure.groups, "POINT:RATE")) or structure.header.frame_rate
+    ratio = analog_rate / point_rate if analog_rate and _samples_per_frame(analog_rate, point_rate) else None
     if channels and ratio is not None and abs(ratio - round(ratio)) > 1e-5 * ratio:  # not float32 rounding
         ctx.report(
             ANALOG_RATE_NOT_MULTIPLE,
@@ -507,7 +506,7 @@ def _invalid_data_starts(ctx: ReadContext, structure: Structure) -> list[Candida
     """Data start values that could not even be candidates (0, 1, inside the parameters)."""
     found = [
         Candidate(count_value(parameter(structure.groups, "POINT:DATA_START")), "POINT:DATA_START"),
-        Candidate(ctx.header.data_start, "header word 9"),
+        Candidate(structure.header.data_start, "header word 9"),
     ]
     valid = {c.value for c in structure.data_starts}
     return [c for c in found if c.value is not None and c.value not in valid]
@@ -530,7 +529,8 @@ COUNT_PARAMETERS = (
 )
 
 
-def _report_unsigned(ctx: ReadContext, groups: GroupTable, geometry: DataGeometry, fit: int) -> None:
+def _report_unsigned(ctx: ReadContext, structure: Structure, fit: int) -> None:
+    groups = structure.groups
     for key in dict.fromkeys(COUNT_PARAMETERS):
         p = parameter(groups, key)
         if p is None or p.type_name not in ("int16", "byte"):
@@ -556,7 +556,7 @@ def _report_unsigned(ctx: ReadContext, groups: GroupTable, geometry: DataGeometr
         ("data_start", 16),
         ("analog_samples_per_frame", 18),
     ):
-        value = ctx.header.values[name]
+        value = structure.header.values[name]
         if value > 32767:
             ctx.report(
                 UNSIGNED_INTEGERS,
@@ -566,9 +566,10 @@ def _report_unsigned(ctx: ReadContext, groups: GroupTable, geometry: DataGeometr
             )
 
 
-def _report_rates(ctx: ReadContext, groups: GroupTable) -> None:
+def _report_rates(ctx: ReadContext, structure: Structure) -> None:
+    groups, header = structure.groups, structure.header
     rate = _first_number(parameter(groups, "POINT:RATE"))
-    header_rate = ctx.header.frame_rate
+    header_rate = header.frame_rate
     if rate is not None and not np.isclose(rate, header_rate, rtol=1e-6):
         ctx.report(
             RATE_MISMATCH,
@@ -581,10 +582,10 @@ def _report_rates(ctx: ReadContext, groups: GroupTable) -> None:
     for which in ("START", "END"):
         p = parameter(groups, f"TRIAL:ACTUAL_{which}_FIELD")
         frame = trial_frame(p)
-        if frame is not None and frame >> 16:
+        if p is not None and frame is not None and frame >> 16:
             ctx.report(TRIAL_HIGH_WORD, p.record.data_offset, f"TRIAL:{p.name} high word {frame >> 16}")
-    if ctx.header.first_frame == 0 and ctx.header.last_frame:
-        ctx.report(HEADER_FIRST_FRAME_ZERO, 6, f"header frame range 0..{ctx.header.last_frame}")
+    if header.first_frame == 0 and header.last_frame:
+        ctx.report(HEADER_FIRST_FRAME_ZERO, 6, f"header frame range 0..{header.last_frame}")
 
 
 def _ends_inside_a_frame(structure: Structure, geometry: DataGeometry) -> bool:
@@ -598,7 +599,7 @@ def _ends_inside_a_frame(structure: Structure, geometry: DataGeometry) -> bool:
 def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | None) -> SourceExtent:
     """Where the file ends against what it declares: the one place that decides whether a
     source is complete (the reader's finding and the writer both ask here)."""
-    header, size = ctx.header, ctx.size
+    header, size = structure.header, ctx.size
     counted = not any(candidate.value for candidate in structure.frame_counts)  # nothing declares a count (D-09)
     declared = 0 if counted else geometry.declared_frames if geometry is not None else structure.frame_counts[0].value
     starts = [
@@ -616,7 +617,7 @@ def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | Non
         cut, offset = Cut.DATA, geometry.end
     else:
         cut, offset = Cut.NONE, size
-    partial = cut is Cut.DATA and geometry is not None
+    whole_end = geometry.end if geometry is not None else size
     return SourceExtent(
         cut=cut,
         offset=offset,
@@ -624,7 +625,7 @@ def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | Non
         declared_frames=declared,
         recovered_frames=geometry.frames if geometry is not None else 0,
         frame_size=geometry.frame_size if geometry is not None else 0,
-        partial_frame_bytes=size - geometry.end if partial else 0,
+        partial_frame_bytes=size - whole_end if cut is Cut.DATA else 0,
         data_start=data_start,
         header_points=header.point_count,
         header_analog_values=header.analog_per_frame,
@@ -652,8 +653,8 @@ def resolve_structure(ctx: ReadContext, groups: GroupTable, chain_end: int) -> D
         _report_choice(ctx, structure, choice, fit)
         if geometry.scale == 0:
             ctx.report(SCALE_ZERO, 12, "point scale is 0")
-        _report_unsigned(ctx, groups, geometry, fit)
-        _report_rates(ctx, groups)
+        _report_unsigned(ctx, structure, fit)
+        _report_rates(ctx, structure)
     extent = _extent(ctx, structure, geometry)
     if not extent.complete:
         ctx.report(
