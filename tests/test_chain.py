@@ -114,6 +114,27 @@ def test_chain_running_into_the_bound():
     assert result.end == len(buf) and len(result.records) == 5
 
 
+@pytest.mark.parametrize("keep", [0, 1, 7], ids=["at_a_record_boundary", "one_byte_in", "inside_the_name"])
+def test_a_walk_into_the_end_of_the_file_is_a_cut_chain(keep):
+    """The file ends inside the chain (or right after a record): neither terminator nor next-offset 0 ends
+    it, so the parameter section was cut, not damaged in place."""
+    records = standard_records()
+    whole = bytes([1, 0x50, 1, 84]) + b"".join(records)
+    cut = whole[: START + sum(map(len, records[:3])) + keep]
+    result = walk(cut)
+    assert result.cut and result.ended_by in (ChainEnd.BOUND, UNPARSEABLE)
+    assert names(result) == [b"POINT", b"USED", b"RATE"]
+
+
+def test_a_chain_that_ends_or_meets_the_data_is_not_cut():
+    records = standard_records()
+    assert not walk(section(*records)).cut  # terminator
+    buf = bytes([1, 0x50, 1, 84]) + b"".join(records)
+    assert not walk(buf + b"\x99" * 20, bound=len(buf)).cut  # the data start bounds it, the file goes on
+    last = param_bytes(b"USED", 2, 2, (), int16s([0]), next_offset=0)
+    assert not walk(bytes([1, 0x50, 1, 84]) + b"".join(records[:-1]) + last).cut  # next-offset 0 at the end
+
+
 def test_empty_chain():
     result = walk(section())
     assert result.records == [] and result.ended_by == ChainEnd.TERMINATOR and result.end == START
