@@ -331,7 +331,7 @@ class Structure:
     def _zero_from(self, start: int, end: int | None = None) -> bool:
         """Nothing but zero bytes from ``start`` to ``end`` (the end of the file)."""
         end = self.ctx.size if end is None else end
-        return not np.frombuffer(self.ctx.buffer, np.uint8, count=end - start, offset=start).any()
+        return end <= start or not np.frombuffer(self.ctx.buffer, np.uint8, count=end - start, offset=start).any()
 
     def _frames_held(self, start: int, frame_size: int) -> int:
         """Whole frames from ``start`` up to the frame holding the last non-zero byte: when no
@@ -347,6 +347,13 @@ class Structure:
                 return min(data.size // frame_size, last // frame_size + 1)
             end -= chunk
         return 0
+
+    def ends_inside_a_frame(self, geometry: DataGeometry) -> bool:
+        """The data end inside a frame with bytes that are not zero fill.  When nothing declares
+        a frame count (D-09) that is the one sign of a recording whose writer never finished it
+        (Ghostly_Emg: 4 731 frames counted from the size, and 182 bytes of the next)."""
+        rest = min(geometry.file_size - geometry.end, geometry.frame_size)
+        return 0 < rest < geometry.frame_size and not self._zero_from(geometry.end, geometry.end + rest)
 
     def _zero_last_frame(self, start: int, frame_size: int, frames: int, fit: int) -> int:
         """1 when a padded fit's last frame is nothing but zero fill: a count that reads the
@@ -588,14 +595,6 @@ def _report_rates(ctx: ReadContext, structure: Structure) -> None:
         ctx.report(HEADER_FIRST_FRAME_ZERO, 6, f"header frame range 0..{header.last_frame}")
 
 
-def _ends_inside_a_frame(structure: Structure, geometry: DataGeometry) -> bool:
-    """The data end inside a frame with bytes that are not zero fill.  When nothing declares a
-    frame count (D-09) that is the one sign of a recording whose writer never finished it
-    (Ghostly_Emg: 4 731 frames counted from the size, and 182 bytes of the next)."""
-    rest = min(geometry.file_size - geometry.end, geometry.frame_size)
-    return 0 < rest < geometry.frame_size and not structure._zero_from(geometry.end, geometry.end + rest)
-
-
 def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | None) -> SourceExtent:
     """Where the file ends against what it declares: the one place that decides whether a
     source is complete (the reader's finding and the writer both ask here)."""
@@ -613,7 +612,7 @@ def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | Non
         cut, offset = Cut.PARAMETERS, ctx.chain.end
     elif geometry is None and declared and past_the_end:
         cut, offset = Cut.BEFORE_DATA, size
-    elif geometry is not None and (geometry.truncated or (counted and _ends_inside_a_frame(structure, geometry))):
+    elif geometry is not None and (geometry.truncated or (counted and structure.ends_inside_a_frame(geometry))):
         cut, offset = Cut.DATA, geometry.end
     else:
         cut, offset = Cut.NONE, size
