@@ -22,7 +22,7 @@ def test_every_real_file_is_consistent_with_its_size(corpus_file):
     assert f.points.shape == (f.frame_count, f.point_count, 4)
     assert f.analog.shape == (f.frame_count * f.samples_per_frame, f.analog_channels)
     if g.truncated:
-        assert "DATA_TRUNCATED" in codes
+        assert "DATA_TRUNCATED" in codes and "SOURCE_TRUNCATED" in codes
     elif f.size > round_up_to_block(g.end) + 512:
         assert "TRAILING_BYTES" in codes or "FRAMES_ZERO_WITH_DATA" in codes
 
@@ -59,10 +59,10 @@ NAMED = [
     ),  # D-10, X-01
     ("biomechanics-foundation__c3dio/golfswing1.c3d", {"FRAME_COUNT_MISMATCH"}, 513, None, None),
     ("biomechanics-foundation__c3dio/Dance1.c3d", {"FRAME_COUNT_MISMATCH"}, 498, None, None),
-    ("pyomeca__ezc3d-testFiles/Optotrak.c3d", {"DATA_TRUNCATED"}, 29, None, None),  # D-01
+    ("pyomeca__ezc3d-testFiles/Optotrak.c3d", {"DATA_TRUNCATED", "SOURCE_TRUNCATED"}, 29, None, None),  # D-01
     (
         "ggustin93__emg-c3d-analyzer/Ghostly_Emg_20240304_10-05-56-0883.c3d",
-        {"FRAMES_ZERO_WITH_DATA", "DATA_START_MISMATCH"},
+        {"FRAMES_ZERO_WITH_DATA", "DATA_START_MISMATCH", "SOURCE_TRUNCATED"},
         4731,
         1,
         4,
@@ -156,3 +156,19 @@ def test_word4_halves_give_valid_points_in_biogesta_files():
     kind = f.decoded_points.word4_kind
     assert (kind == 2).sum() > 0
     assert np.all(f.points[..., 3][kind == 2] >= 0)
+
+
+@requires_corpus
+@pytest.mark.parametrize(
+    "relative, message",
+    [
+        ("pyomeca__ezc3d-testFiles/Optotrak.c3d", "data for 29 of 1,149 declared frames; the file ends after frame 29"),
+        (
+            "ggustin93__emg-c3d-analyzer/Ghostly_Emg_20240304_10-05-56-0883.c3d",
+            "no frame count declared; data for 4,731 whole frames; frame 4,732 is cut after 182 of 496 bytes",
+        ),
+    ],
+)
+def test_the_two_incomplete_real_files_say_what_is_missing(relative, message):
+    f = c3dfix.read(corpus_path(relative))
+    assert [x.message for x in f.findings if x.code == "SOURCE_TRUNCATED"] == [message]
