@@ -297,8 +297,12 @@ def _bound_behind_the_records(ctx: ReadContext, start: int) -> int | None:
 def read_chain(ctx: ReadContext) -> ChainResult:
     """Walk the chain with the bridges, resynchronise after breaks, look past an early end."""
     start = ctx.parameter_offset + 4
-    ctx.bound = _bound_behind_the_records(ctx, start) or ctx.bound
     chain = walk_chain(ctx.buffer, start, ctx.bound, _codec(ctx), BRIDGES, RESCUES)
+    if chain.ended_by in (ChainEnd.BOUND, ChainEnd.UNPARSEABLE, ChainEnd.BROKEN):  # the bound may have cut it
+        behind = _bound_behind_the_records(ctx, start)
+        if behind is not None:
+            ctx.bound = behind
+            chain = walk_chain(ctx.buffer, start, ctx.bound, _codec(ctx), BRIDGES, RESCUES)
     while chain.broken:
         _report_break(ctx, chain)
         resume = _scan(ctx, chain.end + 1, ctx.bound)
