@@ -5,6 +5,9 @@ count) gets a short list of candidates, parameters first.  Every combination is 
 how well it explains the size of the file (exact, padded to a block, one extra zero block,
 trailing bytes, truncated) and ties go to the parameters, the documented master copy.  Every
 field where the candidates disagree becomes a finding that names both values and the winner.
+A truncated file fits no reading, so there the content decides between layouts (bytes a later
+data start would leave unread, frames that are smoother under one layout than another), and
+the source is reported incomplete (SOURCE_TRUNCATED) with what it declared and what is left.
 """
 
 from __future__ import annotations
@@ -126,21 +129,16 @@ HEADER_FIRST_FRAME_ZERO = Rule(
 SOURCE_TRUNCATED = Rule(
     "SOURCE_TRUNCATED",
     Severity.ERROR,
-    "the source is incomplete: the file ends before what it declares, inside the parameter section, before "
-    "the data start, inside a frame or at a frame boundary short of the declared frame count (D-01); no "
-    "reading of header and parameters explains its size, so the geometry is the declared one, not a proven one",
+    "the source is incomplete (D-01): the file ends before what it declares, inside the parameter section, "
+    "before the data start, inside a frame or at a frame boundary short of the declared frame count; its "
+    "structure could only be guessed, as no reading of header and parameters explains the file size",
     "the record chain runs into the end of the file before it ends; or frames are declared and the declared "
     "data start lies past the end of the file; or every header and parameter reading leaves the file shorter "
-    "than its declared frames",
-    "what is there is read (whole frames decoded, a partial frame kept as a tail span, a cut record as a gap); "
-    "the declared frame, point and analog counts are kept for the writer (SourceExtent)",
+    "than its declared frames; or no frame count is declared (D-09) and the data end inside a frame",
+    "what is there is read (whole frames decoded, a partial frame kept as a tail span, a cut record as a gap) "
+    "with the layout the content supports best; the declared frame, point and analog counts are kept for the "
+    "writer (SourceExtent)",
 )
-_RECOVERED = {
-    Cut.PARAMETERS: "the records before the cut are read, the cut record is kept as an unparsed gap",
-    Cut.BEFORE_DATA: "no frames decoded",
-    Cut.DATA: "the whole frames are decoded, a partial frame is kept as a tail span",
-}
-
 RULES = (
     SOURCE_TRUNCATED,
     DATA_START_MISMATCH,
@@ -595,6 +593,20 @@ def _report_rates(ctx: ReadContext, structure: Structure) -> None:
         ctx.report(HEADER_FIRST_FRAME_ZERO, 6, f"header frame range 0..{header.last_frame}")
 
 
+def _recovery(extent: SourceExtent, geometry: DataGeometry | None) -> str:
+    """What the reader did with an incomplete source, for the finding's action."""
+    if extent.cut is Cut.PARAMETERS:
+        return "the records before the cut are read, the cut record is kept as an unparsed gap"
+    if extent.cut is Cut.BEFORE_DATA or geometry is None:
+        return "no frames decoded"
+    if not extent.partial_frame_bytes:
+        return "the whole frames are decoded"
+    if geometry.truncated:
+        return "the whole frames are decoded, the cut frame is kept as a tail span"
+    # no frame count declared (D-09): nothing says a frame is missing, so the cut one is not tiled as one
+    return "the whole frames are decoded, the bytes of the cut frame stay in the padding after them"
+
+
 def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | None) -> SourceExtent:
     """Where the file ends against what it declares: the one place that decides whether a
     source is complete (the reader's finding and the writer both ask here)."""
@@ -660,6 +672,6 @@ def resolve_structure(ctx: ReadContext, groups: GroupTable, chain_end: int) -> D
             SOURCE_TRUNCATED,
             extent.offset,
             extent.describe(),
-            f"{_RECOVERED[extent.cut]}; the declared counts are kept for the writer",
+            f"{_recovery(extent, geometry)}; the declared counts are kept for the writer",
         )
     return geometry
