@@ -236,3 +236,19 @@ def test_signed_integer_samples_around_a_negative_offset_stay_signed():
     f = c3dfix.read(bytes(builder.compose(groups, float_storage=False, analog=analog).data))
     assert "ANALOG_OFFSET_UNSIGNED" not in codes(f)
     assert f.analog_raw.dtype == np.int16 and f.calibration.offsets.tolist() == [-1.0]
+
+
+def test_hidden_record_scan_stops_at_the_data_start_the_parameters_name():
+    # shrunk from test_repair_recovers_the_original_slow (block_count_too_large + data_start_header): header
+    # word 9 is 0, so only the declared blocks bound the section, and they reach into the frames; the look
+    # past the end of the chain read frame bytes (01 C8 'X' 03 00 00) as a hidden group record and then found
+    # no data section.  POINT:DATA_START, read before the scan, bounds it.
+    groups = builder.standard_groups(0, 4, 2, float_storage=False)
+    composed = builder.compose(groups, float_storage=False, analog=np.array([[-14335, 856, 0, 0], [5, 6, 7, 8]]))
+    data = bytearray(composed.data)
+    data[512 + 2] = composed.data_offset // 512  # the declared parameter blocks end after the first data block
+    data[16:18] = (0).to_bytes(2, "little")  # header word 9 = 0
+    f = c3dfix.read(bytes(data))
+    assert f.frame_count == 2 and f.analog_raw.tolist() == [[-14335, 856, 0, 0], [5, 6, 7, 8]]
+    assert {"HIDDEN_RECORDS", "NO_DATA_SECTION"}.isdisjoint(codes(f))
+    assert "BLOCK_COUNT_OVERLAPS_DATA" in codes(f)

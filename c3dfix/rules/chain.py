@@ -287,11 +287,18 @@ def _bound_behind_the_records(ctx: ReadContext, start: int) -> int | None:
     trial = walk_chain(ctx.buffer, start, ctx.size, _codec(ctx), BRIDGES, RESCUES)
     if trial.broken or trial.cut or trial.end <= ctx.bound:
         return None
-    block = count_value(parameter(build_groups(trial.records, _codec(ctx))[0], "POINT:DATA_START"))
+    data_start = _data_start_named(ctx, trial)
+    return data_start if data_start is not None and data_start > ctx.bound else None
+
+
+def _data_start_named(ctx: ReadContext, chain: ChainResult) -> int | None:
+    """The byte offset POINT:DATA_START of the records read so far names, when it lies in the
+    file behind the last of them (where the data of a well-formed file start), else None."""
+    block = count_value(parameter(build_groups(chain.records, _codec(ctx))[0], "POINT:DATA_START"))
     if block is None or block < 2:
         return None
     data_start = block_offset(block)
-    return data_start if trial.end <= data_start <= ctx.size and data_start > ctx.bound else None
+    return data_start if chain.end <= data_start <= ctx.size else None
 
 
 def read_chain(ctx: ReadContext) -> ChainResult:
@@ -352,6 +359,8 @@ def _look_past_end(ctx: ReadContext, chain: ChainResult) -> None:
         chain.findings.append(TERMINATOR_NONZERO_ID.finding(end, f"terminator at {end} has id byte {buf[end + 1]}"))
         junk_from = end + 2
     section_end = min(ctx.bound, max(ctx.parameter_offset + ctx.declared_blocks * BLOCK, end))
+    # the declared blocks may reach into the frames (P-02) when header word 9 gives no bound
+    section_end = min(section_end, _data_start_named(ctx, chain) or section_end)
     if junk_from >= section_end or not any(buf[junk_from:section_end]):
         return
     resume = _scan(ctx, junk_from, section_end)
@@ -393,23 +402,24 @@ def _report_framing(ctx: ReadContext, chain: ChainResult) -> None:
         ctx.report(PARAMETER_HEADER_LEGACY, start, f"parameter header starts {bytes(buf[start : start + 2]).hex(' ')}")
     declared_end = start + ctx.declared_blocks * BLOCK
     records_end = max((r.end for r in chain.records), default=start + 4)
+    data_start = ctx.bound if ctx.bound < ctx.size else _data_start_named(ctx, chain) or ctx.size
     if records_end > declared_end:
         ctx.report(
             BLOCK_COUNT_TOO_SMALL,
             start + 2,
             f"{ctx.declared_blocks} blocks declared, records run to block {-(-records_end // BLOCK) - start // BLOCK}",
         )
-    elif declared_end - records_end > BLOCK and declared_end <= ctx.bound:
+    elif declared_end - records_end > BLOCK and declared_end <= data_start:
         ctx.report(
             BLOCK_COUNT_TOO_LARGE,
             start + 2,
             f"{ctx.declared_blocks} blocks declared, records end at byte {records_end}",
         )
-    if ctx.bound < ctx.size and declared_end > ctx.bound:
+    if data_start < ctx.size and declared_end > data_start:
         ctx.report(
             BLOCK_COUNT_OVERLAPS_DATA,
             start + 2,
-            f"{ctx.declared_blocks} declared blocks end at byte {declared_end}, the data starts at byte {ctx.bound}",
+            f"{ctx.declared_blocks} declared blocks end at byte {declared_end}, the data starts at byte {data_start}",
         )
     if start > BLOCK:
         ctx.report(SPARE_BLOCKS, BLOCK, f"{(start - BLOCK) // BLOCK} blocks between the header and the parameters")
