@@ -82,6 +82,18 @@ class DataGeometry:
         return self.frame_size > 0 and self.declared_frames > self.available_frames
 
 
+ROTATION_VALUES = 17  # reals per ROTATION sub-frame and item: a 4x4 transform and a reliability value
+
+
+def rotation_block(block: float | None, used: float | None, ratio: float | None, frames: int) -> tuple[int, int] | None:
+    """(offset, length) of the ROTATION extension block (spec §5.9: per frame, RATIO sub-frames
+    of USED transforms of 17 reals) from ROTATION:DATA_START, USED and RATIO; None when the
+    parameters declare none."""
+    if not block or not used or block < 1 or used < 0:
+        return None
+    return block_offset(int(block)), int(frames * (ratio or 1) * used * ROTATION_VALUES * 4)
+
+
 class Cut(str, Enum):
     """Where an incomplete source ends (``SourceExtent.cut``)."""
 
@@ -89,6 +101,7 @@ class Cut(str, Enum):
     PARAMETERS = "parameters"  # the record chain runs into the end of the file before it ends
     BEFORE_DATA = "before_data"  # the chain is whole, the file ends before the declared data start
     DATA = "data"  # the file ends inside a frame, or at a frame boundary before the declared count
+    ROTATION = "rotation"  # the frames are whole, the ROTATION block after them is not (spec §5.9)
 
     def __str__(self) -> str:
         return self.value
@@ -118,6 +131,7 @@ class SourceExtent:
     header_samples_per_frame: int  # header word 10
     used_points: int | None  # POINT:USED
     used_analog: int | None  # ANALOG:USED
+    rotation: tuple[int, int] | None = None  # (offset, declared length) of a ROTATION block, if any
 
     @property
     def complete(self) -> bool:
@@ -137,6 +151,10 @@ class SourceExtent:
                 else f"the parameter chain is cut at byte {self.offset} before it ends"
             )
             return f"{where}; the file ends at byte {self.file_size}" + (f"; {data}" if self.declared_frames else "")
+        if self.cut is Cut.ROTATION and self.rotation is not None:
+            start, length = self.rotation
+            held = max(0, self.file_size - start)
+            return f"the ROTATION block at byte {start} holds {held:,} of its {length:,} declared bytes; {data}"
         if self.cut is Cut.BEFORE_DATA:
             return f"the file ends at byte {self.file_size}, before the data start at byte {self.data_start}; {data}"
         if self.partial_frame_bytes:

@@ -172,3 +172,14 @@ def test_word4_halves_give_valid_points_in_biogesta_files():
 def test_the_two_incomplete_real_files_say_what_is_missing(relative, message):
     f = c3dfix.read(corpus_path(relative))
     assert [x.message for x in f.findings if x.code == "SOURCE_TRUNCATED"] == [message]
+
+
+@requires_corpus
+def test_a_cut_rotation_block_is_an_incomplete_source():
+    data = corpus_path("pyomeca__ezc3d-testFiles/C3DRotationExample.c3d").read_bytes()
+    start, length = c3dfix.read(data).rotation_region
+    cut = c3dfix.read(data[: start + 1000])
+    assert [x.message for x in cut.findings if x.code == "SOURCE_TRUNCATED"] == [
+        f"the ROTATION block at byte {start} holds 1,000 of its {length:,} declared bytes; "
+        "data for 340 of 340 declared frames"
+    ]

@@ -57,7 +57,12 @@ def cut_points(c3d: c3dfix.C3DFile) -> dict[str, int]:
     last = c3d.chain.records[-1]
     cuts = {"parameters_inside_a_record": (last.offset + last.end) // 2, "parameters_at_a_record_boundary": last.offset}
     geometry = c3d.geometry
-    if geometry is None or not geometry.frames or not geometry.frame_size:
+    if geometry is None or not geometry.frames:
+        return cuts
+    if c3d.rotation_region is not None:
+        rotation, length = c3d.rotation_region
+        cuts["inside_the_rotation_block"] = rotation + length // 2
+    if not geometry.frame_size:
         return cuts
     if c3d.chain.end + 1 < geometry.start:
         cuts["after_the_chain"] = c3d.chain.end + 1
@@ -235,6 +240,7 @@ FAST_SUBSET = [
     "biomechanics-foundation__c3dio/16bitanalog.c3d",
     "pyomeca__ezc3d-testFiles/Optotrak.c3d",
     "ggustin93__emg-c3d-analyzer/Ghostly_Emg_20240304_10-05-56-0883.c3d",
+    "pyomeca__ezc3d-testFiles/C3DRotationExample.c3d",
 ]
 
 

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..calibration import trial_frame
-from ..datasection import BLOCK, Cut, DataGeometry, SourceExtent, block_offset, round_up_to_block
+from ..datasection import BLOCK, Cut, DataGeometry, SourceExtent, block_offset, rotation_block, round_up_to_block
 from ..errors import ParameterTypeError
 from ..findings import Severity
 from ..parameters import GroupTable, Parameter
@@ -130,11 +130,13 @@ SOURCE_TRUNCATED = Rule(
     "SOURCE_TRUNCATED",
     Severity.ERROR,
     "the source is incomplete (D-01): the file ends before what it declares, inside the parameter section, "
-    "before the data start, inside a frame or at a frame boundary short of the declared frame count; its "
-    "structure could only be guessed, as no reading of header and parameters explains the file size",
+    "before the data start, inside a frame, at a frame boundary short of the declared frame count, or inside "
+    "the ROTATION block it declares (§5.9); its structure could only be guessed, as no reading of header and "
+    "parameters explains the file size",
     "the record chain runs into the end of the file before it ends; or frames are declared and the declared "
     "data start lies past the end of the file; or every header and parameter reading leaves the file shorter "
-    "than its declared frames; or no frame count is declared (D-09) and the data end inside a frame",
+    "than its declared frames; or no frame count is declared (D-09) and the data end inside a frame; or the "
+    "ROTATION block placed by ROTATION:DATA_START, USED and RATIO runs past the end of the file",
     "what is there is read (whole frames decoded, a partial frame kept as a tail span, a cut record as a gap) "
     "with the layout the content supports best; the declared frame, point and analog counts are kept for the "
     "writer (SourceExtent)",
@@ -160,6 +162,7 @@ RULES = (
 FIT_EXACT, FIT_PADDED, FIT_TAIL, FIT_TRUNCATED, FIT_NO_DATA = 0, 1, 3, 4, 5
 ROUGHNESS_FRAMES = 64  # whole frames a truncated file's candidate layouts are compared on
 DECISIVELY_SMOOTHER = 0.5  # how much smoother another layout must be to beat the preferred one
+ROTATION_KEYS = ("DATA_START", "USED", "RATIO")  # ROTATION parameters that place the extension block
 LONG_SOURCES = ("POINT:LONG_FRAMES", "TRIAL:ACTUAL_START/END_FIELD")
 FIT_NAMES = {
     FIT_EXACT: "fits exactly",
@@ -597,6 +600,8 @@ def _recovery(extent: SourceExtent, geometry: DataGeometry | None) -> str:
     """What the reader did with an incomplete source, for the finding's action."""
     if extent.cut is Cut.PARAMETERS:
         return "the records before the cut are read, the cut record is kept as an unparsed gap"
+    if extent.cut is Cut.ROTATION:
+        return "the frames are decoded, the part of the ROTATION block in the file is kept as a tail span"
     if extent.cut is Cut.BEFORE_DATA or geometry is None:
         return "no frames decoded"
     if not extent.partial_frame_bytes:
@@ -629,6 +634,10 @@ def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | Non
     else:
         cut, offset = Cut.NONE, size
     whole_end = geometry.end if geometry is not None else size
+    block, used, ratio = (_first_number(parameter(structure.groups, f"ROTATION:{name}")) for name in ROTATION_KEYS)
+    rotation = rotation_block(block, used, ratio, geometry.frames if geometry is not None else 0)
+    if cut is Cut.NONE and rotation is not None and sum(rotation) > size:
+        cut, offset = Cut.ROTATION, size
     return SourceExtent(
         cut=cut,
         offset=offset,
@@ -643,6 +652,7 @@ def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | Non
         header_samples_per_frame=header.analog_samples_per_frame,
         used_points=count_value(parameter(structure.groups, "POINT:USED")),
         used_analog=count_value(parameter(structure.groups, "ANALOG:USED")),
+        rotation=rotation,
     )
 
 
