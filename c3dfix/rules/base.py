@@ -39,7 +39,7 @@ class ReadContext:
     codec: Codec | None = None
     header: Header | None = None
     bound: int = 0
-    chain: ChainResult | None = None
+    chain: ChainResult | None = None  # the record chain, once walked
     groups: GroupTable | None = None
     parameters: list[Parameter] = field(default_factory=list)
     geometry: DataGeometry | None = None

@@ -9,12 +9,14 @@ stays a gap span.
 from __future__ import annotations
 
 from ..chain import AnyRecord, ChainEnd, ChainResult, Walk, decompile_record, plausible_record_at, printable, walk_chain
-from ..datasection import BLOCK
+from ..codecs import Codec
+from ..datasection import BLOCK, block_offset
 from ..findings import Severity
 from ..layout import GapReason, gap
-from ..parameters import name_key
+from ..parameters import build_groups, name_key
 from ..records import GroupRecord, ParameterRecord, RecordError, decompile_prefix
 from .base import ReadContext, Rule
+from .structure import count_value, parameter
 
 RECORD_SLACK = Rule(
     "RECORD_SLACK",
@@ -229,6 +231,11 @@ def rescue_missing_description_length(walk: Walk, pos: int, error: RecordError) 
 RESCUES = (rescue_missing_description_length,)
 
 
+def _codec(ctx: ReadContext) -> Codec:
+    assert ctx.codec is not None, "the processor is known before the chain is walked"
+    return ctx.codec
+
+
 def _strong_record_at(ctx: ReadContext, pos: int, bound: int) -> bool:
     """A record with an ASCII name whose non-zero next-offset leads to a plausible record or
     terminator: strong enough evidence to resynchronise on (junk rarely chains)."""
@@ -236,7 +243,7 @@ def _strong_record_at(ctx: ReadContext, pos: int, bound: int) -> bool:
     if pos + 1 >= bound or buf[pos] == 0 or buf[pos + 1] == 0:
         return False
     try:
-        record = decompile_record(buf, pos, bound, ctx.codec)
+        record = decompile_record(buf, pos, bound, _codec(ctx))
     except RecordError:
         return False
     if not all(0x21 <= byte < 0x7F for byte in record.name[:1]) or not all(0x20 <= b < 0x7F for b in record.name):
@@ -245,14 +252,14 @@ def _strong_record_at(ctx: ReadContext, pos: int, bound: int) -> bool:
     return (
         following is not None
         and following > pos
-        and plausible_record_at(buf, following, bound, ctx.codec)
+        and plausible_record_at(buf, following, bound, _codec(ctx))
         and (following >= bound or buf[following] == 0 or _decodes(ctx, following, bound))
     )
 
 
 def _decodes(ctx: ReadContext, pos: int, bound: int) -> bool:
     try:
-        decompile_record(ctx.buffer, pos, bound, ctx.codec)
+        decompile_record(ctx.buffer, pos, bound, _codec(ctx))
         return True
     except RecordError:
         return False
@@ -265,23 +272,58 @@ def _scan(ctx: ReadContext, start: int, bound: int) -> int | None:
     return None
 
 
+def _bound_behind_the_records(ctx: ReadContext, start: int) -> int | None:
+    """The data start POINT:DATA_START names when the chain runs on past a bound set by header
+    word 9 (X-01 with word 9 inside a multi-block parameter section), or None.
+
+    Header word 9 is known before the records are, so it bounds the walk; but when it points
+    inside the parameter section, the records behind it would be cut off before
+    POINT:DATA_START, the master copy, could win.  A trial walk to the end of the file is
+    taken as the truth only when it ends properly and its own POINT:DATA_START lies behind
+    its last record and behind word 9: then word 9 is the wrong one.  A record that really
+    runs into the frames (RECORD_CROSSES_DATA) gives no such chain."""
+    if ctx.bound >= ctx.size:
+        return None
+    trial = walk_chain(ctx.buffer, start, ctx.size, _codec(ctx), BRIDGES, RESCUES)
+    if trial.broken or trial.cut or trial.end <= ctx.bound:
+        return None
+    data_start = _data_start_named(ctx, trial)
+    return data_start if data_start is not None and data_start > ctx.bound else None
+
+
+def _data_start_named(ctx: ReadContext, chain: ChainResult) -> int | None:
+    """The byte offset POINT:DATA_START of the records read so far names, when it lies in the
+    file behind the last of them (where the data of a well-formed file start), else None."""
+    block = count_value(parameter(build_groups(chain.records, _codec(ctx))[0], "POINT:DATA_START"))
+    if block is None or block < 2:
+        return None
+    data_start = block_offset(block)
+    return data_start if chain.end <= data_start <= ctx.size else None
+
+
 def read_chain(ctx: ReadContext) -> ChainResult:
     """Walk the chain with the bridges, resynchronise after breaks, look past an early end."""
     start = ctx.parameter_offset + 4
-    chain = walk_chain(ctx.buffer, start, ctx.bound, ctx.codec, BRIDGES, RESCUES)
+    chain = walk_chain(ctx.buffer, start, ctx.bound, _codec(ctx), BRIDGES, RESCUES)
+    if chain.ended_by in (ChainEnd.BOUND, ChainEnd.UNPARSEABLE, ChainEnd.BROKEN):  # the bound may have cut it
+        behind = _bound_behind_the_records(ctx, start)
+        if behind is not None:
+            ctx.bound = behind
+            chain = walk_chain(ctx.buffer, start, ctx.bound, _codec(ctx), BRIDGES, RESCUES)
     while chain.broken:
         _report_break(ctx, chain)
         resume = _scan(ctx, chain.end + 1, ctx.bound)
         if resume is None:
             break
         chain.extend(
-            walk_chain(ctx.buffer, resume, ctx.bound, ctx.codec, BRIDGES, RESCUES),
+            walk_chain(ctx.buffer, resume, ctx.bound, _codec(ctx), BRIDGES, RESCUES),
             gap(ctx.buffer, chain.end, resume, GapReason.UNPARSED),
         )
     if not chain.broken:
         _look_past_end(ctx, chain)
     ctx.findings.extend(chain.findings)
     _report_framing(ctx, chain)
+    ctx.chain = chain
     return chain
 
 
@@ -298,7 +340,7 @@ def _report_break(ctx: ReadContext, chain: ChainResult) -> None:
 def _decodes_beyond(ctx: ReadContext, pos: int) -> bool:
     """Would the record at ``pos`` decompile if the section were not cut at the data start?"""
     try:
-        record = decompile_record(ctx.buffer, pos, ctx.size, ctx.codec)
+        record = decompile_record(ctx.buffer, pos, ctx.size, _codec(ctx))
     except RecordError:
         return False
     return record.end > ctx.bound and printable(record.name)
@@ -317,6 +359,8 @@ def _look_past_end(ctx: ReadContext, chain: ChainResult) -> None:
         chain.findings.append(TERMINATOR_NONZERO_ID.finding(end, f"terminator at {end} has id byte {buf[end + 1]}"))
         junk_from = end + 2
     section_end = min(ctx.bound, max(ctx.parameter_offset + ctx.declared_blocks * BLOCK, end))
+    # the declared blocks may reach into the frames (P-02) when header word 9 gives no bound
+    section_end = min(section_end, _data_start_named(ctx, chain) or section_end)
     if junk_from >= section_end or not any(buf[junk_from:section_end]):
         return
     resume = _scan(ctx, junk_from, section_end)
@@ -329,7 +373,7 @@ def _look_past_end(ctx: ReadContext, chain: ChainResult) -> None:
             )
         )
         return
-    hidden = walk_chain(buf, resume, section_end, ctx.codec, BRIDGES, RESCUES)
+    hidden = walk_chain(buf, resume, section_end, _codec(ctx), BRIDGES, RESCUES)
     known = {(r.group_id, name_key(r.name)) for r in chain.records}
     repeats = [r for r in hidden.records if (r.group_id, name_key(r.name)) in known]
     if repeats or hidden.broken or not hidden.records:
@@ -358,23 +402,24 @@ def _report_framing(ctx: ReadContext, chain: ChainResult) -> None:
         ctx.report(PARAMETER_HEADER_LEGACY, start, f"parameter header starts {bytes(buf[start : start + 2]).hex(' ')}")
     declared_end = start + ctx.declared_blocks * BLOCK
     records_end = max((r.end for r in chain.records), default=start + 4)
+    data_start = ctx.bound if ctx.bound < ctx.size else _data_start_named(ctx, chain) or ctx.size
     if records_end > declared_end:
         ctx.report(
             BLOCK_COUNT_TOO_SMALL,
             start + 2,
             f"{ctx.declared_blocks} blocks declared, records run to block {-(-records_end // BLOCK) - start // BLOCK}",
         )
-    elif declared_end - records_end > BLOCK and declared_end <= ctx.bound:
+    elif declared_end - records_end > BLOCK and declared_end <= data_start:
         ctx.report(
             BLOCK_COUNT_TOO_LARGE,
             start + 2,
             f"{ctx.declared_blocks} blocks declared, records end at byte {records_end}",
         )
-    if ctx.bound < ctx.size and declared_end > ctx.bound:
+    if data_start < ctx.size and declared_end > data_start:
         ctx.report(
             BLOCK_COUNT_OVERLAPS_DATA,
             start + 2,
-            f"{ctx.declared_blocks} declared blocks end at byte {declared_end}, the data starts at byte {ctx.bound}",
+            f"{ctx.declared_blocks} declared blocks end at byte {declared_end}, the data starts at byte {data_start}",
         )
     if start > BLOCK:
         ctx.report(SPARE_BLOCKS, BLOCK, f"{(start - BLOCK) // BLOCK} blocks between the header and the parameters")

@@ -5,22 +5,28 @@ count) gets a short list of candidates, parameters first.  Every combination is 
 how well it explains the size of the file (exact, padded to a block, one extra zero block,
 trailing bytes, truncated) and ties go to the parameters, the documented master copy.  Every
 field where the candidates disagree becomes a finding that names both values and the winner.
+A truncated file fits no reading, so there the content decides between layouts (bytes a later
+data start would leave unread, frames that are smoother under one layout than another), and
+the source is reported incomplete (SOURCE_TRUNCATED) with what it declared and what is left.
 """
 
 from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..calibration import trial_frame
-from ..datasection import BLOCK, DataGeometry, block_offset, round_up_to_block
+from ..datasection import BLOCK, Cut, DataGeometry, SourceExtent, block_offset, rotation_block, round_up_to_block
 from ..errors import ParameterTypeError
 from ..findings import Severity
 from ..parameters import GroupTable, Parameter
 from .base import ReadContext, Rule
+
+if TYPE_CHECKING:
+    from ..model import C3DFile
 
 DATA_START_MISMATCH = Rule(
     "DATA_START_MISMATCH",
@@ -120,8 +126,23 @@ HEADER_FIRST_FRAME_ZERO = Rule(
     "header word 4 is 0",
     "count = last - first + 1 is still used as a fallback",
 )
-
+SOURCE_TRUNCATED = Rule(
+    "SOURCE_TRUNCATED",
+    Severity.ERROR,
+    "the source is incomplete (D-01): the file ends before what it declares, inside the parameter section, "
+    "before the data start, inside a frame, at a frame boundary short of the declared frame count, or inside "
+    "the ROTATION block it declares (§5.9); its structure could only be guessed, as no reading of header and "
+    "parameters explains the file size",
+    "the record chain runs into the end of the file before it ends; or frames are declared and the declared "
+    "data start lies past the end of the file; or every header and parameter reading leaves the file shorter "
+    "than its declared frames; or no frame count is declared (D-09) and the data end inside a frame; or the "
+    "ROTATION block placed by ROTATION:DATA_START, USED and RATIO runs past the end of the file",
+    "what is there is read (whole frames decoded, a partial frame kept as a tail span, a cut record as a gap) "
+    "with the layout the content supports best; the declared frame, point and analog counts are kept for the "
+    "writer (SourceExtent)",
+)
 RULES = (
+    SOURCE_TRUNCATED,
     DATA_START_MISMATCH,
     POINT_COUNT_MISMATCH,
     ANALOG_COUNT_MISMATCH,
@@ -139,6 +160,9 @@ RULES = (
 )
 
 FIT_EXACT, FIT_PADDED, FIT_TAIL, FIT_TRUNCATED, FIT_NO_DATA = 0, 1, 3, 4, 5
+ROUGHNESS_FRAMES = 64  # whole frames a truncated file's candidate layouts are compared on
+DECISIVELY_SMOOTHER = 0.5  # how much smoother another layout must be to beat the preferred one
+ROTATION_KEYS = ("DATA_START", "USED", "RATIO")  # ROTATION parameters that place the extension block
 LONG_SOURCES = ("POINT:LONG_FRAMES", "TRIAL:ACTUAL_START/END_FIELD")
 FIT_NAMES = {
     FIT_EXACT: "fits exactly",
@@ -156,6 +180,7 @@ class Candidate:
 
 
 def parameter(groups: GroupTable, key: str) -> Parameter | None:
+    """``GROUP:NAME`` looked up in ``groups``, or None."""
     group, name = key.split(":")
     found = groups.get(group)
     return found.get(name) if found is not None else None
@@ -170,7 +195,8 @@ def _first_number(p: Parameter | None, unsigned: bool = True) -> float | None:
     return float(values.reshape(-1)[0])
 
 
-def _count(p: Parameter | None) -> int | None:
+def count_value(p: Parameter | None) -> int | None:
+    """The first value of a count parameter, or None unless it is a whole number >= 0."""
     value = _first_number(p)
     return int(value) if value is not None and value >= 0 and value == int(value) else None
 
@@ -197,13 +223,14 @@ class Structure:
 
     def __init__(self, ctx: ReadContext, groups: GroupTable, chain_end: int):
         self.ctx, self.groups, self.chain_end = ctx, groups, chain_end
-        header = ctx.header
-        self.header = header
+        assert ctx.header is not None and ctx.codec is not None, "the header is decoded before the structure"
+        header = self.header = ctx.header
+        self.codec = ctx.codec
         self.data_starts = _dedupe(
             [
                 c
                 for c in (
-                    Candidate(_count(parameter(groups, "POINT:DATA_START")), "POINT:DATA_START"),
+                    Candidate(count_value(parameter(groups, "POINT:DATA_START")), "POINT:DATA_START"),
                     Candidate(header.data_start, "header word 9"),
                 )
                 if c.value is not None and c.value > 1 and chain_end <= block_offset(c.value) <= ctx.size
@@ -211,7 +238,7 @@ class Structure:
         )
         self.point_counts = _dedupe(
             [
-                Candidate(_count(parameter(groups, "POINT:USED")), "POINT:USED"),
+                Candidate(count_value(parameter(groups, "POINT:USED")), "POINT:USED"),
                 Candidate(header.point_count, "header word 2"),
             ]
         )
@@ -229,7 +256,7 @@ class Structure:
 
     def _analog_candidates(self) -> list[Candidate]:
         header = self.header
-        channels = _count(parameter(self.groups, "ANALOG:USED"))
+        channels = count_value(parameter(self.groups, "ANALOG:USED"))
         word10 = header.analog_samples_per_frame
         analog_rate = _first_number(parameter(self.groups, "ANALOG:RATE"))
         point_rate = _first_number(parameter(self.groups, "POINT:RATE")) or header.frame_rate
@@ -298,7 +325,36 @@ class Structure:
         padded = round_up_to_block(end)
         if size <= padded or (size == padded + BLOCK and not any(self.ctx.buffer[padded:size])):
             return FIT_PADDED if frames else FIT_NO_DATA
+        if not frames and self._zero_from(start):
+            return FIT_NO_DATA  # spare zero blocks before the end, not frames nobody declared
         return FIT_TAIL
+
+    def _zero_from(self, start: int, end: int | None = None) -> bool:
+        """Nothing but zero bytes from ``start`` to ``end`` (the end of the file)."""
+        end = self.ctx.size if end is None else end
+        return end <= start or not np.frombuffer(self.ctx.buffer, np.uint8, count=end - start, offset=start).any()
+
+    def _frames_held(self, start: int, frame_size: int) -> int:
+        """Whole frames from ``start`` up to the frame holding the last non-zero byte: when no
+        count is declared, zero fill after the data is padding, not frames (D-09)."""
+        if not frame_size or start >= self.ctx.size:
+            return 0
+        data = np.frombuffer(self.ctx.buffer, np.uint8, offset=start)
+        end, chunk = data.size, 1 << 16
+        while end > 0:  # from the back, a chunk at a time: the content usually ends in the last one
+            content = np.flatnonzero(data[max(0, end - chunk) : end])
+            if content.size:
+                last = max(0, end - chunk) + int(content[-1])
+                return min(data.size // frame_size, last // frame_size + 1)
+            end -= chunk
+        return 0
+
+    def ends_inside_a_frame(self, geometry: DataGeometry) -> bool:
+        """The data end inside a frame with bytes that are not zero fill.  When nothing declares
+        a frame count (D-09) that is the one sign of a recording whose writer never finished it
+        (Ghostly_Emg: 4 731 frames counted from the size, and 182 bytes of the next)."""
+        rest = min(geometry.file_size - geometry.end, geometry.frame_size)
+        return 0 < rest < geometry.frame_size and not self._zero_from(geometry.end, geometry.end + rest)
 
     def _zero_last_frame(self, start: int, frame_size: int, frames: int, fit: int) -> int:
         """1 when a padded fit's last frame is nothing but zero fill: a count that reads the
@@ -308,10 +364,55 @@ class Structure:
         end = start + frames * frame_size
         return 0 if any(self.ctx.buffer[end - frame_size : end]) else 1
 
+    def _roughness(self, start: int, frame_size: int, float_storage: bool) -> float | None:
+        """How far the words of consecutive frames jump, relative to their size, over the first
+        whole frames of a layout (None with fewer than three).  Real signals are smooth from
+        frame to frame; a layout off by a few words reads coordinates as analog samples and
+        residual words as coordinates, and jumps by about the values themselves."""
+        word = 4 if float_storage else 2
+        frames = min(ROUGHNESS_FRAMES, (self.ctx.size - start) // frame_size) if frame_size else 0
+        if frames < 3:
+            return None
+        kind = "float32" if float_storage else "int16"
+        words = self.codec.strided(self.ctx.buffer, start, frames, frame_size, frame_size // word, kind)
+        values = np.clip(np.nan_to_num(words.astype(np.float64)), -1e30, 1e30)
+        magnitude = np.abs(values).mean()
+        return float(np.abs(np.diff(values, axis=0)).mean() / magnitude) if magnitude else None
+
+    def _most_plausible(self, scored: list, best: tuple) -> tuple:
+        """A truncated file fits no reading, so the size cannot tell layouts apart; the content
+        can.  A data start that would leave non-zero bytes unread after an earlier candidate
+        start loses to it (short-copy cut short: POINT:DATA_START 14 against the header's
+        proven 9, with frames in blocks 9..13).  Then another layout wins over the preferred
+        one only when its frames are decisively smoother (kyowadengyo cut short: POINT:USED 12
+        against the header's proven 11)."""
+        truncated = [entry for entry in scored if entry[0][0] == FIT_TRUNCATED]
+        earliest = min(entry[1][0] for entry in truncated)
+        if best[1][0] > earliest and not self._zero_from(earliest, best[1][0]):
+            truncated = [entry for entry in truncated if entry[1][0] == earliest]
+            best = min(truncated, key=lambda entry: entry[0])
+        roughness: dict[tuple, float | None] = {}
+
+        def rough(layout: tuple) -> float | None:
+            if layout not in roughness:
+                roughness[layout] = self._roughness(*layout)
+            return roughness[layout]
+
+        preferred = rough(best[1])
+        if preferred is None:
+            return best
+        smoother = [
+            entry
+            for entry in truncated
+            if entry[1] != best[1]
+            and (value := rough(entry[1])) is not None
+            and value < DECISIVELY_SMOOTHER * preferred
+        ]
+        return min(smoother, key=lambda entry: (rough(entry[1]), entry[0])) if smoother else best
+
     def choose(self) -> tuple[DataGeometry, dict[str, Candidate], int] | None:
         if not self.data_starts:
             return None
-        best = None
         fields = (
             self.data_starts,
             self.point_counts,
@@ -319,20 +420,23 @@ class Structure:
             self.analog_layouts,
             self.frame_counts or [Candidate(0, "none")],
         )
+        scored = []
         for choice in itertools.product(*(list(enumerate(f)) for f in fields)):
             ranks = sum(rank for rank, _ in choice)
             block, points, scale, (channels, samples), frames = (c.value for _, c in choice)
             frame_size = (4 * points + channels * samples) * (4 if scale < 0 else 2)
             fit = self.fit(block_offset(block), frame_size, frames)
             score = (fit, self._zero_last_frame(block_offset(block), frame_size, frames, fit), ranks)
-            if best is None or score < best[0]:
-                best = (score, [c for _, c in choice])
-        (fit, _, _), chosen = best
+            scored.append((score, (block_offset(block), frame_size, scale < 0), [c for _, c in choice]))
+        best = min(scored, key=lambda entry: entry[0])
+        if best[0][0] == FIT_TRUNCATED:
+            best = self._most_plausible(scored, best)
+        (fit, _, _), _, chosen = best
         block, points, scale, layout, frames = chosen
         channels, samples = layout.value
         if fit in (FIT_NO_DATA, FIT_TAIL) and frames.value == 0:
             frame_size = (4 * points.value + channels * samples) * (4 if scale.value < 0 else 2)
-            available = max(0, self.ctx.size - block_offset(block.value)) // frame_size if frame_size else 0
+            available = self._frames_held(block_offset(block.value), frame_size)
             if available:
                 frames = chosen[4] = Candidate(available, "data size")
         geometry = DataGeometry(
@@ -377,7 +481,7 @@ def _report_choice(ctx: ReadContext, structure: Structure, chosen: dict[str, Can
             f"used {winner.source} = {_show(winner.value)}: the data {how}",
         )
     channels, samples = chosen["analog"].value
-    word3 = ctx.header.analog_per_frame
+    word3 = structure.header.analog_per_frame
     if word3 != channels * samples and not any(c.value != chosen["analog"].value for c in structure.analog_layouts):
         ctx.report(
             ANALOG_COUNT_MISMATCH,
@@ -386,8 +490,8 @@ def _report_choice(ctx: ReadContext, structure: Structure, chosen: dict[str, Can
             f"used {channels} channels x {samples} samples: the data {how}",
         )
     analog_rate = _first_number(parameter(structure.groups, "ANALOG:RATE"))
-    point_rate = _first_number(parameter(structure.groups, "POINT:RATE")) or ctx.header.frame_rate
-    ratio = analog_rate / point_rate if _samples_per_frame(analog_rate, point_rate) else None
+    point_rate = _first_number(parameter(structure.groups, "POINT:RATE")) or structure.header.frame_rate
+    ratio = analog_rate / point_rate if analog_rate and _samples_per_frame(analog_rate, point_rate) else None
     if channels and ratio is not None and abs(ratio - round(ratio)) > 1e-5 * ratio:  # not float32 rounding
         ctx.report(
             ANALOG_RATE_NOT_MULTIPLE,
@@ -409,8 +513,8 @@ def _report_choice(ctx: ReadContext, structure: Structure, chosen: dict[str, Can
 def _invalid_data_starts(ctx: ReadContext, structure: Structure) -> list[Candidate]:
     """Data start values that could not even be candidates (0, 1, inside the parameters)."""
     found = [
-        Candidate(_count(parameter(structure.groups, "POINT:DATA_START")), "POINT:DATA_START"),
-        Candidate(ctx.header.data_start, "header word 9"),
+        Candidate(count_value(parameter(structure.groups, "POINT:DATA_START")), "POINT:DATA_START"),
+        Candidate(structure.header.data_start, "header word 9"),
     ]
     valid = {c.value for c in structure.data_starts}
     return [c for c in found if c.value is not None and c.value not in valid]
@@ -433,7 +537,8 @@ COUNT_PARAMETERS = (
 )
 
 
-def _report_unsigned(ctx: ReadContext, groups: GroupTable, geometry: DataGeometry, fit: int) -> None:
+def _report_unsigned(ctx: ReadContext, structure: Structure, fit: int) -> None:
+    groups = structure.groups
     for key in dict.fromkeys(COUNT_PARAMETERS):
         p = parameter(groups, key)
         if p is None or p.type_name not in ("int16", "byte"):
@@ -459,7 +564,7 @@ def _report_unsigned(ctx: ReadContext, groups: GroupTable, geometry: DataGeometr
         ("data_start", 16),
         ("analog_samples_per_frame", 18),
     ):
-        value = ctx.header.values[name]
+        value = structure.header.values[name]
         if value > 32767:
             ctx.report(
                 UNSIGNED_INTEGERS,
@@ -469,9 +574,10 @@ def _report_unsigned(ctx: ReadContext, groups: GroupTable, geometry: DataGeometr
             )
 
 
-def _report_rates(ctx: ReadContext, groups: GroupTable) -> None:
+def _report_rates(ctx: ReadContext, structure: Structure) -> None:
+    groups, header = structure.groups, structure.header
     rate = _first_number(parameter(groups, "POINT:RATE"))
-    header_rate = ctx.header.frame_rate
+    header_rate = header.frame_rate
     if rate is not None and not np.isclose(rate, header_rate, rtol=1e-6):
         ctx.report(
             RATE_MISMATCH,
@@ -484,21 +590,98 @@ def _report_rates(ctx: ReadContext, groups: GroupTable) -> None:
     for which in ("START", "END"):
         p = parameter(groups, f"TRIAL:ACTUAL_{which}_FIELD")
         frame = trial_frame(p)
-        if frame is not None and frame >> 16:
+        if p is not None and frame is not None and frame >> 16:
             ctx.report(TRIAL_HIGH_WORD, p.record.data_offset, f"TRIAL:{p.name} high word {frame >> 16}")
-    if ctx.header.first_frame == 0 and ctx.header.last_frame:
-        ctx.report(HEADER_FIRST_FRAME_ZERO, 6, f"header frame range 0..{ctx.header.last_frame}")
+    if header.first_frame == 0 and header.last_frame:
+        ctx.report(HEADER_FIRST_FRAME_ZERO, 6, f"header frame range 0..{header.last_frame}")
+
+
+def _recovery(extent: SourceExtent, geometry: DataGeometry | None) -> str:
+    """What the reader did with an incomplete source, for the finding's action."""
+    if extent.cut is Cut.PARAMETERS:
+        return "the records before the cut are read, the cut record is kept as an unparsed gap"
+    if extent.cut is Cut.ROTATION:
+        return "the frames are decoded, the part of the ROTATION block in the file is kept as a tail span"
+    if extent.cut is Cut.BEFORE_DATA or geometry is None:
+        return "no frames decoded"
+    if not extent.partial_frame_bytes:
+        return "the whole frames are decoded"
+    if geometry.truncated:
+        return "the whole frames are decoded, the cut frame is kept as a tail span"
+    # no frame count declared (D-09): nothing says a frame is missing, so the cut one is not tiled as one
+    return "the whole frames are decoded, the bytes of the cut frame stay in the padding after them"
+
+
+def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | None) -> SourceExtent:
+    """Where the file ends against what it declares: the one place that decides whether a
+    source is complete (the reader's finding and the writer both ask here)."""
+    header, size = structure.header, ctx.size
+    counted = not any(candidate.value for candidate in structure.frame_counts)  # nothing declares a count (D-09)
+    declared = 0 if counted else geometry.declared_frames if geometry is not None else structure.frame_counts[0].value
+    starts = [
+        block_offset(block)
+        for block in (count_value(parameter(structure.groups, "POINT:DATA_START")), header.data_start)
+        if block is not None and block > 1
+    ]
+    past_the_end = [start for start in starts if start > size]
+    data_start = geometry.start if geometry is not None else min(past_the_end, default=None)
+    if ctx.chain is not None and ctx.chain.cut:
+        cut, offset = Cut.PARAMETERS, ctx.chain.end
+    elif geometry is None and declared and past_the_end:
+        cut, offset = Cut.BEFORE_DATA, size
+    elif geometry is not None and (geometry.truncated or (counted and structure.ends_inside_a_frame(geometry))):
+        cut, offset = Cut.DATA, geometry.end
+    else:
+        cut, offset = Cut.NONE, size
+    whole_end = geometry.end if geometry is not None else size
+    block, used, ratio = (_first_number(parameter(structure.groups, f"ROTATION:{name}")) for name in ROTATION_KEYS)
+    rotation = rotation_block(block, used, ratio, geometry.frames if geometry is not None else 0)
+    if cut is Cut.NONE and rotation is not None and sum(rotation) > size:
+        cut, offset = Cut.ROTATION, size
+    return SourceExtent(
+        cut=cut,
+        offset=offset,
+        file_size=size,
+        declared_frames=declared,
+        recovered_frames=geometry.frames if geometry is not None else 0,
+        frame_size=geometry.frame_size if geometry is not None else 0,
+        partial_frame_bytes=size - whole_end if cut is Cut.DATA else 0,
+        data_start=data_start,
+        header_points=header.point_count,
+        header_analog_values=header.analog_per_frame,
+        header_samples_per_frame=header.analog_samples_per_frame,
+        used_points=count_value(parameter(structure.groups, "POINT:USED")),
+        used_analog=count_value(parameter(structure.groups, "ANALOG:USED")),
+        rotation=rotation,
+    )
+
+
+def source_extent(c3d: C3DFile) -> SourceExtent:
+    """What ``c3d`` declares against what its file holds, as the reader judged it when it
+    reported (or did not report) SOURCE_TRUNCATED."""
+    ctx = ReadContext(c3d.buffer, c3d.parameter_offset, c3d.processor, c3d.codec, c3d.header, chain=c3d.chain)
+    return _extent(ctx, Structure(ctx, c3d.groups, c3d.chain.end), c3d.geometry)
 
 
 def resolve_structure(ctx: ReadContext, groups: GroupTable, chain_end: int) -> DataGeometry | None:
+    """The data geometry the evidence supports (None when nothing points at a data section),
+    with a finding for every disagreement and one SOURCE_TRUNCATED for an incomplete source."""
     structure = Structure(ctx, groups, chain_end)
     chosen = structure.choose()
-    if chosen is None:
-        return None
-    geometry, choice, fit = chosen
-    _report_choice(ctx, structure, choice, fit)
-    if geometry.scale == 0:
-        ctx.report(SCALE_ZERO, 12, "point scale is 0")
-    _report_unsigned(ctx, groups, geometry, fit)
-    _report_rates(ctx, groups)
+    geometry = None
+    if chosen is not None:
+        geometry, choice, fit = chosen
+        _report_choice(ctx, structure, choice, fit)
+        if geometry.scale == 0:
+            ctx.report(SCALE_ZERO, 12, "point scale is 0")
+        _report_unsigned(ctx, structure, fit)
+        _report_rates(ctx, structure)
+    extent = _extent(ctx, structure, geometry)
+    if not extent.complete:
+        ctx.report(
+            SOURCE_TRUNCATED,
+            extent.offset,
+            extent.describe(),
+            f"{_recovery(extent, geometry)}; the declared counts are kept for the writer",
+        )
     return geometry
