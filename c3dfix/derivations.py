@@ -39,6 +39,10 @@ LONG_FRAMES_DESCRIPTION = b"Number of frames beyond 65535"  # spec C12's own wor
 SALVAGE_GROUP = "C3DFIX_SALVAGE"
 SALVAGE_PREFIX = "BYTES_"
 ORPHANS_PREFIX = "ORPHANS_ID"
+PROVENANCE_GROUP = "C3DFIX"  # facts about how the file was made that a reader must see
+PROVENANCE_DESCRIPTION = b"c3dfix: how this file was made"
+INCOMPLETE_NAME = "INCOMPLETE"  # C3DFIX:INCOMPLETE, the source's SOURCE_TRUNCATED message
+INCOMPLETE_DESCRIPTION = b"c3dfix: the source was incomplete; what was declared and what was recovered"
 
 
 def orphans_group_name(group_id: int) -> str:
@@ -57,6 +61,10 @@ def salvage_name(offset: int) -> str:
 
 def salvage_description(length: int, offset: int) -> bytes:
     return f"{length} unparsed bytes from offset {offset}".encode()
+
+
+def partial_frame_description(length: int, offset: int) -> bytes:
+    return f"{length} bytes of a frame cut at the end of the source, from offset {offset}".encode()
 
 
 def groups_in_canonical_order(c3d: C3DFile) -> list[Group]:
@@ -195,6 +203,14 @@ NEGATIVE_ZERO_CLEARED = Rule(
     "reals equal to -0.0 in a file converted to DEC",
     "stored as +0.0; the count and where they were is reported",
 )
+INCOMPLETE_SOURCE_MARKED = Rule(
+    "INCOMPLETE_SOURCE_MARKED",
+    Severity.WARNING,
+    "the output says that its source was incomplete",
+    "SOURCE_TRUNCATED in the source",
+    f"{PROVENANCE_GROUP}:{INCOMPLETE_NAME} holds what was declared and what was recovered; a partial last "
+    f"frame is kept in {SALVAGE_GROUP}; the declared point and channel counts are kept",
+)
 LAYOUT_RECOMPUTED = Rule(
     "LAYOUT_RECOMPUTED",
     Severity.INFO,
@@ -215,6 +231,7 @@ REWRITES = (
     GAP_DROPPED,
     LABEL_RANGE_ZEROED,
     NEGATIVE_ZERO_CLEARED,
+    INCOMPLETE_SOURCE_MARKED,
     LAYOUT_RECOMPUTED,
 )
 
@@ -251,21 +268,38 @@ def rate_ratio(c3d: C3DFile) -> int:
     return c3d.header.analog_samples_per_frame
 
 
+def declared_counts(c3d: C3DFile) -> tuple[int, int, int]:
+    """(points, analog channels, samples per frame) the canonical form states: the data
+    section's, or, for an incomplete source whose data section was never reached, what the
+    source declares (POINT:USED and ANALOG:USED, else the header words), so a trial cut short
+    keeps its markers and channels and is a valid 0-frame file."""
+    g = c3d.geometry
+    if g is not None:
+        return g.point_count, g.analog_channels, g.samples_per_frame
+    extent = c3d.extent
+    if extent is None or extent.complete:
+        return 0, 0, 1
+    samples = extent.header_samples_per_frame or 1
+    points = extent.used_points if extent.used_points is not None else extent.header_points
+    channels = extent.used_analog if extent.used_analog is not None else extent.header_analog_values // samples
+    return points, channels, samples
+
+
 def header_words(c3d: C3DFile, *, parameter_block: int, data_block: int | None, scale: float) -> dict[str, object]:
     """The structural header words of the canonical form of ``c3d``, for a layout whose
     parameter section starts at ``parameter_block`` and data at ``data_block`` (None: not
     derived, the file has no data section).  Every other header word is copied."""
-    g = c3d.geometry
+    points, channels, samples = declared_counts(c3d)
     first, last = frame_range(c3d.header.first_frame, c3d.frame_count)
     words: dict[str, object] = {
         "parameter_block": parameter_block,
         "key": DATA_FORMAT_KEY,
-        "point_count": g.point_count if g else 0,
-        "analog_per_frame": g.analog_channels * g.samples_per_frame if g else 0,
+        "point_count": points,
+        "analog_per_frame": channels * samples,
         "first_frame": first,
         "last_frame": last,
         "scale": scale,
-        "analog_samples_per_frame": g.samples_per_frame if g and g.analog_channels else rate_ratio(c3d),
+        "analog_samples_per_frame": samples if channels else rate_ratio(c3d),
         "frame_rate": c3d.point_rate,
     }
     if data_block is not None:
@@ -303,10 +337,7 @@ class StructuralValue:
 
 def structural_values(c3d: C3DFile, frames: int, scale: float) -> list[StructuralValue]:
     """What POINT, ANALOG and FORCE_PLATFORM must hold for ``frames`` frames at ``scale``."""
-    g = c3d.geometry
-    points = g.point_count if g else 0
-    channels = g.analog_channels if g else 0
-    samples = g.samples_per_frame if g else 1
+    points, channels, samples = declared_counts(c3d)
     rate = c3d.point_rate
     values = [
         StructuralValue("POINT", "USED", TYPE_INT16, points, synced=True),

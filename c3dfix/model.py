@@ -24,6 +24,7 @@ from .datasection import (
     AnalogCalibration,
     DataGeometry,
     PointData,
+    SourceExtent,
     Word4Kind,
     block_offset,
     decode_analog_raw,
@@ -73,6 +74,8 @@ class C3DFile:
     calibration: AnalogCalibration
     spans: list[SpanLike]
     structural_findings: list[Finding] = field(default_factory=list)
+    # what the source declares against what the file holds (None: built, not read)
+    extent: SourceExtent | None = None
     # the content checks run on first access to the findings (they decode the points); the
     # reader passes the registry's, so the model knows no rules
     frame_check: Callable[[C3DFile], list[Finding]] | None = None
@@ -120,6 +123,11 @@ class C3DFile:
     def frame_count(self) -> int:
         """Frames decoded: declared and present in the file."""
         return self.geometry.frames if self.geometry else 0
+
+    @property
+    def incomplete(self) -> bool:
+        """The file holds less than it declares: frames, records or blocks are missing."""
+        return self.extent is not None and not self.extent.complete
 
     @property
     def point_count(self) -> int:

@@ -76,6 +76,7 @@ def read(source: Source, strict: bool = False) -> C3DFile:
         calibration=ctx.calibration,
         spans=_tile(buf, parameter_offset, chain, geometry),
         structural_findings=ctx.findings,
+        extent=ctx.extent,
         frame_check=FRAME_CHECK,
         source=name,
     )

@@ -15,6 +15,7 @@ from .diff import DiffReport, diff
 from .errors import CanonicalError
 from .findings import Finding, needs_attention
 from .model import C3DFile
+from .rules import incomplete
 from .status import Status
 
 
@@ -28,6 +29,11 @@ class Outcome:
     result: CanonicalResult | None = None
     report: DiffReport | None = None
     reason: str = ""  # why a REFUSED file was not written
+
+    @property
+    def missing(self) -> list[str]:
+        """What a SALVAGED source declares and does not hold, one line per finding."""
+        return [finding.message for finding in incomplete(self.source.findings)]
 
     @property
     def findings(self) -> list[Finding]:
@@ -57,5 +63,8 @@ def repair(
             report=report,
             reason="the output would lose information:\n" + report.summary(),
         )
-    status = Status.REPAIRED if needs_attention(source.findings) else Status.CLEAN
+    if incomplete(source.findings):
+        status = Status.SALVAGED
+    else:
+        status = Status.REPAIRED if needs_attention(source.findings) else Status.CLEAN
     return Outcome(source, status, result.data, result, report)

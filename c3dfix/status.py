@@ -13,15 +13,21 @@ from .enums import Word
 class Status(Word):
     CLEAN = "clean"  # read with nothing worse than info findings; the canonical form is written
     REPAIRED = "repaired"  # quirks recovered; the canonical form is written and verified
+    SALVAGED = "salvaged"  # the source is incomplete: what it holds is written, what is missing is listed
     REFUSED = "refused"  # not written: the output would lose information or cannot be stored
     UNREADABLE = "unreadable"  # not a C3D file at all (or not openable)
 
     @property
     def written(self) -> bool:
         """An output exists for this verdict."""
-        return self in (Status.CLEAN, Status.REPAIRED)
+        return self in (Status.CLEAN, Status.REPAIRED, Status.SALVAGED)
 
     @property
     def failed(self) -> bool:
-        """The verdict makes a batch or a check exit non-zero."""
+        """Nothing was written: a batch counts the file as a failure (``--fail-fast`` stops)."""
         return self in (Status.REFUSED, Status.UNREADABLE)
+
+    @property
+    def complete(self) -> bool:
+        """Nothing is missing from what the verdict covers (a salvaged source is never this)."""
+        return self in (Status.CLEAN, Status.REPAIRED)

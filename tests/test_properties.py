@@ -51,6 +51,7 @@ from c3dfix.layout import tiling_errors
 from c3dfix.parameters import name_key
 from c3dfix.records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, TYPE_NAMES
 from c3dfix.repair import repair
+from c3dfix.status import Status
 
 HEALTH = [HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much]
 FAST = settings(deadline=None, max_examples=120, suppress_health_check=HEALTH)
@@ -435,12 +436,15 @@ def _read_warnings(data: bytes) -> list:
 def test_compose_zero_frames(points, channels):
     # shrunk from valid_files(): P=1, A=0, N=0 (strategies.FileModel.compose works around it)
     groups = builder_standard_groups(points, channels, 0)
-    compose(
+    composed = compose(
         groups,
         coordinates=np.zeros((0, points, 3)),
         word4=np.zeros((0, points), np.int16),
         analog=np.zeros((0, channels)),
     )
+    f = c3dfix.read(bytes(composed.data))
+    assert (f.frame_count, f.point_count, f.analog_channels) == (0, points, channels)
+    assert f.points.shape == (0, points, 4) and f.analog.shape == (0, channels)
 
 
 @pytest.mark.parametrize("points, channels", [(1, 0), (0, 1)])
@@ -461,33 +465,29 @@ def test_analog_rate_float32_rounding_is_no_warning():
     assert _read_warnings(data) == []
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="repair refuses a file truncated inside its first frame: the canonical output has "
-    "POINT:FRAMES 0 and keeps the partial frame as a tail one block further, so re-reading "
-    "it takes the zero fill for 256 frames (FRAMES_ZERO_WITH_DATA) and the diff reports "
-    "'frames: A = 0 | B = 256' and the partial frame lost",
-)
+def _salvaged(damaged: bytes, frames: int) -> None:
+    """The cut file is written as salvaged with its whole frames; the partial one is salvaged
+    into the parameters (not left after the frames, where a reader takes it for more frames or
+    for padding); the output says it came from an incomplete source, and a repair of the
+    output writes the same bytes."""
+    outcome = repair(c3dfix.read(damaged))
+    assert outcome.output is not None, outcome.reason
+    assert outcome.status == Status.SALVAGED and outcome.missing
+    out = c3dfix.read(outcome.output)
+    assert out.frame_count == frames and "SOURCE_WAS_INCOMPLETE" in {x.code for x in out.findings}
+    again = repair(out)
+    assert again.status == Status.SALVAGED and again.output == outcome.output
+
+
 def test_repair_of_file_cut_inside_its_first_frame():
     # shrunk from test_repair_recovers_the_original: quirks=['truncated'], intel, int, P=0, A=1, S=1, N=1,
     # the file cut 1 byte into the first (2-byte) frame
     composed = compose(
         builder_standard_groups(0, 1, 1, float_storage=False), float_storage=False, analog=np.zeros((1, 1))
     )
-    damaged = bytes(composed.data[: composed.data_offset + 1])
-    outcome = repair(c3dfix.read(damaged))
-    assert outcome.output is not None, outcome.reason
+    _salvaged(bytes(composed.data[: composed.data_offset + 1]), frames=0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="repair refuses a truncated file whose partial last frame is all zero bytes: the "
-    "canonical output keeps it as a tail in the block after the data, where the reader "
-    "takes it for the one extra all-zero padding block, so the diff reports the partial "
-    "frame as lost",
-)
 @pytest.mark.parametrize("points, channels", [(1, 0), (0, 1)])
 def test_repair_keeps_an_all_zero_partial_frame(points, channels):
     # shrunk from test_repair_recovers_the_original: quirks=['truncated'], intel, int, P=1, A=0, N=2, all
@@ -499,9 +499,7 @@ def test_repair_keeps_an_all_zero_partial_frame(points, channels):
         word4=np.zeros((2, points), np.int16) if points else None,
         analog=np.zeros((2, channels)) if channels else None,
     )
-    damaged = bytes(composed.data[: composed.data_offset + composed.frame_size + 1])
-    outcome = repair(c3dfix.read(damaged))
-    assert outcome.output is not None, outcome.reason
+    _salvaged(bytes(composed.data[: composed.data_offset + composed.frame_size + 1]), frames=1)
 
 
 # Found as bugs in commit d44f996 (canonical wrote subnormals below 2**-128 into DEC files as 0.0 without

@@ -25,7 +25,9 @@ import numpy as np
 from c3dfix.builder import Composed, GroupSpec, ParamSpec, compose, grouped_order, scalar, standard_groups
 from c3dfix.codecs import Processor, codec
 from c3dfix.model import digest_arrays
+from c3dfix.reader import read
 from c3dfix.records import TYPE_CHAR, TYPE_FLOAT, TYPE_INT16
+from c3dfix.repair import repair
 
 FRAMES, POINTS, CHANNELS, SAMPLES = 20, 5, 4, 3
 POINT_RATE = 50.0
@@ -269,6 +271,30 @@ def _():
     groups = groups_for(sample) + [_subject_group()]
     order = [item for item in grouped_order(groups) if item != (3, None)]
     return bytes(build(sample, groups=groups, order=order)), sample
+
+
+def _processing_group(group_id: int, names: tuple[str, ...], mass: float) -> GroupSpec:
+    processing = GroupSpec("PROCESSING", group_id, "Processing parameters")
+    for name in names:
+        scalar(processing, name, mass if name == "BODYMASS" else 1.0, TYPE_FLOAT, f"{name} of this pass")
+    return processing
+
+
+@case(
+    "duplicate_group_name_out_of_order",
+    "two PROCESSING groups (Vicon Nexus writes two), the second one's parameters before both group records",
+    {"PARAM_BEFORE_GROUP", "DUPLICATE_GROUP_NAME"},
+)
+def _():
+    sample = make_sample(113, True)
+    groups = groups_for(sample) + [
+        _processing_group(8, ("BODYMASS", "HEIGHT"), 71.5),
+        _processing_group(9, ("BODYMASS", "LEGLENGTH"), 72.25),
+    ]
+    order = grouped_order(groups)
+    second = [item for item in order if item[0] == len(groups) - 1]
+    rest = [item for item in order if item[0] != len(groups) - 1]
+    return bytes(build(sample, groups=groups, order=second[1:] + rest + second[:1])), sample
 
 
 @case("duplicate_group_id", "a fourth group record reuses FORCE_PLATFORM's ID 3 (N-06)", {"DUPLICATE_GROUP_ID"})
@@ -765,6 +791,20 @@ def _():
     file = build(sample)
     del file.data[file.data_offset + 12 * file.frame_size + file.frame_size // 2 :]
     return bytes(file), sample.truncated(12)
+
+
+@case(
+    "repaired_from_truncated",
+    "c3dfix's own repair of a file cut in frame 13 of 20: 12 frames and the C3DFIX:INCOMPLETE marker",
+    {"SOURCE_WAS_INCOMPLETE"},
+)
+def _():
+    sample = make_sample(170, False)
+    file = build(sample)
+    del file.data[file.data_offset + 12 * file.frame_size + file.frame_size // 2 :]
+    outcome = repair(read(bytes(file)))
+    assert outcome.output is not None, outcome.reason
+    return outcome.output, sample.truncated(12)
 
 
 @case("trailing_bytes", "two blocks of 0x55 after the padded data (D-02)", {"TRAILING_BYTES"})

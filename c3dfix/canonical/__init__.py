@@ -115,6 +115,7 @@ def _write(c3d: C3DFile, target: Codec, mode: IdMode, converted: ConvertedFrames
     sync = Sync(section, c3d, notes)
     sync.structure(frames, scale, converted)
     sync.salvage()
+    sync.provenance()
     sync.long_frame_count(frames)
     ids = section.assign_ids(mode)
     old = [group.source_id for group in section.groups if group.source_id is not None]

@@ -18,7 +18,7 @@ from ..datasection import BLOCK, round_up_to_block
 from ..derivations import PARAMETER_SYNCED
 from ..errors import CanonicalError
 from ..findings import Finding
-from ..layout import SpanKind
+from ..layout import SpanKind, TailReason
 from ..model import C3DFile
 from ..storage import ConvertedFrames
 from .zeros import negative_zeros
@@ -96,7 +96,8 @@ class Tail:
 
     def __init__(self, c3d: C3DFile):
         self.c3d = c3d
-        self.spans = [span for span in c3d.spans if span.kind == SpanKind.TAIL]
+        # a partial frame is salvaged into the parameters instead (canonical.sync)
+        self.spans = [s for s in c3d.spans if s.kind == SpanKind.TAIL and s.reason != TailReason.PARTIAL_FRAME]
 
     @property
     def start(self) -> int:

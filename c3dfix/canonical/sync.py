@@ -15,21 +15,28 @@ from ..derivations import (
     ARRAY_PART,
     GAP_DROPPED,
     GAP_SALVAGED,
+    INCOMPLETE_DESCRIPTION,
+    INCOMPLETE_NAME,
+    INCOMPLETE_SOURCE_MARKED,
     LONG_FRAMES_DESCRIPTION,
     PARAMETER_ADDED,
     PARAMETER_NOT_ADDED,
     PARAMETER_PADDED,
     PARAMETER_SYNCED,
+    PROVENANCE_DESCRIPTION,
+    PROVENANCE_GROUP,
     SALVAGE_GROUP,
     WORD_MAX,
     StructuralValue,
+    declared_counts,
     frames_counted_elsewhere,
+    partial_frame_description,
     salvage_description,
     salvage_name,
     structural_values,
 )
 from ..findings import Finding
-from ..layout import GapReason, SpanKind
+from ..layout import GapReason, SpanKind, TailReason
 from ..model import C3DFile
 from ..records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, TYPE_NAMES
 from ..storage import ConvertedFrames
@@ -60,8 +67,7 @@ class Sync:
             elif wanted.synced:
                 for record in found:  # every copy of a repeated one: readers differ in which they use
                     self._sync_one(record, wanted)
-        channels = self.c3d.analog_channels
-        points = self.c3d.point_count
+        points, channels, _ = declared_counts(self.c3d)
         if channels:
             rescaled = converted is not None and converted.analog_scales is not None
             for base in ("SCALE", "OFFSET"):
@@ -145,6 +151,20 @@ class Sync:
             )
         self.note(PARAMETER_ADDED.finding(0, f"{group_name}:LABELS was missing", f"added {count} blank labels"))
 
+    def provenance(self) -> None:
+        """An incomplete source says so in the file itself (C3DFIX:INCOMPLETE), so a check of
+        the output reports it and a repair of the output keeps it; a source that already says
+        so keeps its own record."""
+        extent = self.c3d.extent
+        if extent is None or extent.complete or self.c3d.get(f"{PROVENANCE_GROUP}:{INCOMPLETE_NAME}") is not None:
+            return
+        text = extent.describe().encode("latin-1")
+        group = self.section.group(PROVENANCE_GROUP)
+        if not group.params:
+            group.head.description = PROVENANCE_DESCRIPTION
+        group.params.append(OutRecord.added(INCOMPLETE_NAME, TYPE_CHAR, (len(text),), text, INCOMPLETE_DESCRIPTION))
+        self.note(INCOMPLETE_SOURCE_MARKED.finding(extent.offset, extent.describe()))
+
     def long_frame_count(self, frames: int) -> None:
         """Above 65535 frames POINT:FRAMES holds 65535; if nothing else holds the count, add
         POINT:LONG_FRAMES (spec C12)."""
@@ -161,19 +181,26 @@ class Sync:
         arrays in a group of their own, instead of dropping them."""
         for span in self.c3d.spans:
             if span.kind == SpanKind.GAP and span.reason == GapReason.UNPARSED:
-                chunk = span.to_bytes()
-                group = self.section.group(SALVAGE_GROUP)
-                for start in range(0, len(chunk), ARRAY_PART * ARRAY_PART):
-                    piece = chunk[start : start + ARRAY_PART * ARRAY_PART]
-                    rows = -(-len(piece) // ARRAY_PART)
-                    dims = (ARRAY_PART, rows) if rows > 1 else (len(piece),)
-                    offset = span.offset + start
-                    data = piece.ljust(int(np.prod(dims)), b"\0")
-                    description = salvage_description(len(piece), offset)
-                    group.params.append(OutRecord.added(salvage_name(offset), TYPE_BYTE, dims, data, description))
+                self._keep_bytes(span.to_bytes(), span.offset, None)
                 self.note(GAP_SALVAGED.finding(span.offset, f"{span.length} unparsed bytes at {span.offset}"))
             elif span.kind == SpanKind.GAP and any(span.raw):
                 self.note(GAP_DROPPED.finding(span.offset, f"{span.length} bytes of {span.reason} (not all zero)"))
+            elif span.kind == SpanKind.TAIL and span.reason == TailReason.PARTIAL_FRAME:
+                # not after the frames: a reader would take it for more frames, or for padding
+                description = partial_frame_description(span.length, span.offset)
+                self._keep_bytes(span.to_bytes(), span.offset, description)
+
+    def _keep_bytes(self, chunk: bytes, offset: int, description: bytes | None) -> None:
+        """``chunk`` as byte arrays in the salvage group, 255 x 255 bytes a record."""
+        group = self.section.group(SALVAGE_GROUP)
+        for start in range(0, len(chunk), ARRAY_PART * ARRAY_PART):
+            piece = chunk[start : start + ARRAY_PART * ARRAY_PART]
+            rows = -(-len(piece) // ARRAY_PART)
+            dims = (ARRAY_PART, rows) if rows > 1 else (len(piece),)
+            at = offset + start
+            data = piece.ljust(int(np.prod(dims)), b"\0")
+            text = salvage_description(len(piece), at) if description is None else description
+            group.params.append(OutRecord.added(salvage_name(at), TYPE_BYTE, dims, data, text))
 
     # layout ----------------------------------------------------------------------------------------------
     def data_start(self, block: int) -> None:

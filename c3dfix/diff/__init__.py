@@ -80,6 +80,7 @@ def diff(a: Source | C3DFile, b: Source | C3DFile, tolerance: float | None = Non
         differences=semantic.differences,
         rewrites=semantic.rewrites,
         tolerance=max(tolerances),
+        incomplete=file_a.extent.describe() if file_a.incomplete and file_a.extent else "",
         tolerance_note=(
             f"storage change: coordinates within {tolerances[0]:g}, analog within {tolerances[1]:g} "
             "(half a scale step of B's integer storage)"

@@ -29,7 +29,7 @@ from ..derivations import (
 )
 from ..findings import Rule
 from ..header import FIELDS
-from ..layout import GapReason, SpanKind, SpanLike
+from ..layout import GapReason, SpanKind, SpanLike, TailReason
 from ..parameters import Group, Parameter
 from ..records import GroupRecord, ParameterRecord
 from ..rules.base import PARAMETER_HEADER_SIZE
@@ -92,7 +92,7 @@ class ByteAccounting:
             elif span.kind == SpanKind.DATA:
                 self.data(span.offset, span.length, label)
             elif span.kind == SpanKind.TAIL:
-                self.account(span.offset, span.length, self.tail_class(span, b_tail), label)
+                self.account(span.offset, span.length, self.tail_class(span, b_tail, salvaged), label)
         return self.ranges
 
     # the header ------------------------------------------------------------------------------------
@@ -200,9 +200,12 @@ class ByteAccounting:
             at = offset + end * ga.word_size
         self.account(at, offset + length - at, good, label)
 
-    def tail_class(self, span: SpanLike, b_tail: bytes) -> ByteClass:
-        """Bytes after the data are kept; a ROTATION block among them is reals, re-encoded when
-        the processors differ, with the bytes around it kept in the same places."""
+    def tail_class(self, span: SpanLike, b_tail: bytes, salvaged: bytes) -> ByteClass:
+        """Bytes after the data are kept; a partial frame is kept among the salvaged bytes; a
+        ROTATION block is reals, re-encoded when the processors differ, with the bytes around
+        it kept in the same places."""
+        if span.reason == TailReason.PARTIAL_FRAME:
+            return KEPT if span.to_bytes() in salvaged or span.to_bytes() in b_tail else LOST
         ra, rb = self.a.rotation_region, self.b.rotation_region
         holds_rotation = ra is not None and span.offset <= ra[0] < span.end
         if not (holds_rotation and self.a.processor is not self.b.processor):

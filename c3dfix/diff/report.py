@@ -51,6 +51,7 @@ class DiffReport:
     rewrites: list[str] = field(default_factory=list)
     tolerance: float = 0.0
     tolerance_note: str = ""  # why a tolerance was applied without being asked for
+    incomplete: str = ""  # what A declares and does not hold (SOURCE_TRUNCATED): B cannot have it either
 
     @property
     def counts(self) -> dict[str, int]:
@@ -76,6 +77,7 @@ class DiffReport:
             "accounted": self.accounted,
             "tolerance": self.tolerance,
             "tolerance_note": self.tolerance_note,
+            "incomplete": self.incomplete,
             "differences": [asdict(d) for d in self.differences],
             "rewrites": self.rewrites,
             "ranges": [asdict(r) for r in self.ranges],
@@ -83,12 +85,14 @@ class DiffReport:
 
     def summary(self) -> str:
         counts = self.counts
-        verdict = "EQUIVALENT" if self.equivalent else "NOT EQUIVALENT"
+        verdict = "NOT EQUIVALENT" if not self.equivalent else "INCOMPLETE SOURCE" if self.incomplete else "EQUIVALENT"
         lines = [
             f"{verdict}: {self.a_size} bytes of A accounted for "
             f"{100.0 * self.accounted / max(self.a_size, 1):.1f}% — "
             + ", ".join(f"{klass} {counts[klass]}" for klass in CLASSES)
         ]
+        if self.incomplete:
+            lines.append(f"  missing in A itself: {self.incomplete}")
         if self.tolerance_note:
             lines.append(f"  tolerance: {self.tolerance_note}")
         lines += [f"  rewritten: {text}" for text in self.rewrites[:MAX_LISTED]]

@@ -22,14 +22,19 @@ from ..derivations import (
     ARRAY_FILLS,
     GAP_SALVAGED,
     GROUP_RECORD_ADDED,
+    INCOMPLETE_DESCRIPTION,
+    INCOMPLETE_NAME,
+    INCOMPLETE_SOURCE_MARKED,
     LONG_FRAMES_DESCRIPTION,
     NEGATIVE_ZERO_CLEARED,
     ORPHANS_PREFIX,
     PARAMETER_ADDED,
     PARAMETER_PADDED,
     PARAMETER_SYNCED,
+    PROVENANCE_GROUP,
     SALVAGE_GROUP,
     STORAGE_CONVERTED,
+    declared_counts,
     groups_in_canonical_order,
     orphans_group_name,
     reconciled_scale,
@@ -120,15 +125,13 @@ class SemanticComparison:
     # structure and header ------------------------------------------------------------------------
     def structure(self) -> None:
         a, b = self.a, self.b
+        # what each file states: an incomplete A without a data section states its declared counts
+        (points_a, channels_a, samples_a), (points_b, channels_b, samples_b) = declared_counts(a), declared_counts(b)
         for what, va, vb in (
             ("frames", a.frame_count, b.frame_count),
-            ("points", a.point_count, b.point_count),
-            ("analog channels", a.analog_channels, b.analog_channels),
-            (
-                "samples per frame",
-                a.samples_per_frame if a.analog_channels else 0,
-                b.samples_per_frame if b.analog_channels else 0,
-            ),
+            ("points", points_a, points_b),
+            ("analog channels", channels_a, channels_b),
+            ("samples per frame", samples_a if channels_a else 0, samples_b if channels_b else 0),
             ("point rate", np.float32(a.point_rate), np.float32(b.point_rate)),
         ):
             if not (va == vb or (np.isnan(va) and np.isnan(vb))):
@@ -285,6 +288,9 @@ class SemanticComparison:
             return PARAMETER_ADDED if first_number(pb) == self.a.frame_count else None
         if group.startswith(ORPHANS_PREFIX):
             return GROUP_RECORD_ADDED
+        if (group, name) == (PROVENANCE_GROUP, INCOMPLETE_NAME) and description == INCOMPLETE_DESCRIPTION:
+            said = self.a.extent.describe().encode("latin-1") if self.a.incomplete and self.a.extent else None
+            return INCOMPLETE_SOURCE_MARKED if bytes(pb.record.data) == said else None
         return None
 
     def _addable(self, key: str) -> bool:

@@ -14,7 +14,7 @@ new family is one new stage here.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from types import ModuleType
 
@@ -22,10 +22,10 @@ from .. import derivations
 from ..calibration import calibration
 from ..codecs import codec
 from ..datasection import BLOCK, block_offset
-from ..findings import Rule
+from ..findings import Finding, Rule
 from ..header import HEADER_SIZE, Header
 from ..parameters import build_groups
-from . import analog, chain, data, groups, header, names, processor, structure, values
+from . import analog, chain, data, groups, header, names, processor, provenance, structure, values
 from .base import PARAMETER_HEADER_SIZE, ReadContext
 
 
@@ -88,6 +88,10 @@ def _values(ctx: ReadContext) -> None:
     values.check_values(ctx, ctx.require_groups(), ctx.geometry.analog_channels if ctx.geometry else 0)
 
 
+def _provenance(ctx: ReadContext) -> None:
+    provenance.check_provenance(ctx, ctx.require_groups())
+
+
 STAGES = (
     Stage(processor, _processor),
     Stage(header, _header),
@@ -98,11 +102,30 @@ STAGES = (
     Stage(analog, _analog),
     Stage(data, _data),
     Stage(values, _values),
+    Stage(provenance, _provenance),
 )
 FAMILIES = tuple(stage.family for stage in STAGES)
 # found on first access to the frames, not while reading: injected into the model by the reader
 FRAME_CHECK = data.check_frames
 READER_RULES: tuple[Rule, ...] = tuple(rule for family in FAMILIES for rule in family.RULES)
 RULES: dict[str, Rule] = {rule.code: rule for rule in (*READER_RULES, *derivations.REWRITES)}
+# findings that say data is missing from the file: its verdict is salvaged, never clean or repaired
+INCOMPLETE_CODES = frozenset({structure.SOURCE_TRUNCATED.code, provenance.SOURCE_WAS_INCOMPLETE.code})
 
-__all__ = ["FAMILIES", "FRAME_CHECK", "READER_RULES", "RULES", "STAGES", "ReadContext", "Rule", "Stage"]
+
+def incomplete(findings: Iterable[Finding]) -> list[Finding]:
+    return [finding for finding in findings if finding.code in INCOMPLETE_CODES]
+
+
+__all__ = [
+    "FAMILIES",
+    "FRAME_CHECK",
+    "INCOMPLETE_CODES",
+    "READER_RULES",
+    "RULES",
+    "STAGES",
+    "ReadContext",
+    "Rule",
+    "Stage",
+    "incomplete",
+]

@@ -13,7 +13,7 @@ from typing import TypeVar
 
 from ..chain import ChainResult
 from ..codecs import Codec, Processor
-from ..datasection import AnalogCalibration, DataGeometry
+from ..datasection import AnalogCalibration, DataGeometry, SourceExtent
 from ..findings import Finding, Rule
 from ..header import Header
 from ..parameters import GroupTable, Parameter
@@ -44,6 +44,7 @@ class ReadContext:
     parameters: list[Parameter] = field(default_factory=list)
     geometry: DataGeometry | None = None
     calibration: AnalogCalibration | None = None
+    extent: SourceExtent | None = None  # what the source declares against what it holds
     findings: list[Finding] = field(default_factory=list)
 
     @property

@@ -676,7 +676,7 @@ def resolve_structure(ctx: ReadContext, groups: GroupTable, chain_end: int) -> D
             ctx.report(SCALE_ZERO, 12, "point scale is 0")
         _report_unsigned(ctx, structure, fit)
         _report_rates(ctx, structure)
-    extent = _extent(ctx, structure, geometry)
+    extent = ctx.extent = _extent(ctx, structure, geometry)
     if not extent.complete:
         ctx.report(
             SOURCE_TRUNCATED,
