@@ -26,6 +26,7 @@ import numpy as np
 from .enums import Word
 from .findings import Rule, Severity
 from .header import DATA_FORMAT_KEY
+from .layout import SpanLike, TailReason
 from .records import TYPE_FLOAT, TYPE_INT16
 
 if TYPE_CHECKING:
@@ -281,8 +282,19 @@ def declared_counts(c3d: C3DFile) -> tuple[int, int, int]:
         return 0, 0, 1
     samples = extent.header_samples_per_frame or 1
     points = extent.used_points if extent.used_points is not None else extent.header_points
-    channels = extent.used_analog if extent.used_analog is not None else extent.header_analog_values // samples
+    values = extent.header_analog_values  # word 3: channels x samples; some writers store the channels
+    per_frame = values // samples if values % samples == 0 else values
+    channels = extent.used_analog if extent.used_analog is not None else per_frame
     return points, channels, samples
+
+
+def salvaged_tail(c3d: C3DFile, span: SpanLike) -> bool:
+    """Tail bytes the canonical form keeps in the salvage group rather than after the frames,
+    where a reader would take them for more frames or for padding: a partial last frame, and
+    what follows the parameters of an incomplete source that never reached its data."""
+    if span.reason == TailReason.PARTIAL_FRAME:
+        return True
+    return span.reason == TailReason.NO_DATA_SECTION and c3d.incomplete
 
 
 def header_words(c3d: C3DFile, *, parameter_block: int, data_block: int | None, scale: float) -> dict[str, object]:

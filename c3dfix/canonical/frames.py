@@ -15,10 +15,10 @@ import numpy as np
 
 from ..codecs import Codec, NotRepresentable, Processor, transcode_reals
 from ..datasection import BLOCK, round_up_to_block
-from ..derivations import PARAMETER_SYNCED
+from ..derivations import PARAMETER_SYNCED, salvaged_tail
 from ..errors import CanonicalError
 from ..findings import Finding
-from ..layout import SpanKind, TailReason
+from ..layout import SpanKind
 from ..model import C3DFile
 from ..storage import ConvertedFrames
 from .zeros import negative_zeros
@@ -97,7 +97,7 @@ class Tail:
     def __init__(self, c3d: C3DFile):
         self.c3d = c3d
         # a partial frame is salvaged into the parameters instead (canonical.sync)
-        self.spans = [s for s in c3d.spans if s.kind == SpanKind.TAIL and s.reason != TailReason.PARTIAL_FRAME]
+        self.spans = [s for s in c3d.spans if s.kind == SpanKind.TAIL and not salvaged_tail(c3d, s)]
 
     @property
     def start(self) -> int:

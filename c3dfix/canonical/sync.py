@@ -33,6 +33,7 @@ from ..derivations import (
     partial_frame_description,
     salvage_description,
     salvage_name,
+    salvaged_tail,
     structural_values,
 )
 from ..findings import Finding
@@ -185,9 +186,9 @@ class Sync:
                 self.note(GAP_SALVAGED.finding(span.offset, f"{span.length} unparsed bytes at {span.offset}"))
             elif span.kind == SpanKind.GAP and any(span.raw):
                 self.note(GAP_DROPPED.finding(span.offset, f"{span.length} bytes of {span.reason} (not all zero)"))
-            elif span.kind == SpanKind.TAIL and span.reason == TailReason.PARTIAL_FRAME:
-                # not after the frames: a reader would take it for more frames, or for padding
-                description = partial_frame_description(span.length, span.offset)
+            elif span.kind == SpanKind.TAIL and salvaged_tail(self.c3d, span):
+                partial = span.reason == TailReason.PARTIAL_FRAME
+                description = partial_frame_description(span.length, span.offset) if partial else None
                 self._keep_bytes(span.to_bytes(), span.offset, description)
 
     def _keep_bytes(self, chunk: bytes, offset: int, description: bytes | None) -> None:

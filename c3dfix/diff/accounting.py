@@ -25,11 +25,12 @@ from ..derivations import (
     SALVAGE_GROUP,
     header_words,
     reconciled_scale,
+    salvaged_tail,
     same_word,
 )
 from ..findings import Rule
 from ..header import FIELDS
-from ..layout import GapReason, SpanKind, SpanLike, TailReason
+from ..layout import GapReason, SpanKind, SpanLike
 from ..parameters import Group, Parameter
 from ..records import GroupRecord, ParameterRecord
 from ..rules.base import PARAMETER_HEADER_SIZE
@@ -204,7 +205,7 @@ class ByteAccounting:
         """Bytes after the data are kept; a partial frame is kept among the salvaged bytes; a
         ROTATION block is reals, re-encoded when the processors differ, with the bytes around
         it kept in the same places."""
-        if span.reason == TailReason.PARTIAL_FRAME:
+        if salvaged_tail(self.a, span):
             return KEPT if span.to_bytes() in salvaged or span.to_bytes() in b_tail else LOST
         ra, rb = self.a.rotation_region, self.b.rotation_region
         holds_rotation = ra is not None and span.offset <= ra[0] < span.end
