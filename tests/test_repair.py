@@ -116,3 +116,19 @@ def test_a_cut_trial_keeps_its_markers_and_says_what_is_missing():
     assert (out.frame_count, out.point_count, out.analog_channels) == (0, full.point_count, full.analog_channels)
     assert out["C3DFIX:INCOMPLETE"].strings()[0].startswith("the file ends at byte")
     assert c3dfix.repair(out).status == Status.SALVAGED  # and repair of the output keeps it
+
+
+def test_a_default_never_stands_in_for_a_value_the_file_holds():
+    """ANALOG:GEN_SCALE's record is damaged (its name-length byte), so its bytes are salvaged
+    and the canonical form would add GEN_SCALE = 1.0: the diff finds the record's name in the
+    salvaged bytes and refuses; the undamaged file adds nothing and is clean."""
+    source = REPO / "corpus" / "clean_intel_float.c3d"
+    original = source.read_bytes()
+    record = next(r for r in c3dfix.read(original).chain.records if r.name == b"GEN_SCALE")
+    damaged = bytearray(original)
+    damaged[record.offset] = 0x7F
+    outcome = c3dfix.repair(c3dfix.read(bytes(damaged)))
+    assert outcome.status == Status.REFUSED and outcome.output is None
+    assert outcome.report is not None
+    assert [d.what for d in outcome.report.differences] == ["added with a default"]
+    assert c3dfix.repair(c3dfix.read(original)).status == Status.CLEAN

@@ -42,6 +42,7 @@ from ..derivations import (
 )
 from ..findings import Rule
 from ..header import MAX_EVENTS, field_slice
+from ..layout import GapReason, SpanKind
 from ..model import C3DFile, first_number
 from ..parameters import Group, Parameter, name_key
 from ..records import TYPE_BYTE, TYPE_INT16, GroupRecord, ParameterRecord
@@ -283,6 +284,14 @@ class SemanticComparison:
             return GAP_SALVAGED
         description = pb.record.description
         if description == ADDED_DESCRIPTION and self._addable(f"{group}:{name}"):
+            held = self.held_in_unparsed(name)
+            if held is not None:  # a default must not stand in for a value the file holds
+                self.differ(
+                    f"{group_name(pb)}:{pb.name}",
+                    "added with a default",
+                    f"a record named {name} in A's unparsed bytes at {held}",
+                    parameter_values(pb),
+                )
             return PARAMETER_ADDED
         if f"{group}:{name}" == "POINT:LONG_FRAMES" and description == LONG_FRAMES_DESCRIPTION:
             return PARAMETER_ADDED if first_number(pb) == self.a.frame_count else None
@@ -291,6 +300,21 @@ class SemanticComparison:
         if (group, name) == (PROVENANCE_GROUP, INCOMPLETE_NAME) and description == INCOMPLETE_DESCRIPTION:
             said = self.a.extent.describe().encode("latin-1") if self.a.incomplete and self.a.extent else None
             return INCOMPLETE_SOURCE_MARKED if bytes(pb.record.data) == said else None
+        return None
+
+    def held_in_unparsed(self, name: str) -> int | None:
+        """Where A's unparsed bytes hold what looks like a parameter record of ``name`` (a
+        parameter's group ID byte, 1..127, then the name; the name-length byte before it may
+        be the damage that left the bytes unparsed), or None."""
+        raw = name.encode("ascii")
+        for span in self.a.spans:
+            if span.kind == SpanKind.GAP and span.reason == GapReason.UNPARSED:
+                chunk = span.to_bytes()
+                at = chunk.find(raw, 2)
+                while at >= 0:
+                    if 0 < chunk[at - 1] < 128:
+                        return span.offset + at - 2
+                    at = chunk.find(raw, at + 1)
         return None
 
     def _addable(self, key: str) -> bool:
