@@ -20,6 +20,7 @@ from functools import cache
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:  # `pytest` run from elsewhere, without an installed package
@@ -32,6 +33,24 @@ CORPUS_PRESENT = CORPUS_DIR.is_dir()
 SKIP_NO_CORPUS = "real corpus not found at ../shared/corpus/real"
 
 requires_corpus = pytest.mark.skipif(not CORPUS_PRESENT, reason=SKIP_NO_CORPUS)
+
+# One property test body, two budgets: the default run takes ``examples`` of it; the long run,
+# ``python -m pytest --hypothesis-profile=slow ...``, takes SLOW_FACTOR times as many, randomized.
+SLOW_FACTOR = 25
+settings.register_profile("slow", max_examples=100 * SLOW_FACTOR, derandomize=False)
+
+
+def budget(examples: int, **options: object) -> settings:
+    """Settings for a property test: ``examples`` now, more under the slow profile (hypothesis's
+    own default profile has max_examples 100; the slow one scales every budget alike)."""
+    scale = settings.default.max_examples / 100
+    slow = scale > 1
+    options.setdefault("suppress_health_check", list(HealthCheck))
+    options.setdefault("deadline", None)
+    if slow:  # the long run explores: no fixed seed, and the example database may help
+        options.pop("derandomize", None)
+        options.pop("database", None)
+    return settings(max_examples=int(examples * scale), **options)  # type: ignore[arg-type]
 
 
 def corpus_files() -> list[Path]:

@@ -8,7 +8,7 @@ import warnings
 
 import numpy as np
 import pytest
-from conftest import compose_bytes, floats, group_bytes, param_bytes, section_bytes, u16
+from conftest import budget, compose_bytes, floats, group_bytes, param_bytes, section_bytes, u16
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -612,26 +612,9 @@ def plausible_file(draw):
     return bytes(data)
 
 
-@settings(
-    max_examples=400,
-    deadline=None,
-    derandomize=True,
-    database=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-)
+@budget(400, derandomize=True, database=None)
 @given(plausible_file())
 def test_random_bytes_are_rejected_or_read_losslessly(data):
-    _rejected_or_lossless(data)
-
-
-@pytest.mark.slow
-@settings(max_examples=5000, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-@given(plausible_file())
-def test_random_bytes_are_rejected_or_read_losslessly_many(data):
-    _rejected_or_lossless(data)
-
-
-def _rejected_or_lossless(data: bytes) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         try:
@@ -665,32 +648,15 @@ def _base(processor, float_storage):
     return BASES[key]
 
 
-@settings(
-    max_examples=300, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow]
-)
-@given(
-    st.sampled_from(PROCESSORS),
-    st.booleans(),
-    st.lists(st.tuples(st.integers(0, 1100), st.integers(0, 255)), min_size=1, max_size=4),
-)
-def test_mutated_builder_files_read_and_decode(processor, float_storage, mutations):
-    """Byte mutations of a clean file (mostly in the header and parameters): read, tile,
-    round-trip, and decode points and analog without any exception."""
-    _mutated_reads_and_decodes(processor, float_storage, mutations)
-
-
-@pytest.mark.slow
-@settings(max_examples=5000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@budget(300, derandomize=True, database=None)
 @given(
     st.sampled_from(PROCESSORS),
     st.booleans(),
     st.lists(st.tuples(st.integers(0, 1100), st.integers(0, 255)), min_size=1, max_size=6),
 )
-def test_mutated_builder_files_read_and_decode_many(processor, float_storage, mutations):
-    _mutated_reads_and_decodes(processor, float_storage, mutations)
-
-
-def _mutated_reads_and_decodes(processor, float_storage, mutations) -> None:
+def test_mutated_builder_files_read_and_decode(processor, float_storage, mutations):
+    """Byte mutations of a clean file (mostly in the header and parameters): read, tile,
+    round-trip, and decode points and analog without any exception."""
     data = bytearray(_base(processor, float_storage))
     for at, value in mutations:
         data[at % len(data)] = value

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import CORPUS_PRESENT, SKIP_NO_CORPUS, corpus_files, corpus_id, corpus_path, load_manifest
-from hypothesis import HealthCheck, given, settings
+from conftest import CORPUS_PRESENT, SKIP_NO_CORPUS, budget, corpus_files, corpus_id, corpus_path, load_manifest
+from hypothesis import given
 from hypothesis import strategies as st
 
 import c3dfix
@@ -349,21 +349,7 @@ def _read_mutated(data: bytes) -> None:
 
 
 @pytest.mark.skipif(not SMALL, reason=SKIP_NO_CORPUS)
-@settings(
-    max_examples=40,
-    deadline=None,
-    derandomize=True,
-    database=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-)
+@budget(40, derandomize=True, database=None)
 @given(mutated_real_file())
 def test_mutated_real_files_never_lose_a_byte(data):
-    _read_mutated(data)
-
-
-@pytest.mark.slow
-@pytest.mark.skipif(not SMALL, reason=SKIP_NO_CORPUS)
-@settings(max_examples=3000, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-@given(mutated_real_file())
-def test_mutated_real_files_never_lose_a_byte_many(data):
     _read_mutated(data)

@@ -14,13 +14,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import CORPUS_DIR, SKIP_NO_CORPUS
+from conftest import SKIP_NO_CORPUS, corpus_files
 
 import c3dfix
 from c3dfix.status import Status
 
 REPO = Path(__file__).resolve().parents[1]
-REAL = sorted(CORPUS_DIR.rglob("*.c3d")) if CORPUS_DIR.is_dir() else []
+REAL = corpus_files()
 FAST = REAL[::20]  # a spread of sources, processors and writers for the default run
 # the frame count is 0 (FRAMES_ZERO_WITH_DATA): a cut before the data or at a frame boundary
 # leaves a file that holds all it declares, so no cut there is incomplete
