@@ -1,12 +1,14 @@
 """Batch repair of an archive: every C3D file under SRC repaired into the same place under DST.
 
 Each file goes through :func:`c3dfix.repair.repair` in a worker (a local process pool, or a
-dask.distributed cluster), sources are only ever opened for reading, and every output is
-written to a temporary file, fsynced and renamed, so an interrupted batch leaves no partial
-output.  One JSON line per file is appended to the report as soon as the file is done; a
-resumed batch keeps the lines of files that are done (and whose output still has the
-recorded hash), drops the rest and processes those files again, so the final report holds
-exactly one line per file.
+dask.distributed cluster), sources are only ever opened for reading.  A worker stages its
+output under a hidden temporary name beside the target (fsynced); only the main process makes
+it visible, and only after the file's report line is written and fsynced.  So whatever stops
+a batch (Ctrl-C, ``--fail-fast``, a kill), every output on disk has its report line, and no
+partial output exists.  A resumed batch keeps the lines of files that are done, whose input
+still has the recorded sha256, whose options are the same and whose output still has the
+recorded hash; it processes the rest again, so the final report holds exactly one line per
+file.  A dry run stages nothing and writes no report unless one is named outside DST.
 """
 
 from __future__ import annotations
@@ -28,14 +30,17 @@ from pathlib import Path
 from tqdm import tqdm
 
 from .codecs import Processor
+from .describe import overview
 from .errors import C3DError
+from .model import C3DFile
 from .reader import read
 from .repair import repair
 from .status import Status
 from .writer import write_atomic
 
 REPORT_NAME = "c3dfix-report.jsonl"
-TEMPORARY_GLOB = ".c3dfix-*.tmp"
+TEMPORARY_PREFIX, TEMPORARY_SUFFIX = ".c3dfix-", ".tmp"
+TEMPORARY_GLOB = f"{TEMPORARY_PREFIX}*{TEMPORARY_SUFFIX}"
 STATUSES = tuple(Status)
 
 
@@ -43,7 +48,13 @@ STATUSES = tuple(Status)
 class Options:
     processor: str | None = "intel"
     ids: str = "sequential"
+    storage: str | None = None  # keep the input's
     dry_run: bool = False
+
+    def recorded(self) -> dict:
+        """The options that decide the output bytes, as stored in every report line (a resume
+        reprocesses a file whose line was made with other ones)."""
+        return {"processor": self.processor, "ids": self.ids, "storage": self.storage}
 
 
 @dataclass(frozen=True)
@@ -52,6 +63,14 @@ class Task:
     target: str  # absolute path of the output
     relative: str  # path under SRC, with forward slashes
     options: Options
+
+    @property
+    def staged(self) -> str:
+        """Where the worker leaves the fsynced output until the main process has recorded it:
+        a fixed hidden name beside the target, so the main process can remove it when the
+        batch stops before recording the file, and a later run removes it as stale."""
+        target = Path(self.target)
+        return str(target.with_name(f"{TEMPORARY_PREFIX}{target.name}{TEMPORARY_SUFFIX}"))
 
 
 def find_inputs(source: Path, exclude: Path | None = None) -> list[Path]:
@@ -86,15 +105,26 @@ def _ignore_interrupts_and_die_with_parent() -> None:
         ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG (Linux)
 
 
+class OutputError(Exception):
+    """An output or the report cannot be written: the batch stops (a full disk or a read-only DST
+    is not a property of one input), naming the user's path, never a temporary name."""
+
+
+@contextlib.contextmanager
+def _naming(path: Path | str) -> Iterator[None]:
+    try:
+        yield
+    except OSError as error:
+        raise OutputError(f"{path}: cannot write: {error.strerror or error}") from error
+
+
 def _sha256(data) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def process(task: Task) -> dict:
-    """Repair one file; never raises for a bad input (the report line says what happened)."""
-    started = time.perf_counter()
-    line = {
-        "path": task.relative,
+def _new_line(relative: str, options: Options) -> dict:
+    return {
+        "path": relative,
         "size": None,
         "sha256": None,
         "output_sha256": None,
@@ -103,60 +133,103 @@ def process(task: Task) -> dict:
         "verdict": None,
         "seconds": None,
         "error": None,
+        "options": options.recorded(),
+        "detail": None,
     }
+
+
+def _judge(line: dict, source: C3DFile, options: Options) -> bytes | None:
+    """Fill in what the report says of a readable input; the output to write, if any."""
+    line["size"], line["sha256"] = source.size, _sha256(source.buffer)
+    line["findings"] = dict(sorted(Counter(f.code for f in source.findings).items()))
+    line["detail"] = overview(source)
+    processor = Processor.from_name(options.processor) if options.processor else None
+    outcome = repair(source, processor, ids=options.ids, storage=options.storage)
+    line["status"] = outcome.status
+    if outcome.report is not None:
+        line["verdict"] = "equivalent" if outcome.report.equivalent else "not equivalent"
+    if outcome.output is None:
+        line["error"] = outcome.reason.splitlines()[0]
+    return outcome.output
+
+
+def file_line(source: C3DFile, relative: str, options: Options = Options(dry_run=True)) -> dict:
+    """The report line of one file read already (``inspect --html``): judged, nothing written."""
+    line = _new_line(relative, options)
+    _judge(line, source, options)
+    line["dry_run"] = True
+    return line
+
+
+def process(task: Task) -> dict:
+    """Repair one file and stage its output at ``task.staged``; never raises for a bad input
+    (the report line says what happened).  A dry run stages nothing, records no output hash and
+    marks its line ``dry_run``, never ``done``."""
+    started = time.perf_counter()
+    line = _new_line(task.relative, task.options)
     try:
-        source = read(task.source)
-        line["size"], line["sha256"] = source.size, _sha256(source.buffer)
-        line["findings"] = dict(sorted(Counter(f.code for f in source.findings).items()))
-        processor = Processor.from_name(task.options.processor) if task.options.processor else None
-        outcome = repair(source, processor, ids=task.options.ids)
-        line["status"] = outcome.status
-        if outcome.report is not None:
-            line["verdict"] = "equivalent" if outcome.report.equivalent else "not equivalent"
-        if outcome.output is None:
-            line["error"] = outcome.reason.splitlines()[0]
-        else:
-            line["output_sha256"] = _sha256(outcome.output)
-            if not task.options.dry_run:
+        output = _judge(line, read(task.source), task.options)
+        if output is not None and not task.options.dry_run:
+            with _naming(task.target):
                 os.makedirs(os.path.dirname(task.target), exist_ok=True)
-                write_atomic(task.target, outcome.output)
+                write_atomic(task.staged, output)
+            line["output_sha256"] = _sha256(output)
+    except OutputError:
+        raise
     except C3DError as error:
         line["status"], line["error"] = Status.UNREADABLE, str(error)
+        with contextlib.suppress(OSError):  # the bytes are there: a resume redoes the file once they change
+            data = Path(task.source).read_bytes()
+            line["size"], line["sha256"] = len(data), _sha256(data)
     except OSError as error:
         line["status"], line["error"] = Status.UNREADABLE, f"{type(error).__name__}: {error}"
     except Exception as error:  # a c3dfix bug on one file must not stop an archive
         line["status"], line["error"] = Status.UNREADABLE, f"internal error {type(error).__name__}: {error}"
     line["seconds"] = round(time.perf_counter() - started, 6)
-    line["done"] = True
+    line["dry_run" if task.options.dry_run else "done"] = True
     return line
 
 
 # --- report --------------------------------------------------------------------------------
 
 
-def read_report(path: Path) -> dict[str, dict]:
-    """The last complete line per file of an existing report (a line cut by a kill is skipped)."""
-    lines = {}
-    if not path.exists():
-        return lines
+def read_report_lines(path: Path) -> list[dict]:
+    """The last complete line per file of a report, in file order (a line cut by a kill is skipped)."""
+    lines: dict[str, dict] = {}
     for text in path.read_text(encoding="utf-8").splitlines():
         try:
             line = json.loads(text)
         except json.JSONDecodeError:
             continue
-        if isinstance(line, dict) and line.get("done") and "path" in line:
+        if isinstance(line, dict) and "path" in line and (line.get("done") or line.get("dry_run")):
             lines[line["path"]] = line
-    return lines
+    return list(lines.values())
 
 
-def still_done(line: dict, destination: Path, dry_run: bool) -> bool:
-    """A report line counts as done when its output (if any) still has the recorded hash."""
-    if line.get("status") not in STATUSES:
+def read_report(path: Path) -> dict[str, dict]:
+    """The lines of files that are done (what a resume may keep)."""
+    if not path.exists():
+        return {}
+    return {line["path"]: line for line in read_report_lines(path) if line.get("done")}
+
+
+def _file_sha256(path: Path) -> str | None:
+    try:
+        return _sha256(path.read_bytes())
+    except OSError:
+        return None
+
+
+def still_done(line: dict, source: Path, destination: Path, options: Options) -> bool:
+    """A report line counts as done when it was made from the same input bytes with the same
+    options, and its output (if any) still has the recorded hash."""
+    if line.get("status") not in STATUSES or line.get("options") != options.recorded():
         return False
-    if not Status(line["status"]).written or dry_run:
+    if line.get("sha256") is not None and _file_sha256(source / line["path"]) != line["sha256"]:
+        return False
+    if not Status(line["status"]).written:
         return True
-    target = destination / line["path"]
-    return target.is_file() and _sha256(target.read_bytes()) == line.get("output_sha256")
+    return _file_sha256(destination / line["path"]) == line.get("output_sha256")
 
 
 # --- executors -----------------------------------------------------------------------------
@@ -205,6 +278,9 @@ class Summary:
     lines: list[dict] = field(default_factory=list)  # files processed by this run
     earlier: list[dict] = field(default_factory=list)  # files a resumed run found done already
     seconds: float = 0.0
+    plan: Plan | None = None
+    dry_run: bool = False
+    report: Path | None = None  # where the report was written (None: a dry run wrote none)
 
     @property
     def skipped(self) -> int:
@@ -221,16 +297,18 @@ class Summary:
 
     def table(self) -> str:
         statuses = self.statuses
-        codes = Counter()
+        codes: Counter = Counter()
         for line in self.lines:
             codes.update(line["findings"])
         size = sum(line["size"] or 0 for line in self.lines)
         rate = len(self.lines) / self.seconds if self.seconds else 0.0
         out = [
-            f"{len(self.lines)} files processed, {self.skipped} skipped as already done, "
+            ("DRY RUN, nothing written: " if self.dry_run else "")
+            + f"{_count(len(self.lines), 'file')} processed, {self.skipped} skipped as already done, "
             f"{size / 1e6:.1f} MB in {self.seconds:.1f} s ({rate:.1f} files/s, "
             f"{size / 1e6 / self.seconds if self.seconds else 0.0:.1f} MB/s)",
-            "  whole batch: " + "  ".join(f"{status} {statuses.get(status, 0)}" for status in STATUSES),
+            ("  whole batch (would be): " if self.dry_run else "  whole batch: ")
+            + "  ".join(f"{status} {statuses.get(status, 0)}" for status in STATUSES),
         ]
         if codes:
             out.append("  findings:")
@@ -238,7 +316,74 @@ class Summary:
             out += [f"    {code:{width}}  {count}" for code, count in sorted(codes.items())]
         failures = [line for line in [*self.earlier, *self.lines] if Status(line["status"]).failed]
         out += [f"  {line['status'].upper()} {line['path']}: {line['error']}" for line in failures]
+        out.append(f"  report: {self.report}" if self.report else "  report: none written (dry run)")
         return "\n".join(out)
+
+
+class NoInputs(ValueError):
+    """SRC holds no .c3d file: most likely the wrong folder, never a successful batch."""
+
+
+@dataclass
+class Plan:
+    source: Path
+    destination: Path
+    report: Path
+    tasks: list[Task]
+    done: dict[str, dict]
+
+    def lines(self) -> list[str]:
+        """The plan of a dry run, one line per file, and where nothing will be written."""
+        out = [
+            f"DRY RUN: {len(self.tasks)} files would be processed from {self.source} into {self.destination}, "
+            f"{_count(len(self.done), 'file')} kept as already done; nothing is written to {self.destination}"
+        ]
+        out += [f"  {task.relative} -> {task.target}" for task in self.tasks]
+        return out
+
+
+def plan(source: Path, destination: Path, report: Path | None, options: Options, resume: bool) -> Plan:
+    """What a batch will do: the files to process and the report lines a resume keeps."""
+    source, destination = source.resolve(), destination.resolve()
+    if not source.is_dir():
+        raise NotADirectoryError(f"{source} is not a directory")
+    if destination == source or destination in source.parents:
+        raise ValueError(f"DST {destination} would overwrite files of SRC {source}: choose a directory outside it")
+    inputs = find_inputs(source, exclude=destination)
+    if not inputs:
+        raise NoInputs(f"{source}: no .c3d files found (the extension is matched in any case)")
+    report = (report or destination / REPORT_NAME).resolve()
+    done = {}
+    if resume:
+        done = {
+            path: line for path, line in read_report(report).items() if still_done(line, source, destination, options)
+        }
+    tasks = []
+    for path in inputs:
+        relative = path.relative_to(source).as_posix()
+        if relative not in done:
+            tasks.append(Task(str(path), str(destination / relative), relative, options))
+    return Plan(source, destination, report, tasks, done)
+
+
+def _count(number: int, noun: str) -> str:
+    return f"{number} {noun}" if number == 1 else f"{number} {noun}s"
+
+
+def _commit(out, line: dict, task: Task) -> None:
+    """Record the line durably, then make the staged output visible: an output on disk always has its
+    line (a kill between the two leaves a line whose output is missing, which a resume redoes)."""
+    out.write(json.dumps(line) + "\n")
+    out.flush()
+    os.fsync(out.fileno())
+    if line["output_sha256"] is not None:
+        os.replace(task.staged, task.target)
+
+
+def _discard_staged(tasks: Iterable[Task]) -> None:
+    for task in tasks:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(task.staged)
 
 
 def run_batch(
@@ -255,34 +400,30 @@ def run_batch(
     progress: bool | None = None,
     on_line: Callable[[dict], None] | None = None,
 ) -> Summary:
-    source, destination = source.resolve(), destination.resolve()
-    if not source.is_dir():
-        raise NotADirectoryError(f"{source} is not a directory")
-    if destination == source or destination in source.parents:
-        raise ValueError(f"DST {destination} would overwrite files of SRC {source}: choose a directory outside it")
     if executor == "dask" and not scheduler:
         raise ValueError("--executor dask needs --scheduler ADDRESS")
-    destination.mkdir(parents=True, exist_ok=True)
-    for stale in destination.rglob(TEMPORARY_GLOB):  # left by a killed run; never a complete output
-        stale.unlink()
-    report = (report or destination / REPORT_NAME).resolve()
-    inputs = find_inputs(source, exclude=destination)
-    done = {}
-    if resume:
-        done = {
-            path: line for path, line in read_report(report).items() if still_done(line, destination, options.dry_run)
-        }
-    report.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(report, "".join(json.dumps(line) + "\n" for line in done.values()).encode())
-    tasks = []
-    for path in inputs:
-        relative = path.relative_to(source).as_posix()
-        if relative not in done:
-            tasks.append(Task(str(path), str(destination / relative), relative, options))
-    summary = Summary(earlier=list(done.values()))
-    total = sum(_size(task.source) for task in tasks)
+    if scheduler and executor != "dask":
+        raise ValueError("--scheduler is only used with --executor dask")
+    if jobs < 0:
+        raise ValueError(f"-j/--jobs must be 0 (all cores) or a positive number of workers, not {jobs}")
+    work = plan(source, destination, report, options, resume)
+    summary = Summary(earlier=list(work.done.values()), plan=work, dry_run=options.dry_run)
+    writes_report = not options.dry_run or (report is not None and work.destination not in work.report.parents)
+    if not options.dry_run:
+        with _naming(work.destination):
+            work.destination.mkdir(parents=True, exist_ok=True)
+            for stale in work.destination.rglob(TEMPORARY_GLOB):  # left by a killed run; never a complete output
+                stale.unlink()
+    if writes_report:
+        with _naming(work.report):
+            work.report.parent.mkdir(parents=True, exist_ok=True)
+            write_atomic(work.report, "".join(json.dumps(line) + "\n" for line in work.done.values()).encode())
+    tasks = {task.relative: task for task in work.tasks}
+    total = sum(_size(task.source) for task in work.tasks)
     jobs = jobs or os.cpu_count() or 1
-    results: Iterable[dict] = run_dask(tasks, scheduler) if executor == "dask" else run_local(tasks, jobs)
+    results: Iterator[dict] = (
+        run_dask(work.tasks, scheduler) if executor == "dask" and scheduler else run_local(work.tasks, jobs)
+    )
     started = time.perf_counter()
     bar = tqdm(
         total=total,
@@ -292,16 +433,20 @@ def run_batch(
         file=sys.stderr,
         disable=not (sys.stderr.isatty() if progress is None else progress),
     )
-    with open(report, "a", encoding="utf-8") as out, bar:
-        for line in results:
-            out.write(json.dumps(line) + "\n")
-            out.flush()
-            summary.lines.append(line)
-            bar.update(line["size"] or 0)
-            bar.set_postfix(files=f"{len(summary.lines)}/{len(tasks)}", refresh=False)
-            if on_line is not None:
-                on_line(line)
-            if fail_fast and Status(line["status"]).failed:
-                break
+    report_file = open(work.report, "a", encoding="utf-8") if writes_report else open(os.devnull, "w")  # noqa: SIM115
+    try:
+        with report_file as out, bar, contextlib.closing(results):
+            for line in results:
+                _commit(out, line, tasks.pop(line["path"]))
+                summary.lines.append(line)
+                bar.update(line["size"] or 0)
+                bar.set_postfix(files=f"{len(summary.lines)}/{len(work.tasks)}", refresh=False)
+                if on_line is not None:
+                    on_line(line)
+                if fail_fast and Status(line["status"]).failed:
+                    break
+    finally:
+        _discard_staged(tasks.values())  # staged by a worker but never recorded: not an output
     summary.seconds = time.perf_counter() - started
+    summary.report = work.report if writes_report else None
     return summary

@@ -1,41 +1,77 @@
 """Command-line front end: one function per subcommand.
 
-Exit codes are part of the interface: 0 = all good, 1 = a difference or a recovered quirk,
-2 = unreadable input or bad usage.  Errors are one line on stderr, never a traceback
-(set C3DFIX_DEBUG=1 to see one).
+Exit codes are part of the interface, the same in every command (each is one constant below):
+
+    0    all good: read, equivalent, clean, written
+    1    a difference, a quirk recovered (check: the file would be repaired), a batch with a
+         refused or unreadable file, a regression
+    2    unreadable input or bad usage (an unknown option, a bad value, OUT = IN without
+         --in-place, a folder without .c3d files)
+    3    not written: the output would lose information or cannot be stored
+    5    the output could not be written (permissions, a full disk): the path named is the user's
+    130  interrupted (Ctrl-C); a batch resumes with --resume
+
+(4 is kept for "written, but the source was incomplete".)  Errors are one line on stderr,
+never a traceback (set C3DFIX_DEBUG=1 to see one).  A closed pipe (``c3dfix check DIR | head``)
+does not change the exit status: the rest of the output is discarded, the verdict is kept.
 """
 
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import os
 import shutil
 import sys
+from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import NoReturn
+
+import numpy as np
 
 from . import __version__
-from .batch import REPORT_NAME, Options, run_batch
+from .batch import REPORT_NAME, NoInputs, Options, OutputError, find_inputs, run_batch
 from .canonical import IDS_SEQUENTIAL, IDS_STANDARD, STORAGE_FLOAT, STORAGE_INT
 from .codecs import Processor
 from .corpus import BASELINE_NAME, run_corpus
-from .describe import describe, render_text
+from .describe import describe, render_parameter, render_text
 from .diff import diff
 from .errors import C3DError, StrictModeError
-from .findings import Severity, needs_attention
+from .findings import Severity
+from .model import C3DFile
 from .reader import read
 from .repair import repair
+from .status import Status
 from .writer import write_atomic
 
-EXIT_OK, EXIT_DIFFERENT, EXIT_UNREADABLE, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_OK = 0
+EXIT_DIFFERENT = 1
+EXIT_UNREADABLE = 2
+EXIT_USAGE = EXIT_UNREADABLE  # bad usage shares the code of unreadable input (README)
+EXIT_REFUSED = 3
+EXIT_NOT_WRITTEN = 5
+EXIT_INTERRUPTED = 130
+
+PROCESSORS = ("intel", "dec", "mips")
+EXIT_OF_CHECK = {Status.CLEAN: EXIT_OK, Status.REPAIRED: EXIT_DIFFERENT, Status.UNREADABLE: EXIT_UNREADABLE}
+WORST_LISTED = 10
 
 
 class _Unreadable(Exception):
     pass
 
 
-def _read(path: str):
+class _NotWritten(Exception):
+    pass
+
+
+def _plural(number: int, noun: str) -> str:
+    return f"{number} {noun}" if number == 1 else f"{number} {noun}s"
+
+
+def _read(path: str) -> C3DFile:
     """Read or turn every failure into one line naming the file."""
     try:
         return read(path)
@@ -49,10 +85,57 @@ def _read(path: str):
         raise _Unreadable(f"{path}: internal error {type(error).__name__}: {error}") from error
 
 
+def _write(path: str, data: bytes) -> None:
+    try:
+        write_atomic(path, data)
+    except OSError as error:  # the temporary's name means nothing to the user: name their path
+        raise _NotWritten(f"{path}: cannot write: {error.strerror or error}") from error
+
+
+def _html(path: str, lines: list[dict], title: str) -> None:
+    from .report import render_page  # Jinja2 is an optional extra: only these commands need it
+
+    _write(path, render_page(lines, title).encode())
+
+
+# --- inspect, export, roundtrip --------------------------------------------------------------
+
+
 def cmd_inspect(args: argparse.Namespace) -> int:
     c3d = _read(args.file)
+    if args.param:
+        try:
+            print(render_parameter(c3d, args.param))
+        except KeyError as error:
+            raise _Unreadable(f"{args.file}: no parameter {args.param} ({error.args[0]})") from error
+        return EXIT_OK
+    if args.html:
+        from .batch import file_line
+
+        _html(args.html, [file_line(c3d, Path(args.file).name)], f"c3dfix: {Path(args.file).name}")
+        print(f"{args.html}: written")
+        return EXIT_OK
     info = describe(c3d)
     print(json.dumps(info, indent=1) if args.json else render_text(info))
+    return EXIT_OK
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from .export import to_csv, to_npz
+
+    if not (args.csv or args.npz):
+        raise _Usage("export: give --csv DIR and/or --npz OUT")
+    c3d = _read(args.file)
+    try:
+        written = (to_csv(c3d, Path(args.csv)) if args.csv else []) + (
+            [to_npz(c3d, Path(args.npz))] if args.npz else []
+        )
+    except OSError as error:
+        raise _NotWritten(
+            f"{error.filename or args.csv or args.npz}: cannot write: {error.strerror or error}"
+        ) from error
+    for path in written:
+        print(f"{path}: written")
     return EXIT_OK
 
 
@@ -65,57 +148,139 @@ def cmd_roundtrip(args: argparse.Namespace) -> int:
             print(f"UNREADABLE {error}")
             worst = max(worst, EXIT_UNREADABLE)
             continue
-        original = bytes(c3d.buffer)
-        rewritten = c3d.to_bytes()
-        if rewritten == original:
-            print(f"IDENTICAL  {path} ({len(original)} bytes, {len(c3d.spans)} spans)")
+        original = np.frombuffer(c3d.buffer, np.uint8)
+        rewritten = np.frombuffer(c3d.to_bytes(), np.uint8)
+        if original.size == rewritten.size and np.array_equal(original, rewritten):
+            print(f"IDENTICAL  {path} ({original.size} bytes, {len(c3d.spans)} spans)")
             continue
-        first = next(
-            (i for i, (a, b) in enumerate(zip(original, rewritten)) if a != b), min(len(original), len(rewritten))
-        )
-        print(f"DIFFERENT  {path}: first difference at byte {first} ({len(original)} -> {len(rewritten)} bytes)")
+        shorter = min(original.size, rewritten.size)
+        differ = np.flatnonzero(original[:shorter] != rewritten[:shorter])
+        first = int(differ[0]) if differ.size else shorter
+        print(f"DIFFERENT  {path}: first difference at byte {first} ({original.size} -> {rewritten.size} bytes)")
         worst = max(worst, EXIT_DIFFERENT)
     return worst
 
 
-def _check_one(path: str, strict: bool) -> dict:
-    """One file's check result as plain data (the --json shape, see README)."""
+# --- check -----------------------------------------------------------------------------------
+
+
+def _check_one(path: str, strict: bool, ignore: frozenset[str]) -> dict:
+    """One file's check result as plain data (the --json shape, see README): the status is what
+    `repair` would make of it, ignored codes left out."""
     try:
         c3d = _read(path)
         if strict:
             c3d.raise_for_findings()
     except (_Unreadable, StrictModeError) as error:
-        return {"file": path, "status": "unreadable", "error": str(error), "findings": []}
-    findings = c3d.findings
-    recovered = needs_attention(findings)
+        return {"file": path, "status": Status.UNREADABLE, "error": str(error), "findings": []}
+    findings = [f for f in c3d.findings if f.code not in ignore]
+    attention = any(f.severity >= Severity.WARNING for f in findings)
     return {
         "file": path,
-        "status": "recovered" if recovered else "clean",
+        "status": Status.REPAIRED if attention else Status.CLEAN,
         "error": None,
         "findings": [f.to_dict() for f in findings],
     }
 
 
-def cmd_check(args: argparse.Namespace) -> int:
-    results = [_check_one(path, args.strict) for path in args.files]
-    exit_code = max(
-        ({"clean": EXIT_OK, "recovered": EXIT_DIFFERENT, "unreadable": EXIT_UNREADABLE}[r["status"]] for r in results),
-        default=EXIT_OK,
-    )
-    if args.json:
-        print(json.dumps({"files": results, "exit": exit_code}, indent=1))
-        return exit_code
+def _check_paths(paths: list[str]) -> list[str]:
+    """Files as given; folders walked for .c3d files in any case, as `batch` does."""
+    out = []
+    for path in paths:
+        if os.path.isdir(path):
+            found = find_inputs(Path(path))
+            if not found:
+                raise _Usage(f"{path}: no .c3d files found (the extension is matched in any case)")
+            out += [str(p) for p in found]
+        else:
+            out.append(path)
+    return out
+
+
+def _severity_counts(findings: list[dict]) -> str:
+    counts = Counter(f["severity"] for f in findings)
+    return ", ".join(_plural(counts[s], str(s)) for s in reversed(Severity) if counts[s])
+
+
+def check_summary(results: list[dict]) -> dict:
+    """Over all files: files per status, findings per code (with severity), the worst files."""
+    statuses = Counter(r["status"] for r in results)
+    codes: dict[str, dict] = {}
     for result in results:
-        if result["status"] == "unreadable":
-            print(f"{result['file']}: UNREADABLE {result['error']}")
-            continue
-        print(f"{result['file']}: {result['status']}, {len(result['findings'])} findings")
         for f in result["findings"]:
-            print(
-                f"  {f['severity']:7} {f['code']:30} 0x{f['offset']:06x} {f['offset']:>9}  {f['message']}"
-                + (f" -> {f['action']}" if f["action"] else "")
-            )
+            entry = codes.setdefault(f["code"], {"severity": f["severity"], "findings": 0, "files": set()})
+            entry["findings"] += 1
+            entry["files"].add(result["file"])
+
+    def badness(result: dict) -> tuple:
+        ranks = [Severity(f["severity"]).rank for f in result["findings"]]
+        return (result["status"] == Status.UNREADABLE, max(ranks, default=-1), len(ranks))
+
+    worst = sorted((r for r in results if r["status"] != Status.CLEAN), key=badness, reverse=True)
+    return {
+        "files": len(results),
+        "statuses": {str(s): statuses.get(s, 0) for s in EXIT_OF_CHECK},
+        "codes": {
+            code: {"severity": e["severity"], "findings": e["findings"], "files": len(e["files"])}
+            for code, e in sorted(codes.items())
+        },
+        "worst": [
+            {"file": r["file"], "status": r["status"], "findings": len(r["findings"])} for r in worst[:WORST_LISTED]
+        ],
+    }
+
+
+def _summary_lines(summary: dict) -> list[str]:
+    files = summary["files"]
+    out = [
+        f"summary: {_plural(files, 'file')}: "
+        + ", ".join(f"{count} {status}" for status, count in summary["statuses"].items())
+    ]
+    for code, e in summary["codes"].items():
+        out.append(
+            f"  {e['severity']:7} {code:30} {_plural(e['findings'], 'finding')} in {_plural(e['files'], 'file')}"
+        )
+    if summary["worst"]:
+        out.append("  worst files:")
+        out += [f"    {w['file']}: {w['status']}, {_plural(w['findings'], 'finding')}" for w in summary["worst"]]
+    return out
+
+
+def _verdict(result: dict) -> str:
+    """`check` says what `repair` would make of the file, in the status words of the report."""
+    if result["status"] == Status.UNREADABLE:
+        return f"{result['file']}: UNREADABLE {result['error']}"
+    findings = result["findings"]
+    what = "would be repaired" if result["status"] == Status.REPAIRED else "clean"
+    counts = f": {_severity_counts(findings)}" if findings else ""
+    return f"{result['file']}: {what} ({_plural(len(findings), 'finding')}{counts})"
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    ignore = frozenset(args.ignore or ())
+    results = [_check_one(path, args.strict, ignore) for path in _check_paths(args.files)]
+    exit_code = max((EXIT_OF_CHECK[r["status"]] for r in results), default=EXIT_OK)
+    shown = Severity(args.severity)
+    for result in results:
+        result["findings"] = [f for f in result["findings"] if Severity(f["severity"]) >= shown]
+    summary = check_summary(results)
+    if args.json:
+        print(json.dumps({"files": [] if args.quiet else results, "summary": summary, "exit": exit_code}, indent=1))
+        return exit_code
+    if not args.quiet:
+        for result in results:
+            print(_verdict(result))
+            for f in result["findings"]:
+                print(
+                    f"  {f['severity']:7} {f['code']:30} 0x{f['offset']:06x} {f['offset']:>9}  {f['message']}"
+                    + (f" -> {f['action']}" if f["action"] else "")
+                )
+    if args.quiet or len(results) > 1:
+        print("\n".join(_summary_lines(summary)))
     return exit_code
+
+
+# --- diff, repair, convert -------------------------------------------------------------------
 
 
 def cmd_diff(args: argparse.Namespace) -> int:
@@ -137,33 +302,70 @@ def _same_file(a: str, b: str) -> bool:
     return os.path.exists(b) and os.path.samefile(a, b)
 
 
+def _beyond_vax(values: np.ndarray) -> np.ndarray:
+    """Where a VAX F_floating value cannot hold a real: Inf, NaN, 2**127 and more, below 2**-128."""
+    magnitude = np.abs(np.asarray(values, dtype=np.float64))
+    return ~np.isfinite(magnitude) | (magnitude >= 2.0**127) | ((magnitude > 0) & (magnitude < 2.0**-128))
+
+
+def _not_storable(c3d: C3DFile, processor: Processor | None) -> str:
+    """Where the first value a DEC (VAX) output cannot hold is, and what to do instead: a refusal
+    the user can act on."""
+    if processor is not Processor.DEC:
+        return ""
+    where = []
+    with np.errstate(invalid="ignore", over="ignore"):
+        bad_points = _beyond_vax(c3d.points[..., :3])
+        if bad_points.any():
+            frame, point, axis = (int(i) for i in np.argwhere(bad_points)[0])
+            where.append(
+                f"{_plural(int(bad_points.any(axis=-1).sum()), 'point')}, the first at frame {frame + 1}, "
+                f"point {c3d.point_labels[point]!r} {'xyz'[axis]} = {c3d.points[frame, point, axis]}"
+            )
+        bad_analog = _beyond_vax(c3d.analog)
+        if bad_analog.any():
+            sample, channel = (int(i) for i in np.argwhere(bad_analog)[0])
+            where.append(f"analog sample {sample + 1} of channel {c3d.analog_labels[channel]!r}")
+        for parameter in c3d.parameters:
+            if parameter.type_name == "float" and _beyond_vax(parameter.floats()).any():
+                group = parameter.group.name if parameter.group else "?"
+                where.append(f"parameter {group}:{parameter.name}")
+    found = f" ({'; '.join(where)})" if where else ""
+    return f"{found}; keep intel or mips for this file (--processor intel or --processor mips)"
+
+
 def _rewrite(args: argparse.Namespace, storage: str | None) -> int:
     """Tolerant read, canonical write, diff against the input; write only what is proven."""
     if _same_file(args.input, args.output) and not args.in_place:
-        print(f"c3dfix: refusing to overwrite {args.input} (use --in-place, which keeps a .bak copy)", file=sys.stderr)
-        return EXIT_UNREADABLE
+        raise _Usage(f"refusing to overwrite {args.input} (use --in-place, which keeps a .bak copy)")
     processor = Processor.from_name(args.processor) if args.processor else None
-    outcome = repair(_read(args.input), processor, ids=args.ids, storage=storage)
+    source = _read(args.input)
+    outcome = repair(source, processor, ids=args.ids, storage=storage)
     if outcome.output is None:
-        print(f"c3dfix: {args.input}: not written: {outcome.reason}", file=sys.stderr)
+        hint = _not_storable(source, processor) if "cannot be stored" in outcome.reason else ""
+        print(f"c3dfix: {args.input}: not written: {outcome.reason}{hint}", file=sys.stderr)
         return EXIT_REFUSED
     if args.in_place and _same_file(args.input, args.output):
+        if outcome.output == bytes(source.buffer):
+            print(f"{args.input}: already canonical, left unchanged (no backup made)")
+            return EXIT_OK
         backup = _backup_name(args.input)
-        shutil.copy2(args.input, backup)  # the original stays in place until the new file replaces it
+        try:
+            shutil.copy2(args.input, backup)  # the original stays in place until the new file replaces it
+        except OSError as error:
+            raise _NotWritten(f"{backup}: cannot write the backup: {error.strerror or error}") from error
         print(f"backup: {backup}")
-    try:
-        write_atomic(args.output, outcome.output)
-    except OSError as error:
-        print(f"c3dfix: {args.output}: cannot write: {error.strerror or error}", file=sys.stderr)
-        return EXIT_UNREADABLE
+    _write(args.output, outcome.output)
     findings = outcome.findings
-    warnings = [f for f in findings if f.severity != Severity.INFO]
+    serious = [f for f in findings if f.severity >= Severity.WARNING]
+    rewrites = outcome.result.findings if outcome.result else []
+    first_line = outcome.report.summary().splitlines()[0] if outcome.report else ""
     print(
-        f"{args.input} -> {args.output}: {len(findings)} findings ({len(warnings)} warnings or errors), "
-        f"{len(outcome.result.findings)} rewrites; {outcome.report.summary().splitlines()[0]}"
+        f"{args.input} -> {args.output}: {outcome.status} ({_plural(len(findings), 'finding')}, "
+        f"{len(serious)} of them warning or worse; {_plural(len(rewrites), 'rewrite')}); {first_line}"
     )
     if args.verbose:
-        for finding in [*findings, *outcome.result.findings]:
+        for finding in [*findings, *rewrites]:
             print(f"  {finding.line()}")
     return EXIT_OK
 
@@ -183,8 +385,11 @@ def cmd_convert(args: argparse.Namespace) -> int:
     return _rewrite(args, storage=args.storage)
 
 
+# --- batch, report, corpus -------------------------------------------------------------------
+
+
 def cmd_batch(args: argparse.Namespace) -> int:
-    options = Options(processor=args.processor, ids=args.ids, dry_run=args.dry_run)
+    options = Options(processor=args.processor, ids=args.ids, storage=args.storage, dry_run=args.dry_run)
     try:
         summary = run_batch(
             Path(args.source),
@@ -200,48 +405,169 @@ def cmd_batch(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("c3dfix: batch interrupted; run again with --resume to finish it", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except (OSError, RuntimeError, ValueError) as error:
+    except OutputError as error:
         print(f"c3dfix: {error}", file=sys.stderr)
-        return EXIT_UNREADABLE
+        return EXIT_NOT_WRITTEN
+    except (NoInputs, OSError, RuntimeError, ValueError) as error:
+        print(f"c3dfix: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    if summary.dry_run and summary.plan is not None:
+        print("\n".join(summary.plan.lines()))
     print(summary.table())
+    if args.html:
+        _html(args.html, [*summary.earlier, *summary.lines], f"c3dfix batch of {args.source}")
+        print(f"  html: {args.html}")
     return EXIT_DIFFERENT if summary.failed else EXIT_OK
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from .batch import read_report_lines
+
+    try:
+        lines = read_report_lines(Path(args.report))
+    except OSError as error:
+        raise _Unreadable(f"{args.report}: {error.strerror or error}") from error
+    if not lines:
+        raise _Unreadable(f"{args.report}: no report lines (is it a c3dfix batch report?)")
+    _html(args.output, lines, args.title or f"c3dfix report {Path(args.report).name}")
+    print(f"{args.output}: {_plural(len(lines), 'file')}")
+    return EXIT_OK
 
 
 def cmd_corpus(args: argparse.Namespace) -> int:
     directory = Path(args.directory)
     if not directory.is_dir():
-        print(f"c3dfix: {directory} is not a directory", file=sys.stderr)
-        return EXIT_UNREADABLE
+        raise _Usage(f"{directory} is not a directory")
     found, current = run_corpus(
         directory, Path(args.baseline) if args.baseline else None, update=args.update_baseline, jobs=args.jobs
     )
     for line in found:
         print(f"REGRESSION {line}")
     verb = "baseline written for" if args.update_baseline else "checked"
-    print(f"{verb} {len(current)} files: {len(found)} regressions")
+    print(f"{verb} {_plural(len(current), 'file')}: {_plural(len(found), 'regression')}")
     return EXIT_DIFFERENT if found else EXIT_OK
 
 
+# --- the parser ------------------------------------------------------------------------------
+
+
+class _Usage(Exception):
+    """Bad usage found after parsing (one line, exit 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its errors as one line naming the command (exit 2, as the README says)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def _jobs(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value}: give 0 (all cores) or a positive number of workers")
+    return value
+
+
+def _epilog(codes: str, example: str) -> str:
+    return f"exit codes: {codes}\n\nexample:\n  {example}"
+
+
+def _command(commands, name: str, description: str, codes: str, example: str, run) -> argparse.ArgumentParser:
+    sub = commands.add_parser(
+        name,
+        help=description,
+        description=description,
+        epilog=_epilog(codes, example),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub.set_defaults(run=run)
+    return sub
+
+
+def _output_options(sub: argparse.ArgumentParser, default_processor: str | None) -> None:
+    sub.add_argument(
+        "--processor",
+        choices=PROCESSORS,
+        default=default_processor,
+        help="number format of the output: intel (little-endian IEEE), dec (VAX) or mips (big-endian IEEE)"
+        + (f"; default {default_processor}" if default_processor else "; default: keep the input's"),
+    )
+    sub.add_argument(
+        "--ids",
+        choices=[IDS_SEQUENTIAL, IDS_STANDARD],
+        default=IDS_SEQUENTIAL,
+        help="group IDs: sequential numbers 1..N in file order, or standard fixed IDs for the common groups",
+    )
+
+
+def _storage_option(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument(
+        "--storage",
+        choices=[STORAGE_FLOAT, STORAGE_INT],
+        default=None,
+        help="integer or float storage of points and analog (default: keep the input's)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="c3dfix", description="Read, repair and rewrite C3D files losslessly.")
+    parser = _Parser(prog="c3dfix", description="Read, repair and rewrite C3D files losslessly.")
     parser.add_argument("--version", action="version", version=f"c3dfix {__version__}")
-    commands = parser.add_subparsers(dest="command", required=True)
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    inspect = commands.add_parser("inspect", help="show header, groups, parameters and data layout with offsets")
-    inspect.add_argument("file")
-    inspect.add_argument("--json", action="store_true", help="machine-readable output")
-    inspect.set_defaults(run=cmd_inspect)
+    inspect = _command(
+        commands,
+        "inspect",
+        "show header, groups, parameters, data layout and the span list, with byte offsets",
+        "0 read, 2 unreadable or no such parameter, 5 --html output not writable",
+        "c3dfix inspect walk.c3d --param POINT:RATE",
+        cmd_inspect,
+    )
+    inspect.add_argument("file", metavar="FILE", help="the C3D file")
+    inspect.add_argument("--json", action="store_true", help="machine-readable output (README: JSON shapes)")
+    inspect.add_argument("--param", metavar="GROUP:NAME", help="only this parameter, with its record's bytes")
+    inspect.add_argument("--html", metavar="OUT", help="write the file's HTML page (byte map, findings, data plots)")
 
-    check = commands.add_parser("check", help="list every quirk found, with its code and byte offset")
-    check.add_argument("files", nargs="+")
-    check.add_argument("--json", action="store_true", help="machine-readable output")
+    check = _command(
+        commands,
+        "check",
+        "list every quirk found, with its code and byte offset; folders are walked for .c3d files",
+        "0 clean (info findings only), 1 a file would be repaired, 2 a file is unreadable "
+        "(with --strict: any warning or worse) or a folder holds no .c3d file",
+        "c3dfix check /archive/1998 --severity warning --ignore EVENT_COUNT_INVALID -q",
+        cmd_check,
+    )
+    check.add_argument("files", nargs="+", metavar="PATH", help="C3D files and folders (walked recursively)")
+    check.add_argument("--json", action="store_true", help="machine-readable output (README: JSON shapes)")
     check.add_argument("--strict", action="store_true", help="treat any warning or error finding as unreadable")
-    check.set_defaults(run=cmd_check)
+    check.add_argument(
+        "--severity",
+        choices=[str(s) for s in Severity],
+        default=str(Severity.INFO),
+        help="list only findings of this severity or worse (the status and exit code still count all)",
+    )
+    check.add_argument(
+        "--ignore",
+        action="append",
+        metavar="CODE",
+        help="leave this finding code out of the listing, the status and the exit code (repeatable)",
+    )
+    check.add_argument("-q", "--quiet", action="store_true", help="print the summary only")
 
-    difference = commands.add_parser("diff", help="prove that B (a rewrite of A) lost nothing of A")
-    difference.add_argument("a")
-    difference.add_argument("b")
-    difference.add_argument("--json", action="store_true", help="machine-readable output")
+    difference = _command(
+        commands,
+        "diff",
+        "prove that B (a rewrite of A) lost nothing of A",
+        "0 equivalent, 1 not equivalent, 2 unreadable",
+        "c3dfix diff walk.c3d fixed/walk.c3d --bytes",
+        cmd_diff,
+    )
+    difference.add_argument("a", metavar="A", help="the original file")
+    difference.add_argument("b", metavar="B", help="the rewrite to verify against A")
+    difference.add_argument("--json", action="store_true", help="machine-readable output (README: JSON shapes)")
     difference.add_argument("--bytes", action="store_true", help="list every byte range of A and its class")
     difference.add_argument(
         "--tolerance",
@@ -249,63 +575,149 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.0,
         help="largest accepted difference of coordinates and analog values (default 0: bit-exact)",
     )
-    difference.set_defaults(run=cmd_diff)
 
-    for name, help_text, run in (
-        ("repair", "tolerant read, canonical write, verified by the diff harness", cmd_repair),
-        ("convert", "migrate to another processor or storage, verified", cmd_convert),
+    rewrite_codes = (
+        "0 written (or --in-place on a file already canonical: left alone), 2 unreadable or OUT is IN without "
+        "--in-place, 3 not written (something would be lost or cannot be stored), 5 OUT cannot be written"
+    )
+    for name, description, example, run in (
+        (
+            "repair",
+            "tolerant read, canonical write, verified by the diff harness",
+            "c3dfix repair walk.c3d -o fixed.c3d",
+            cmd_repair,
+        ),
+        (
+            "convert",
+            "migrate to another processor format or storage, verified by the diff harness",
+            "c3dfix convert walk.c3d -o walk-dec.c3d --processor dec",
+            cmd_convert,
+        ),
     ):
-        sub = commands.add_parser(name, help=help_text)
-        sub.add_argument("input")
-        sub.add_argument("-o", "--output", required=True)
+        sub = _command(commands, name, description, rewrite_codes, example, run)
+        sub.add_argument("input", metavar="IN", help="the C3D file to read")
+        sub.add_argument("-o", "--output", metavar="OUT", required=True, help="where to write the verified result")
+        _output_options(sub, "intel" if name == "repair" else None)
         sub.add_argument(
-            "--processor",
-            choices=["intel", "dec", "mips"],
-            default="intel" if name == "repair" else None,
-            help="number format of the output (repair: intel; convert: keep the input's)",
+            "--in-place", action="store_true", help="allow OUT = IN; the input is first copied to IN.bak (IN.bak1 ...)"
         )
-        sub.add_argument(
-            "--ids",
-            choices=[IDS_SEQUENTIAL, IDS_STANDARD],
-            default=IDS_SEQUENTIAL,
-            help="group IDs 1..N in order, or fixed IDs for the common groups",
-        )
-        sub.add_argument("--in-place", action="store_true", help="allow OUTPUT = INPUT; the input is kept as .bak")
         sub.add_argument("-v", "--verbose", action="store_true", help="list every finding and rewrite")
         if name == "convert":
-            sub.add_argument(
-                "--storage",
-                choices=[STORAGE_FLOAT, STORAGE_INT],
-                default=None,
-                help="integer or float storage of points and analog (default: keep)",
-            )
-        sub.set_defaults(run=run)
+            _storage_option(sub)
 
-    batch = commands.add_parser("batch", help="repair every C3D file under SRC into the same place under DST")
-    batch.add_argument("source", metavar="SRC")
-    batch.add_argument("destination", metavar="DST")
-    batch.add_argument("-j", "--jobs", type=int, default=0, help="worker processes (default: all cores)")
-    batch.add_argument("--processor", choices=["intel", "dec", "mips"], default="intel")
-    batch.add_argument("--ids", choices=[IDS_SEQUENTIAL, IDS_STANDARD], default=IDS_SEQUENTIAL)
-    batch.add_argument("--report", help=f"JSON lines report (default DST/{REPORT_NAME})")
-    batch.add_argument("--resume", action="store_true", help="skip files the report says are done")
-    batch.add_argument("--dry-run", action="store_true", help="check and verify only, write no output")
+    batch = _command(
+        commands,
+        "batch",
+        "repair every .c3d file under SRC into the same relative path under DST, in parallel",
+        "0 every file written, 1 a file refused or unreadable, 2 bad usage or no .c3d file under SRC, "
+        "5 an output or the report cannot be written, 130 interrupted (finish with --resume)",
+        "c3dfix batch /archive/1998 /repaired/1998 -j 8 --html 1998.html",
+        cmd_batch,
+    )
+    batch.add_argument("source", metavar="SRC", help="folder walked recursively for .c3d files (any case)")
+    batch.add_argument("destination", metavar="DST", help="folder the repaired tree is written to (outside SRC)")
+    batch.add_argument("-j", "--jobs", type=_jobs, default=0, help="worker processes (default 0: all cores)")
+    _output_options(batch, "intel")
+    _storage_option(batch)
+    batch.add_argument("--report", metavar="FILE", help=f"JSON lines report (default DST/{REPORT_NAME})")
+    batch.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep files the report says are done (same input sha256, same options, output intact); redo the rest",
+    )
+    batch.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="check and verify only: print the plan and the verdicts, write nothing into DST "
+        "(a report only where --report names a file outside DST)",
+    )
     batch.add_argument("--fail-fast", action="store_true", help="stop at the first refused or unreadable file")
-    batch.add_argument("--executor", choices=["local", "dask"], default="local")
-    batch.add_argument("--scheduler", help="dask scheduler address (with --executor dask)")
-    batch.set_defaults(run=cmd_batch)
+    batch.add_argument(
+        "--executor", choices=["local", "dask"], default="local", help="local process pool, or a dask cluster"
+    )
+    batch.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address (only with --executor dask)")
+    batch.add_argument("--html", metavar="OUT", help="also write the HTML report of the whole batch")
 
-    regression = commands.add_parser("corpus", help="regression-test a directory against its baseline")
-    regression.add_argument("directory", metavar="DIR")
-    regression.add_argument("--baseline", help=f"baseline file (default DIR/{BASELINE_NAME})")
+    report = _command(
+        commands,
+        "report",
+        "write one self-contained HTML page from a batch report (statuses, findings, byte maps, data plots)",
+        "0 written, 2 the report cannot be read, 5 OUT cannot be written",
+        "c3dfix report /repaired/1998/c3dfix-report.jsonl -o 1998.html",
+        cmd_report,
+    )
+    report.add_argument("report", metavar="REPORT.jsonl", help="the JSON lines report of `c3dfix batch`")
+    report.add_argument("-o", "--output", metavar="OUT", required=True, help="the HTML file to write")
+    report.add_argument("--title", help="page title (default: the report's name)")
+
+    export = _command(
+        commands,
+        "export",
+        "write points and analog data as CSV (one file each, labels as columns) and/or one .npz",
+        "0 written, 2 unreadable or neither --csv nor --npz, 5 an output cannot be written",
+        "c3dfix export walk.c3d --csv walk-csv/ --npz walk.npz",
+        cmd_export,
+    )
+    export.add_argument("file", metavar="FILE", help="the C3D file")
+    export.add_argument("--csv", metavar="DIR", help="folder for FILE-points.csv and FILE-analog.csv")
+    export.add_argument("--npz", metavar="OUT", help="numpy archive with the arrays, labels and rates")
+
+    regression = _command(
+        commands,
+        "corpus",
+        "regression-test a folder of C3D files against its baseline",
+        "0 no regression, 1 any regression (or no baseline), 2 not a folder",
+        "c3dfix corpus my-lab-files/ --update-baseline",
+        cmd_corpus,
+    )
+    regression.add_argument("directory", metavar="DIR", help="folder walked recursively for .c3d files")
+    regression.add_argument("--baseline", metavar="FILE", help=f"baseline file (default DIR/{BASELINE_NAME})")
     regression.add_argument("--update-baseline", action="store_true", help="write the baseline from this run")
-    regression.add_argument("-j", "--jobs", type=int, default=1, help="worker processes")
-    regression.set_defaults(run=cmd_corpus)
+    regression.add_argument("-j", "--jobs", type=_jobs, default=1, help="worker processes (default 1)")
 
-    roundtrip = commands.add_parser("roundtrip", help="check that files re-serialize byte for byte")
-    roundtrip.add_argument("files", nargs="+")
-    roundtrip.set_defaults(run=cmd_roundtrip)
+    roundtrip = _command(
+        commands,
+        "roundtrip",
+        "check that files re-serialize byte for byte",
+        "0 all identical, 1 any differs, 2 any unreadable",
+        "c3dfix roundtrip *.c3d",
+        cmd_roundtrip,
+    )
+    roundtrip.add_argument("files", nargs="+", metavar="FILE", help="C3D files")
     return parser
+
+
+class _PipeSafe(io.TextIOBase):
+    """stdout that survives its reader going away (``| head``): once the pipe is closed, the rest
+    of the output is discarded, so the command finishes and returns its real exit status."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def _discard(self) -> None:
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, self.stream.fileno())  # the interpreter's final flush goes nowhere, quietly
+            os.close(devnull)
+        except (OSError, ValueError, io.UnsupportedOperation):
+            pass
+        self.stream = open(os.devnull, "w")  # noqa: SIM115 (lives as long as the process)
+
+    def write(self, text: str) -> int:
+        try:
+            return self.stream.write(text)
+        except BrokenPipeError:
+            self._discard()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self.stream.flush()
+        except BrokenPipeError:
+            self._discard()
+
+    def isatty(self) -> bool:
+        return self.stream.isatty()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -313,12 +725,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
     except SystemExit as exit_:
-        return EXIT_UNREADABLE if exit_.code not in (0, None) else EXIT_OK
+        return EXIT_USAGE if exit_.code not in (0, None) else EXIT_OK
     run: Callable[[argparse.Namespace], int] = args.run
+    stdout = sys.stdout
+    sys.stdout = _PipeSafe(stdout)
     try:
-        return run(args)
+        code = run(args)
+        sys.stdout.flush()
+        return code
     except _Unreadable as error:
         print(f"c3dfix: {error}", file=sys.stderr)
         return EXIT_UNREADABLE
-    except BrokenPipeError:
-        return EXIT_OK
+    except _Usage as error:
+        print(f"c3dfix {args.command}: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    except _NotWritten as error:
+        print(f"c3dfix: {error}", file=sys.stderr)
+        return EXIT_NOT_WRITTEN
+    finally:
+        sys.stdout = stdout

@@ -1,6 +1,7 @@
-"""A C3DFile as plain data (for `inspect --json`) and as an indented text tree.
+"""A C3DFile as plain data (for `inspect --json`), as an indented text tree, and as the compact
+overview the HTML report draws (byte map, findings, data at a glance).
 
-Both views say where every item came from: the header field offsets, every record's offset,
+Every view says where every item came from: the header field offsets, every record's offset,
 lock flag, type, dimensions and description, and the spans that tile the file.
 """
 
@@ -11,10 +12,35 @@ from typing import Any
 import numpy as np
 
 from .header import FIELDS
+from .layout import GapReason, SpanKind
 from .model import C3DFile
 from .parameters import Group, Parameter, decode_text
 
 PREVIEW = 8
+TRACE_SAMPLES = 80  # samples kept of a marker or analog trace: enough to see a flat or empty trial
+TRACE_LEVELS = 999  # a trace is stored as integer steps of its range
+OVERVIEW_FINDINGS = 100  # findings listed per file in a report; the rest are counted, never hidden
+HEX_ROW = 16
+
+# What the byte map colours: each span kind (and gap reason) belongs to one region.
+REGION_HEADER, REGION_PARAMETERS, REGION_GAP, REGION_PADDING, REGION_DATA, REGION_TRAILING = (
+    "header",
+    "parameters",
+    "gap",
+    "padding",
+    "data",
+    "trailing",
+)
+REGIONS = (REGION_HEADER, REGION_PARAMETERS, REGION_GAP, REGION_PADDING, REGION_DATA, REGION_TRAILING)
+_REGION_OF_KIND = {
+    SpanKind.HEADER: REGION_HEADER,
+    SpanKind.PARAMETER_HEADER: REGION_PARAMETERS,
+    SpanKind.GROUP: REGION_PARAMETERS,
+    SpanKind.PARAMETER: REGION_PARAMETERS,
+    SpanKind.GAP: REGION_GAP,
+    SpanKind.DATA: REGION_DATA,
+    SpanKind.TAIL: REGION_TRAILING,
+}
 
 
 def _plain(value: Any) -> Any:
@@ -136,7 +162,136 @@ def render_text(info: dict) -> str:
         f"{data['storage']} storage at byte {data['offset']}; {data['point_rate']:g} Hz points, "
         f"{data['analog_rate']:g} Hz analog"
     )
-    lines.append(f"spans: {len(info['spans'])}")
+    lines.append(f"spans: {len(info['spans'])} (offset, length, kind)")
+    lines += span_lines(info)
     for finding in info["findings"]:
         lines.append(f"finding: {finding['severity']} {finding['code']} @{finding['offset']} {finding['message']}")
     return "\n".join(lines)
+
+
+def span_lines(info: dict) -> list[str]:
+    """The span list of ``describe()``: every byte of the file in exactly one line."""
+    return [
+        f"  @{span['offset']:<9} +{span['length']:<9} {span['kind']}{'/' + span['reason'] if span['reason'] else ''}"
+        for span in info["spans"]
+    ]
+
+
+def render_parameter(c3d: C3DFile, key: str) -> str:
+    """One parameter (``GROUP:NAME``) with its record's bytes as a hex dump at file offsets, so a
+    value can be checked against the bytes it was decoded from."""
+    parameter = c3d[key]
+    record = parameter.record
+    info = describe_parameter(parameter)
+    lines = [
+        f"{parameter.group.name if parameter.group else '?'}:{info['name']} @{info['offset']}+{info['length']} "
+        f"{info['type']}{info['dimensions']}{' locked' if info['locked'] else ''}  {info['description']!r}",
+        f"value: {info['value']!r}",
+        "bytes:",
+    ]
+    raw = bytes(record.raw)
+    for start in range(0, len(raw), HEX_ROW):
+        row = raw[start : start + HEX_ROW]
+        text = "".join(chr(b) if 32 <= b < 127 else "." for b in row)
+        lines.append(f"  {record.offset + start:>9}  {row.hex(' '):<{3 * HEX_ROW}} {text}")
+    return "\n".join(lines)
+
+
+def region(kind: str, reason: str) -> str:
+    if kind == SpanKind.GAP and reason == GapReason.PADDING:
+        return REGION_PADDING
+    return _REGION_OF_KIND.get(kind, REGION_GAP)
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
+def _trace_index(samples: int) -> np.ndarray:
+    return np.unique(np.linspace(0, samples - 1, min(samples, TRACE_SAMPLES)).astype(np.int64))
+
+
+def _quantised(values: np.ndarray) -> dict:
+    """A trace as its range and integer steps 0..TRACE_LEVELS (None where missing): a plot at a
+    glance needs the shape and the range, and 10,000 files must fit in one page."""
+    values = np.asarray(values, dtype=np.float64)
+    finite = np.isfinite(values)
+    if not finite.any():
+        return {"low": None, "high": None, "steps": [None] * values.size}
+    low, high = float(values[finite].min()), float(values[finite].max())
+    scaled = np.zeros(values.size) if high == low else (values - low) / (high - low) * TRACE_LEVELS
+    steps = np.where(finite, np.rint(np.nan_to_num(scaled)), -1).astype(np.int64).tolist()
+    return {"low": low, "high": high, "steps": [None if step < 0 else step for step in steps]}
+
+
+def _marker_trace(c3d: C3DFile, rate: float | None) -> dict | None:
+    """The marker with the most valid frames: x, y and z decimated, invalid frames missing."""
+    if not c3d.frame_count or not c3d.point_count:
+        return None
+    points = c3d.points
+    valid = points[..., 3] >= 0
+    best = int(np.argmax(valid.sum(axis=0)))
+    index = _trace_index(c3d.frame_count)
+    xyz = points[index, best, :3].astype(np.float64)
+    xyz[~valid[index, best]] = np.nan
+    return {
+        "label": c3d.point_labels[best],
+        "valid_frames": int(valid[:, best].sum()),
+        "seconds": c3d.frame_count / rate if rate else None,
+        **{axis: _quantised(xyz[:, k]) for k, axis in enumerate("xyz")},
+    }
+
+
+def _analog_trace(c3d: C3DFile, rate: float | None) -> dict | None:
+    """The analog channel with the widest range (a flat trial shows as a flat line)."""
+    analog = c3d.analog
+    if not analog.size:
+        return None
+    with np.errstate(invalid="ignore"):
+        spread = np.nan_to_num(np.nanmax(analog, axis=0) - np.nanmin(analog, axis=0), nan=-1.0)
+    best = int(np.argmax(spread))
+    index = _trace_index(analog.shape[0])
+    return {
+        "label": c3d.analog_labels[best],
+        "seconds": analog.shape[0] / rate if rate else None,
+        "values": _quantised(analog[index, best]),
+    }
+
+
+def overview(c3d: C3DFile) -> dict:
+    """What the HTML report shows of one file, compact enough for a report line: adjacent spans
+    of one region merged (lengths exact, so the byte map sums to the file size), findings with
+    their offsets, the data counts and rates, one marker and one analog channel decimated."""
+    runs: list[dict] = []
+    for span in c3d.spans:
+        name = region(span.kind, span.reason)
+        if runs and runs[-1]["region"] == name:
+            runs[-1]["length"] += span.length
+            runs[-1]["spans"] += 1
+            continue
+        runs.append(
+            {"region": name, "offset": span.offset, "length": span.length, "spans": 1, "first": span.describe()}
+        )
+    findings = c3d.findings
+    point_rate, analog_rate = _finite(c3d.point_rate), _finite(c3d.analog_rate)
+    geometry = c3d.geometry
+    return {
+        "size": c3d.size,
+        "processor": c3d.processor.label,
+        "runs": runs,
+        "findings": [
+            {"code": f.code, "severity": str(f.severity), "offset": f.offset, "message": f.message}
+            for f in findings[:OVERVIEW_FINDINGS]
+        ],
+        "findings_not_listed": max(0, len(findings) - OVERVIEW_FINDINGS),
+        "data": {
+            "frames": c3d.frame_count,
+            "points": c3d.point_count,
+            "analog_channels": c3d.analog_channels,
+            "point_rate": point_rate,
+            "analog_rate": analog_rate,
+            "storage": ("float" if geometry.float_storage else "int") if geometry else None,
+        },
+        "marker": _marker_trace(c3d, point_rate),
+        "analog": _analog_trace(c3d, analog_rate),
+    }

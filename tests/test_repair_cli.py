@@ -39,7 +39,7 @@ CLEAN = CORPUS / "clean_intel_float.c3d"
 QUIRK = CORPUS / "point_count_mismatch.c3d"
 NAN = CORPUS / "nan_coordinates.c3d"
 DEC_INT = CORPUS / "clean_dec_int.c3d"
-EXIT_OK, EXIT_UNREADABLE, EXIT_REFUSED = 0, 2, 3
+EXIT_OK, EXIT_UNREADABLE, EXIT_REFUSED, EXIT_NOT_WRITTEN = 0, 2, 3, 5
 
 # Warnings `c3dfix check` may still report on a repaired file, because the repair keeps on purpose the content
 # they describe (CANONICAL.md "Nothing dropped", spec C5, C9, C10, D-08, D-11).
@@ -236,12 +236,17 @@ def test_in_place_keeps_a_backup(tmp_path, capsys):
     assert (tmp_path / "in.c3d.bak").read_bytes() == original
     first = source.read_bytes()
     assert first == canonical(c3dfix.read(original)).data
-    # a second run keeps the first backup and adds .bak1
+    # a second run finds the file canonical already: left alone, no identical .bak1 (issue 14)
+    mtime = source.stat().st_mtime_ns
+    code, stdout, _ = run(["repair", source, "-o", source, "--in-place"], capsys)
+    assert code == EXIT_OK and stdout == f"{source}: already canonical, left unchanged (no backup made)\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.c3d", "in.c3d.bak"]
+    assert source.read_bytes() == first and source.stat().st_mtime_ns == mtime
+    # a file that changes again gets the next free backup name
+    source.write_bytes(original)
     code, stdout, _ = run(["repair", source, "-o", source, "--in-place"], capsys)
     assert code == EXIT_OK and f"backup: {source}.bak1" in stdout
-    assert (tmp_path / "in.c3d.bak").read_bytes() == original
-    assert (tmp_path / "in.c3d.bak1").read_bytes() == first
-    assert source.read_bytes() == first  # idempotent
+    assert (tmp_path / "in.c3d.bak").read_bytes() == (tmp_path / "in.c3d.bak1").read_bytes() == original
     assert leftovers(tmp_path) == []
 
 
@@ -393,7 +398,8 @@ def test_rotation_block_dec_cannot_hold_is_refused(tmp_path):
     assert result.returncode == EXIT_REFUSED and not out.exists() and result.stdout == ""
     assert result.stderr.splitlines() == [
         f"c3dfix: {source}: not written: ROTATION data cannot be stored as dec: Inf "
-        f"or NaN cannot be stored as a VAX F_floating value"
+        f"or NaN cannot be stored as a VAX F_floating value; keep intel or mips for this file "
+        f"(--processor intel or --processor mips)"
     ]
     assert run_process(["repair", source, "-o", out, "--processor", "mips"]).returncode == EXIT_OK
     assert leftovers(tmp_path) == []
@@ -412,7 +418,8 @@ def test_inexact_real_is_refused(tmp_path):
     assert result.returncode == EXIT_REFUSED and not out.exists()
     assert result.stderr.splitlines() == [
         f"c3dfix: {source}: not written: cannot store a value as dec: "
-        f"{np.float64(value)!r} cannot be stored exactly as a dec real"
+        f"{np.float64(value)!r} cannot be stored exactly as a dec real (parameter FORCE_PLATFORM:TINY); "
+        f"keep intel or mips for this file (--processor intel or --processor mips)"
     ]
     assert leftovers(tmp_path) == []
 
@@ -496,18 +503,45 @@ def test_bad_usage(tmp_path, monkeypatch, args):
     "where,reason", [("missing-directory", "No such file or directory"), ("directory", "Is a directory")]
 )
 def test_unwritable_output_is_one_line(tmp_path, capsys, where, reason):
-    """An output path in a missing directory, or an existing directory: exit 2 and exactly one line on stderr
-    naming the output, nothing on stdout, no traceback, no temporary file; a directory is left as it was."""
+    """An output path in a missing directory, or an existing directory: exit 5 (the output could not be
+    written; 2 is unreadable input) and exactly one line on stderr naming the output, nothing on stdout, no
+    traceback, no temporary file; a directory is left as it was."""
     out = tmp_path / "nowhere" / "out.c3d" if where == "missing-directory" else tmp_path
     before = sorted(p.name for p in tmp_path.iterdir())
     for command in ("repair", "convert"):
         result = run_process([command, CLEAN, "-o", out])
-        assert result.returncode == EXIT_UNREADABLE and result.stdout == ""
+        assert result.returncode == EXIT_NOT_WRITTEN and result.stdout == ""
         assert result.stderr.splitlines() == [f"c3dfix: {out}: cannot write: {reason}"], result.stderr[-300:]
         code, stdout, err = run([command, CLEAN, "-o", out], capsys)
-        assert (code, stdout, err.splitlines()) == (EXIT_UNREADABLE, "", [f"c3dfix: {out}: cannot write: {reason}"])
+        assert (code, stdout, err.splitlines()) == (EXIT_NOT_WRITTEN, "", [f"c3dfix: {out}: cannot write: {reason}"])
     assert leftovers(tmp_path) == [] and leftovers(tmp_path.parent) == []
     assert sorted(p.name for p in tmp_path.iterdir()) == before and not (tmp_path / "nowhere").exists()
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_a_read_only_folder_names_the_output_and_exits_5(tmp_path, capsys):
+    folder = tmp_path / "locked"
+    folder.mkdir()
+    folder.chmod(0o555)
+    try:
+        code, stdout, err = run(["repair", CLEAN, "-o", folder / "out.c3d"], capsys)
+    finally:
+        folder.chmod(0o755)
+    assert (code, stdout) == (EXIT_NOT_WRITTEN, "")
+    assert err.splitlines() == [f"c3dfix: {folder / 'out.c3d'}: cannot write: Permission denied"]
+
+
+def test_a_refused_conversion_says_where_and_what_to_do(tmp_path, capsys):
+    """NaN coordinates cannot be VAX reals: the refusal names the first frame and point and the way out."""
+    c3d = c3dfix.read(NAN)
+    frame, point, _axis = np.argwhere(np.isnan(c3d.points[..., :3]))[0]
+    code, _, err = run(["convert", NAN, "-o", tmp_path / "out.c3d", "--processor", "dec"], capsys)
+    assert code == EXIT_REFUSED and not (tmp_path / "out.c3d").exists()
+    assert f"the first at frame {frame + 1}, point {c3d.point_labels[point]!r}" in err, err
+    assert "keep intel or mips for this file" in err
+    # a refusal that is not about storing values has no such hint
+    code, _, err = run(["convert", CLEAN, "-o", tmp_path / "out.c3d", "--processor", "dec"], capsys)
+    assert code == EXIT_OK and err == ""
 
 
 # === atomic writes ==========================================================================================
@@ -578,7 +612,7 @@ def test_repair_every_file(tmp_path, capsys, source):
     result = canonical(f)
     assert out.read_bytes() == result.data
     report = _check_json(out, capsys)
-    assert report["status"] in ("clean", "recovered")
+    assert report["status"] in ("clean", "repaired")
     kept = {(x["code"], x["message"]) for x in report["findings"] if x["severity"] != "info"}
     warnings = {code for code, _ in kept}
     not_added = not_added_warnings(result.findings)

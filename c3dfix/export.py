@@ -1,0 +1,91 @@
+"""Export of the decoded data (``c3dfix export``): CSV for spreadsheets, ``.npz`` for numpy.
+
+Like py-c3d's ``c3d2csv``, but for every file c3dfix reads (DEC and MIPS included, quirks
+bridged): points as one row per frame with ``LABEL_x, LABEL_y, LABEL_z, LABEL_residual``
+columns, analog as one row per sample with a column per channel.  The first line of each CSV is
+a ``#`` comment with the source and the rates, so a file read on its own says what it holds.
+Invalid points (residual -1) keep their stored coordinates; the residual column says they are
+invalid.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .model import C3DFile
+
+POINT_COLUMNS = ("x", "y", "z", "residual")
+
+
+def _units(c3d: C3DFile) -> str:
+    units = c3d.get("POINT:UNITS")
+    return (units.string().strip() or "file units") if units is not None and units.is_char else "file units"
+
+
+def _write_csv(path: Path, c3d: C3DFile, what: str, columns: list[str], first: np.ndarray, values: np.ndarray) -> Path:
+    """One CSV: a ``#`` line with the source and rates, the column names, one row per sample
+    (written by numpy in one call)."""
+    source = Path(c3d.source).name if c3d.source else "<bytes>"
+    with open(path, "w", encoding="utf-8", newline="\n") as out:
+        out.write(
+            f"# {source}: {what}; point_rate {c3d.point_rate:g} Hz, analog_rate {c3d.analog_rate:g} Hz, "
+            f"{c3d.frame_count} frames\n"
+        )
+        out.write(",".join(column.replace(",", "_") for column in columns) + "\n")
+        np.savetxt(out, np.column_stack([first, values]), delimiter=",", fmt="%.9g")
+    return path
+
+
+def to_csv(c3d: C3DFile, directory: Path) -> list[Path]:
+    """``STEM-points.csv`` (column ``frame`` first) and ``STEM-analog.csv`` (column ``sample``
+    first, samples_per_frame rows per frame) in ``directory``; a file without analog channels
+    gets no analog CSV."""
+    directory.mkdir(parents=True, exist_ok=True)
+    stem = Path(c3d.source).stem if c3d.source else "c3d"
+    written = []
+    points = c3d.points.reshape(c3d.frame_count, -1)
+    columns = ["frame"] + [f"{label}_{axis}" for label in c3d.point_labels for axis in POINT_COLUMNS]
+    written.append(
+        _write_csv(
+            directory / f"{stem}-points.csv",
+            c3d,
+            f"{c3d.point_count} points in {_units(c3d)} (residual -1: invalid)",
+            columns,
+            np.arange(1, c3d.frame_count + 1),
+            points,
+        )
+    )
+    if c3d.analog_channels:
+        analog = c3d.analog
+        written.append(
+            _write_csv(
+                directory / f"{stem}-analog.csv",
+                c3d,
+                f"{c3d.analog_channels} analog channels, {c3d.samples_per_frame} samples per frame",
+                ["sample", *c3d.analog_labels],
+                np.arange(1, analog.shape[0] + 1),
+                analog,
+            )
+        )
+    return written
+
+
+def to_npz(c3d: C3DFile, path: Path) -> Path:
+    """One ``.npz``: ``points`` (frames, points, 4), ``camera_masks``, ``analog`` (scaled),
+    ``analog_raw``, ``point_labels``, ``analog_labels``, ``point_rate``, ``analog_rate``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as out:
+        np.savez(
+            out,
+            points=c3d.points,
+            camera_masks=c3d.camera_masks,
+            analog=c3d.analog,
+            analog_raw=c3d.analog_raw,
+            point_labels=np.array(c3d.point_labels, dtype=str),
+            analog_labels=np.array(c3d.analog_labels, dtype=str),
+            point_rate=np.float64(c3d.point_rate),
+            analog_rate=np.float64(c3d.analog_rate),
+        )
+    return path
