@@ -20,12 +20,14 @@ import json
 import os
 import signal
 import sys
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TextIO
 
 from tqdm import tqdm
 
@@ -335,8 +337,9 @@ class Plan:
     def lines(self) -> list[str]:
         """The plan of a dry run, one line per file, and where nothing will be written."""
         out = [
-            f"DRY RUN: {len(self.tasks)} files would be processed from {self.source} into {self.destination}, "
-            f"{_count(len(self.done), 'file')} kept as already done; nothing is written to {self.destination}"
+            f"DRY RUN: {_count(len(self.tasks), 'file')} would be processed from {self.source} into "
+            f"{self.destination}, {_count(len(self.done), 'file')} kept as already done; "
+            f"nothing is written to {self.destination}"
         ]
         out += [f"  {task.relative} -> {task.target}" for task in self.tasks]
         return out
@@ -370,12 +373,36 @@ def _count(number: int, noun: str) -> str:
     return f"{number} {noun}" if number == 1 else f"{number} {noun}s"
 
 
-def _commit(out, line: dict, task: Task) -> None:
-    """Record the line durably, then make the staged output visible: an output on disk always has its
-    line (a kill between the two leaves a line whose output is missing, which a resume redoes)."""
-    out.write(json.dumps(line) + "\n")
-    out.flush()
-    os.fsync(out.fileno())
+@contextlib.contextmanager
+def _uninterrupted() -> Iterator[None]:
+    """Ctrl-C waits until the block is done, then interrupts as usual (only the main thread can
+    hold signals back)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda number, _frame: received.append(number))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if received:
+        raise KeyboardInterrupt
+
+
+def _commit(out: TextIO | None, line: dict, task: Task) -> None:
+    """Record the line durably, then make the staged output visible, as one step for Ctrl-C: an output
+    on disk always has its line (a kill between the two leaves a line whose output is missing, which a
+    resume redoes)."""
+    with _uninterrupted():
+        _record(out, line, task)
+
+
+def _record(out: TextIO | None, line: dict, task: Task) -> None:
+    if out is not None:  # a dry run without --report records nothing
+        out.write(json.dumps(line) + "\n")
+        out.flush()
+        os.fsync(out.fileno())
     if line["output_sha256"] is not None:
         os.replace(task.staged, task.target)
 
@@ -433,11 +460,12 @@ def run_batch(
         file=sys.stderr,
         disable=not (sys.stderr.isatty() if progress is None else progress),
     )
-    report_file = open(work.report, "a", encoding="utf-8") if writes_report else open(os.devnull, "w")  # noqa: SIM115
+    report_file = open(work.report, "a", encoding="utf-8") if writes_report else None  # noqa: SIM115
     try:
-        with report_file as out, bar, contextlib.closing(results):
+        with report_file or contextlib.nullcontext() as out, bar, contextlib.closing(results):
             for line in results:
-                _commit(out, line, tasks.pop(line["path"]))
+                _commit(out, line, tasks[line["path"]])
+                del tasks[line["path"]]  # recorded: its output (if any) is visible and stays
                 summary.lines.append(line)
                 bar.update(line["size"] or 0)
                 bar.set_postfix(files=f"{len(summary.lines)}/{len(work.tasks)}", refresh=False)

@@ -48,7 +48,19 @@ from c3dfix.repair import repair
 SYNTHETIC = REPO / "corpus"
 PYTHON = sys.executable
 REPORT = "c3dfix-report.jsonl"
-LINE_KEYS = {"path", "size", "sha256", "output_sha256", "status", "findings", "verdict", "seconds", "error"}
+LINE_KEYS = {
+    "path",
+    "size",
+    "sha256",
+    "output_sha256",
+    "status",
+    "findings",
+    "verdict",
+    "seconds",
+    "error",
+    "options",
+    "detail",
+}
 
 # A small archive: nested folders, every case of the extension, files that are not C3D.
 SMALL_TREE = {
@@ -179,7 +191,7 @@ def summary_counts(stdout: str) -> dict[str, int]:
 
 
 def processed_skipped(stdout: str) -> tuple[int, int]:
-    match = re.search(r"(\d+) files processed, (\d+) skipped as already done", stdout)
+    match = re.search(r"(\d+) files? processed, (\d+) skipped as already done", stdout)
     assert match, stdout
     return int(match.group(1)), int(match.group(2))
 
@@ -397,28 +409,59 @@ def test_fail_fast_stops_at_the_first_failure_and_is_off_by_default(tmp_path, ca
     lines = report_lines(tmp_path / "fast" / REPORT)
     assert [line["path"] for line in lines] == ["000_key_byte.c3d"]
     assert output_files(tmp_path / "fast") == set()
+    # with workers running ahead of the failure (issue 14: 4 outputs, 1 report line): outputs and lines agree
+    code, _out, _ = cli(capsys, "batch", src, tmp_path / "fast2", "-j", "2", "--fail-fast")
+    assert code == 1
+    lines = report_lines(tmp_path / "fast2" / REPORT)
+    assert "000_key_byte.c3d" in {line["path"] for line in lines} and len(lines) < len(SMALL_TREE) + 1
+    assert output_files(tmp_path / "fast2") == {line["path"] for line in lines if line["output_sha256"]}
+    assert temporaries(tmp_path / "fast2") == []
     code, _out, _ = cli(capsys, "batch", src, tmp_path / "all", "-j", "1")
     assert code == 1
     assert len(report_lines(tmp_path / "all" / REPORT)) == len(SMALL_TREE) + 1
     assert output_files(tmp_path / "all") == set(SMALL_TREE)
 
 
-def test_dry_run_checks_everything_and_writes_no_output(tmp_path, capsys, small_src, reference):
+def _as_dry_run(line: dict) -> dict:
+    """What a dry run records of a file a real run wrote: the same verdicts, no output, never done."""
+    dry = {k: v for k, v in line.items() if k != "done"}
+    return {**dry, "output_sha256": None, "dry_run": True}
+
+
+def test_dry_run_checks_everything_and_writes_nothing_into_dst(tmp_path, capsys, small_src, reference):
     before = tree_state(small_src)
     destination = tmp_path / "dry"
-    code, _out, _ = cli(capsys, "batch", small_src, destination, "-j", "1", "--dry-run")
+    code, out, _ = cli(capsys, "batch", small_src, destination, "-j", "1", "--dry-run")
     assert code == 0
-    assert output_files(destination) == set()
-    assert temporaries(destination) == []
-    # the same verdicts and hashes as a real run
-    assert comparable(report_lines(destination / REPORT)) == reference[1]
+    assert not destination.exists()
+    assert out.startswith(f"DRY RUN: {len(SMALL_TREE)} files would be processed")
+    for relative in SMALL_TREE:
+        assert f"  {relative} -> {destination.resolve() / relative}" in out
+    assert "DRY RUN, nothing written:" in out and "report: none written (dry run)" in out
     assert tree_state(small_src) == before
-    # with --report elsewhere, DST stays empty
+    # with --report outside DST: the same verdicts as a real run, no output hash, never "done"
     elsewhere = tmp_path / "reports" / "dry.jsonl"
     code, _, _ = cli(capsys, "batch", small_src, tmp_path / "dry2", "-j", "1", "--dry-run", "--report", elsewhere)
     assert code == 0
-    assert not any(p.is_file() for p in (tmp_path / "dry2").rglob("*"))
-    assert comparable(report_lines(elsewhere)) == reference[1]
+    assert not (tmp_path / "dry2").exists()
+    lines = comparable(report_lines(elsewhere))
+    assert lines == {path: _as_dry_run(line) for path, line in reference[1].items()}
+
+
+def test_dry_run_into_a_finished_batch_leaves_its_report_and_outputs_alone(tmp_path, capsys, small_src, reference):
+    """Issue 14: a dry run into a DST holding a finished batch replaced its report with lines saying
+    "done" and an output_sha256 for files it never wrote."""
+    destination = tmp_path / "out"
+    shutil.copytree(reference[0], destination)
+    before = tree_state(destination)
+    code, out, _ = cli(capsys, "batch", small_src, destination, "-j", "1", "--dry-run")
+    assert code == 0 and "DRY RUN" in out
+    assert tree_state(destination) == before
+    # --report naming the report in DST is not written either
+    code, out, _ = cli(
+        capsys, "batch", small_src, destination, "-j", "1", "--dry-run", "--report", destination / REPORT
+    )
+    assert code == 0 and tree_state(destination) == before
 
 
 def test_report_option_writes_the_report_elsewhere(tmp_path, capsys, small_src, reference):
@@ -561,15 +604,20 @@ def test_outputs_go_through_an_fsynced_temporary_in_dst(tmp_path, capsys, small_
     renames = {
         Path(e[2]).relative_to(destination).as_posix(): (i, e[1])
         for i, e in enumerate(events)
-        if e[0] == "replace" and Path(e[2]).name != REPORT
+        if e[0] == "replace" and Path(e[2]).name != REPORT and not Path(e[2]).name.startswith(".c3dfix-")
     }
     assert set(renames) == set(SMALL_TREE)
+    staged_from = {e[2]: e[1] for e in events if e[0] == "replace"}
+    report_syncs = [i for i, e in enumerate(events) if e[0] == "fsync" and Path(e[1]).name == REPORT]
     for relative, (index, temporary) in renames.items():
         target = destination / relative
         assert Path(temporary).parent == target.parent, "temporary not beside its output"
         assert re.fullmatch(r"\.c3dfix-.+\.tmp", Path(temporary).name), temporary
         if os.path.exists("/proc/self/fd"):
-            assert ("fsync", temporary) in events[:index], f"{relative}: renamed without fsync"
+            # the staged output was itself written to a temporary, fsynced and renamed ...
+            assert ("fsync", staged_from[temporary]) in events[:index], f"{relative}: renamed without fsync"
+            # ... and becomes visible only after the report, holding its line, was fsynced
+            assert any(i < index for i in report_syncs), f"{relative}: visible before its report line"
 
 
 def test_outputs_get_the_usual_permissions(tmp_path, capsys, small_src):
@@ -594,7 +642,7 @@ def test_exception_during_a_write_leaves_no_partial_output(tmp_path, capsys, sma
 
     def interrupted_fsync(fd):
         calls["n"] += 1
-        if calls["n"] == 4:  # 1 = the report, 2-3 = outputs 1-2, 4 = output 3
+        if calls["n"] == 6:  # 1 = the report, then output 1, its line, output 2, its line, 6 = output 3
             raise KeyboardInterrupt
         return real_fsync(fd)
 
@@ -637,10 +685,13 @@ sys.exit(main(sys.argv[1:]))
 
 @pytest.mark.parametrize("when", ["before", "after"])
 def test_sigkill_around_a_rename_then_resume(tmp_path, small_src, small_expected, reference, when):
-    """SIGKILL after the temporary of the 4th output is fsynced but before its rename (a
-    temporary is left), or just after the rename (an output without a report line)."""
+    """SIGKILL after the 4th output is staged and its report line written, but before the rename
+    that makes it visible (a staged temporary is left, the line's output is missing), or just
+    after that rename.  Either way every output on disk has its report line (issue 14: before,
+    the rename came first and a kill left an output without a line)."""
     destination = tmp_path / "out"
-    env = dict(os.environ, KILL_AT="5", WHEN=when)  # replace no. 1 is the report itself
+    # replace no. 1 is the report itself; each file then has two: temporary -> staged, staged -> output
+    env = dict(os.environ, KILL_AT="9", WHEN=when)
     killed = subprocess.run(
         [PYTHON, "-c", KILL_AT_REPLACE, "batch", str(small_src), str(destination), "-j", "1"],
         capture_output=True,
@@ -650,15 +701,18 @@ def test_sigkill_around_a_rename_then_resume(tmp_path, small_src, small_expected
         cwd=REPO,
     )
     assert killed.returncode == -signal.SIGKILL, killed.stderr
-    assert len(report_lines(destination / REPORT)) == 3
+    lines = report_lines(destination / REPORT)
+    assert len(lines) == 4
     written = output_files(destination)
     assert len(written) == (3 if when == "before" else 4)
+    assert written <= {line["path"] for line in lines}
     assert len(temporaries(destination)) == (1 if when == "before" else 0)
     for relative in written:  # never a partial output
         assert (destination / relative).read_bytes() == small_expected[relative]
     resumed = cli_subprocess("batch", small_src, destination, "-j", "1", "--resume")
     assert resumed.returncode == 0, resumed.stderr
-    assert processed_skipped(resumed.stdout) == (len(SMALL_TREE) - 3, 3)
+    kept = len(written)  # a line whose output never became visible is redone
+    assert processed_skipped(resumed.stdout) == (len(SMALL_TREE) - kept, kept)
     assert comparable(report_lines(destination / REPORT)) == reference[1]
     assert temporaries(destination) == []
     for relative, data in small_expected.items():
@@ -728,12 +782,16 @@ def test_sigkill_mid_run_then_resume_processes_every_file_exactly_once(tmp_path,
     done = complete_lines(destination / REPORT)
     total = len(c3d_inputs(src))
     assert 5 <= len(done) < total, "the batch was not killed mid-run"
-    for relative in output_files(destination):  # whatever was written is complete
+    written = output_files(destination)
+    assert written <= {line["path"] for line in done}, "an output without its report line"
+    for relative in written:  # whatever was written is complete
         assert (destination / relative).read_bytes() == (ref / relative.split("/", 1)[1]).read_bytes()
+    # a line whose output was not yet visible when the kill came is redone
+    kept = sum(1 for line in done if line["path"] in written or line["output_sha256"] is None)
 
     resumed = cli_subprocess("batch", src, destination, "-j", "2", "--resume")
     assert resumed.returncode == 0, resumed.stderr
-    assert processed_skipped(resumed.stdout) == (total - len(done), len(done))
+    assert processed_skipped(resumed.stdout) == (total - kept, kept)
     check_finished_archive(src, destination, ref, ref_lines)
     assert tree_state(src) == before
 
@@ -757,6 +815,9 @@ def test_sigint_mid_run_exits_130_and_resume_finishes(tmp_path, big_archive):
     assert temporaries(destination) == []
     done = report_lines(destination / REPORT)  # no cut line after Ctrl-C
     assert len(done) < len(c3d_inputs(src))
+    # issue 14: 241 outputs and 236 lines; now every output has its line and every line its output
+    written = {line["path"] for line in done if line["output_sha256"] is not None}
+    assert output_files(destination) == written
     for relative in output_files(destination):
         assert (destination / relative).read_bytes() == (ref / relative.split("/", 1)[1]).read_bytes()
     resumed = cli_subprocess("batch", src, destination, "-j", "2", "--resume")
@@ -872,6 +933,56 @@ def test_resume_after_a_complete_batch_does_nothing(tmp_path, capsys, small_src,
     after = tree_state(destination)
     assert {k: v for k, v in after.items() if k != REPORT} == {k: v for k, v in before.items() if k != REPORT}
     assert comparable(report_lines(destination / REPORT)) == reference[1]
+
+
+def test_resume_redoes_a_file_whose_input_or_options_changed(tmp_path, capsys):
+    src = make_tree(
+        tmp_path / "src", {"a.c3d": "clean_intel_int.c3d", "b.c3d": "point_count_mismatch.c3d"}, extra=False
+    )
+    destination = tmp_path / "out"
+    assert cli(capsys, "batch", src, destination, "-j", "1")[0] == 0
+    lines = comparable(report_lines(destination / REPORT))
+    assert lines["a.c3d"]["options"] == {"processor": "intel", "ids": "sequential", "storage": None}
+    # the same input and options: nothing to do
+    assert processed_skipped(cli(capsys, "batch", src, destination, "-j", "1", "--resume")[1]) == (0, 2)
+    # a changed input is processed again (its output is still the one recorded)
+    shutil.copyfile(SYNTHETIC / "clean_mips_float.c3d", src / "a.c3d")
+    code, out, _ = cli(capsys, "batch", src, destination, "-j", "1", "--resume")
+    assert code == 0 and processed_skipped(out) == (1, 1)
+    assert (destination / "a.c3d").read_bytes() == expected_output(src / "a.c3d")
+    # another --processor, --ids or --storage: every file again, with the new options recorded
+    for option, value, key in (
+        ("--processor", "mips", "processor"),
+        ("--ids", "standard", "ids"),
+        ("--storage", "float", "storage"),
+    ):
+        code, out, _ = cli(capsys, "batch", src, destination, "-j", "1", "--resume", option, value)
+        assert code == 0 and processed_skipped(out) == (2, 0), (option, out)
+        assert all(line["options"][key] == value for line in report_lines(destination / REPORT))
+        assert processed_skipped(cli(capsys, "batch", src, destination, "-j", "1", "--resume", option, value)[1]) == (
+            0,
+            2,
+        )
+
+
+def test_an_unwritable_destination_names_the_users_path_and_exits_5(tmp_path, capsys, small_src, monkeypatch):
+    """Issue 14: `[Errno 13] Permission denied: '.../.c3dfix-s9q7y_c3.tmp'` named a temporary."""
+    blocker = tmp_path / "file"
+    blocker.write_text("a file where DST's parent should be")
+    code, _, err = cli(capsys, "batch", small_src, blocker / "dst", "-j", "1")
+    assert code == 5 and err.splitlines() == [f"c3dfix: {blocker / 'dst'}: cannot write: Not a directory"], err
+    # a write that fails inside DST (here: every temporary refused, as a read-only folder does)
+    import tempfile
+
+    def denied(*args, dir=None, **kwargs):
+        raise PermissionError(13, "Permission denied", os.path.join(dir or "", ".c3dfix-s9q7y_c3.tmp"))
+
+    monkeypatch.setattr(tempfile, "mkstemp", denied)
+    destination = (tmp_path / "dst").resolve()
+    code, _, err = cli(capsys, "batch", small_src, destination, "-j", "1")
+    monkeypatch.undo()
+    assert code == 5 and len(err.splitlines()) == 1, err
+    assert err.startswith(f"c3dfix: {destination}") and "Permission denied" in err and ".tmp" not in err, err
 
 
 def test_resume_redoes_exactly_the_files_not_done(tmp_path, capsys, small_src, small_expected, reference):
