@@ -21,6 +21,7 @@ from .findings import Severity
 from .status import Status
 
 CHART_WIDTH = 360  # px of the longest bar in the findings chart
+PAGE_ROWS = 250  # table rows shown at once: a page of 10,000 files opens at once and pages through them
 REGION_COLOURS = dict(
     zip(REGIONS, ("#4e79a7", "#59a14f", "#e15759", "#bab0ac", "#f28e2b", "#b07aa1"))
 )  # header, parameters, gap, padding, data, trailing
@@ -62,28 +63,28 @@ def code_table(lines: Iterable[dict]) -> list[dict]:
     ]
 
 
-def _row(index: int, line: dict) -> dict:
+def _row(line: dict) -> dict:
+    """The table columns of one file (sorted and filtered by the page's script)."""
     detail = line.get("detail") or {}
     data = detail.get("data") or {}
     return {
-        "index": index,
-        "path": line["path"],
-        "status": line.get("status") or "",
-        "size": line.get("size") or 0,
-        "frames": data.get("frames", ""),
-        "points": data.get("points", ""),
-        "channels": data.get("analog_channels", ""),
-        "rate": data.get("point_rate") or "",
+        "frames": data.get("frames"),
+        "points": data.get("points"),
+        "channels": data.get("analog_channels"),
+        "rate": data.get("point_rate"),
         "findings": sum((line.get("findings") or {}).values()),
         "worst": _worst(detail),
-        "error": line.get("error") or "",
     }
 
 
 def _embedded(lines: list[dict]) -> str:
     """The per-file data as JSON that cannot end the script element early."""
     files = [
-        {k: line.get(k) for k in ("path", "status", "error", "verdict", "size", "detail", "dry_run")} for line in lines
+        {
+            **{k: line.get(k) for k in ("path", "status", "error", "verdict", "size", "detail", "dry_run")},
+            "row": _row(line),
+        }
+        for line in lines
     ]
     return json.dumps(files, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
 
@@ -105,13 +106,13 @@ def render_page(lines: list[dict], title: str, expand: bool | None = None) -> st
         chart_width=260 + CHART_WIDTH + 140,
         severity_colours={str(k): v for k, v in SEVERITY_COLOURS.items()},
         region_colours=REGION_COLOURS,
-        rows=[_row(i, line) for i, line in enumerate(lines)],
         data=_embedded(lines),
         config=json.dumps(
             {
                 "regions": REGION_COLOURS,
                 "severities": {str(k): v for k, v in SEVERITY_COLOURS.items()},
                 "expand": len(lines) == 1 if expand is None else expand,
+                "page": PAGE_ROWS,
             }
         ),
     )
@@ -198,8 +199,10 @@ code { font-size: .95em; }
  <select id="status-filter"><option value="">every status</option>
  {% for name, count, colour in statuses %}<option value="{{ name }}">{{ name }} ({{ count }})</option>{% endfor %}
  </select>
+ <button id="previous" type="button">&lsaquo; previous</button>
  <span id="shown" class="muted"></span>
- <button id="expand-all" type="button">open all</button>
+ <button id="next" type="button">next &rsaquo;</button>
+ <button id="expand-all" type="button">open all on this page</button>
 </div>
 <div class="legend">Byte map:
 {% for name, colour in region_colours.items() %}
@@ -214,15 +217,6 @@ code { font-size: .95em; }
  <th data-key="findings" class="num">findings</th><th data-key="worst">worst</th>
 </tr></thead>
 <tbody>
-{% for r in rows %}
-<tr class="file" data-index="{{ r.index }}" data-path="{{ r.path }}" data-status="{{ r.status }}"
- data-size="{{ r.size }}"
- data-frames="{{ r.frames }}" data-points="{{ r.points }}" data-channels="{{ r.channels }}" data-rate="{{ r.rate }}"
- data-findings="{{ r.findings }}" data-worst="{{ r.worst }}"><td>{{ r.path }}</td>
- <td><span class="badge {{ r.status }}">{{ r.status }}</span></td><td class="num">{{ r.size }}</td>
- <td class="num">{{ r.frames }}</td><td class="num">{{ r.points }}</td><td class="num">{{ r.channels }}</td>
- <td class="num">{{ r.rate }}</td><td class="num">{{ r.findings }}</td><td>{{ r.worst }}</td></tr>
-{% endfor %}
 </tbody>
 </table>
 
@@ -231,12 +225,14 @@ code { font-size: .95em; }
 <script>
 (function () {
 "use strict";
-var started = performance.now();
 var files = JSON.parse(document.getElementById("c3dfix-data").textContent);
 var config = JSON.parse(document.getElementById("c3dfix-config").textContent);
 var SVG = "http://www.w3.org/2000/svg";
 var tbody = document.querySelector("#files tbody");
-var rows = Array.prototype.slice.call(tbody.querySelectorAll("tr.file"));
+var COLUMNS = ["path", "status", "size", "frames", "points", "channels", "rate", "findings", "worst"];
+var NUMERIC = {size: 1, frames: 1, points: 1, channels: 1, rate: 1, findings: 1};
+var pageRows = location.hash === "#all" ? Math.max(files.length, 1) : config.page;
+var order = files.map(function (_f, i) { return i; }), shown = order, page = 0;
 
 function el(name, attrs, parent, text) {
   var node = document.createElementNS(SVG, name);
@@ -372,49 +368,83 @@ tbody.addEventListener("click", function (e) {
   if (row) { toggle(row); }
 });
 
+function value(index, key) {
+  var file = files[index];
+  var v = key === "path" || key === "status" || key === "size" ? file[key] : file.row[key];
+  if (NUMERIC[key]) { return v === null || v === undefined ? -1 : Number(v); }
+  return v || "";
+}
+
+// The table shows one page of the filtered, sorted files; rows are built only for that page.
+function renderRows() {
+  var pages = Math.max(1, Math.ceil(shown.length / pageRows));
+  page = Math.min(page, pages - 1);
+  var fragment = document.createDocumentFragment();
+  shown.slice(page * pageRows, (page + 1) * pageRows).forEach(function (index) {
+    var file = files[index], tr = document.createElement("tr");
+    tr.className = "file";
+    tr.dataset.index = index;
+    tr.dataset.path = file.path;
+    tr.dataset.status = file.status || "";
+    COLUMNS.forEach(function (key) {
+      var v = value(index, key), td = html("td", undefined, tr);
+      if (key === "status") {
+        html("span", v, td).className = "badge " + v;
+      } else {
+        td.textContent = NUMERIC[key] && v === -1 ? "" : String(v);
+        if (NUMERIC[key]) { td.className = "num"; }
+      }
+    });
+    fragment.appendChild(tr);
+  });
+  tbody.replaceChildren(fragment);
+  var first = shown.length ? page * pageRows + 1 : 0;
+  document.getElementById("shown").textContent = "files " + first + "-" +
+    Math.min(shown.length, (page + 1) * pageRows) + " of " + shown.length + " shown (" + files.length + " in all)";
+  document.getElementById("previous").disabled = page === 0;
+  document.getElementById("next").disabled = page >= pages - 1;
+}
+
 var filter = document.getElementById("filter"), statusFilter = document.getElementById("status-filter");
 function applyFilter() {
-  var text = filter.value.toLowerCase(), status = statusFilter.value, shown = 0;
-  rows.forEach(function (row) {
-    var file = files[Number(row.dataset.index)];
+  var text = filter.value.toLowerCase(), status = statusFilter.value;
+  shown = order.filter(function (index) {
+    var file = files[index];
+    if (status && file.status !== status) { return false; }
+    if (!text) { return true; }
     var codes = ((file.detail && file.detail.findings) || []).map(function (f) { return f.code; });
-    var haystack = (row.dataset.path + " " + (file.error || "") + " " + codes.join(" ")).toLowerCase();
-    var visible = (!status || row.dataset.status === status) && (!text || haystack.indexOf(text) >= 0);
-    row.hidden = !visible;
-    if (!visible) { toggle(row, false); } else { shown += 1; }
+    return (file.path + " " + (file.error || "") + " " + codes.join(" ")).toLowerCase().indexOf(text) >= 0;
   });
-  document.getElementById("shown").textContent = shown + " of " + rows.length + " shown";
+  page = 0;
+  renderRows();
 }
 filter.addEventListener("input", applyFilter);
 statusFilter.addEventListener("change", applyFilter);
+document.getElementById("previous").addEventListener("click", function () { page -= 1; renderRows(); });
+document.getElementById("next").addEventListener("click", function () { page += 1; renderRows(); });
 
-var NUMERIC = {size: 1, frames: 1, points: 1, channels: 1, rate: 1, findings: 1};
 document.querySelectorAll("#files th").forEach(function (th) {
   th.addEventListener("click", function () {
     var key = th.dataset.key, descending = th.classList.contains("sorted-asc");
     document.querySelectorAll("#files th").forEach(function (h) { h.classList.remove("sorted-asc", "sorted-desc"); });
     th.classList.add(descending ? "sorted-desc" : "sorted-asc");
-    var value = function (row) {
-      var v = row.dataset[key];
-      return NUMERIC[key] ? (v === "" ? -1 : Number(v)) : v;
-    };
-    rows.forEach(function (row) { toggle(row, false); });
-    rows.sort(function (a, b) {
-      var x = value(a), y = value(b);
-      return (x < y ? -1 : x > y ? 1 : 0) * (descending ? -1 : 1);
+    order.sort(function (a, b) {
+      var x = value(a, key), y = value(b, key);
+      return (x < y ? -1 : x > y ? 1 : a - b) * (descending ? -1 : 1);
     });
-    var fragment = document.createDocumentFragment();
-    rows.forEach(function (row) { fragment.appendChild(row); });
-    tbody.appendChild(fragment);
+    applyFilter();
   });
 });
 
-document.getElementById("expand-all").addEventListener("click", function () {
-  rows.forEach(function (row) { if (!row.hidden) { toggle(row, true); } });
-});
-if (config.expand || location.hash === "#all") { rows.forEach(function (row) { toggle(row, true); }); }
+function openAll() {
+  tbody.querySelectorAll("tr.file").forEach(function (row) { toggle(row, true); });
+}
+document.getElementById("expand-all").addEventListener("click", openAll);
 applyFilter();
-document.documentElement.dataset.renderMs = String(Math.round(performance.now() - started));
+if (config.expand || location.hash === "#all") { openAll(); }
+// since navigation start: the page parsed (the table included) and the script run
+document.documentElement.dataset.renderMs = String(Math.round(performance.now()));
+document.documentElement.dataset.files = String(files.length);
 document.documentElement.dataset.ready = "1";
 })();
 </script>
