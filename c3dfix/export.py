@@ -45,7 +45,7 @@ def to_csv(c3d: C3DFile, directory: Path) -> list[Path]:
     directory.mkdir(parents=True, exist_ok=True)
     stem = Path(c3d.source).stem if c3d.source else "c3d"
     written = []
-    points = c3d.points.reshape(c3d.frame_count, -1)
+    points = c3d.points.reshape(c3d.frame_count, c3d.point_count * len(POINT_COLUMNS))
     columns = ["frame"] + [f"{label}_{axis}" for label in c3d.point_labels for axis in POINT_COLUMNS]
     written.append(
         _write_csv(
