@@ -23,13 +23,13 @@ import sys
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Generator, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
-from tqdm import tqdm
+from tqdm import tqdm  # type: ignore[import-untyped]
 
 from .codecs import Processor
 from .describe import overview
@@ -237,7 +237,7 @@ def still_done(line: dict, source: Path, destination: Path, options: Options) ->
 # --- executors -----------------------------------------------------------------------------
 
 
-def run_local(tasks: list[Task], jobs: int) -> Iterator[dict]:
+def run_local(tasks: list[Task], jobs: int) -> Generator[dict, None, None]:
     if jobs <= 1:
         for task in tasks:
             yield process(task)
@@ -259,7 +259,7 @@ def run_local(tasks: list[Task], jobs: int) -> Iterator[dict]:
             raise
 
 
-def run_dask(tasks: list[Task], scheduler: str) -> Iterator[dict]:
+def run_dask(tasks: list[Task], scheduler: str) -> Generator[dict, None, None]:
     """Spread the files over a dask.distributed cluster (``pip install c3dfix[dask]``); every
     worker must see SRC and DST at the same paths (a shared file system)."""
     try:
@@ -448,7 +448,7 @@ def run_batch(
     tasks = {task.relative: task for task in work.tasks}
     total = sum(_size(task.source) for task in work.tasks)
     jobs = jobs or os.cpu_count() or 1
-    results: Iterator[dict] = (
+    results: Generator[dict, None, None] = (
         run_dask(work.tasks, scheduler) if executor == "dask" and scheduler else run_local(work.tasks, jobs)
     )
     started = time.perf_counter()

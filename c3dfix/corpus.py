@@ -60,11 +60,11 @@ def regressions(baseline: dict[str, dict], current: dict[str, dict]) -> list[str
     out = []
     for name in sorted(set(baseline) | set(current)):
         old, new = baseline.get(name), current.get(name)
-        if old is None:
-            out.append(f"{name}: not in the baseline ({new['status']})")
-            continue
         if new is None:
             out.append(f"{name}: in the baseline but not found")
+            continue
+        if old is None:
+            out.append(f"{name}: not in the baseline ({new['status']})")
             continue
         if old["status"] != new["status"]:
             out.append(
