@@ -427,6 +427,8 @@ def cmd_report(args: argparse.Namespace) -> int:
         lines = read_report_lines(Path(args.report))
     except OSError as error:
         raise _Unreadable(f"{args.report}: {error.strerror or error}") from error
+    except ValueError as error:  # not text
+        raise _Unreadable(f"{args.report}: not a c3dfix batch report ({error})") from error
     if not lines:
         raise _Unreadable(f"{args.report}: no report lines (is it a c3dfix batch report?)")
     _html(args.output, lines, args.title or f"c3dfix report {Path(args.report).name}")

@@ -208,7 +208,9 @@ def _finite(value: float) -> float | None:
 
 
 def _trace_index(samples: int) -> np.ndarray:
-    return np.unique(np.linspace(0, samples - 1, min(samples, TRACE_SAMPLES)).astype(np.int64))
+    """At most TRACE_SAMPLES evenly spread sample indices, first and last included, increasing."""
+    count = min(samples, TRACE_SAMPLES)
+    return np.arange(count) * (samples - 1) // max(count - 1, 1)
 
 
 def _quantised(values: np.ndarray) -> dict:
@@ -219,9 +221,11 @@ def _quantised(values: np.ndarray) -> dict:
     if not finite.any():
         return {"low": None, "high": None, "steps": [None] * values.size}
     low, high = float(values[finite].min()), float(values[finite].max())
-    scaled = np.zeros(values.size) if high == low else (values - low) / (high - low) * TRACE_LEVELS
-    steps = np.where(finite, np.rint(np.nan_to_num(scaled)), -1).astype(np.int64).tolist()
-    return {"low": low, "high": high, "steps": [None if step < 0 else step for step in steps]}
+    span = (high - low) or 1.0
+    steps = np.rint((np.where(finite, values, low) - low) / span * TRACE_LEVELS).astype(np.int64).tolist()
+    if finite.all():
+        return {"low": low, "high": high, "steps": steps}
+    return {"low": low, "high": high, "steps": [s if ok else None for s, ok in zip(steps, finite.tolist())]}
 
 
 def _marker_trace(c3d: C3DFile, rate: float | None) -> dict | None:
