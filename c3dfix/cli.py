@@ -24,6 +24,7 @@ import json
 import os
 import shutil
 import sys
+import textwrap
 from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -102,6 +103,12 @@ def _html(path: str, lines: list[dict], title: str) -> None:
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
+    """show header, groups, parameters, data layout and the span list, with byte offsets
+
+    exit codes: 0 read, 2 unreadable or no such parameter, 5 the --html output cannot be written
+
+    example: c3dfix inspect walk.c3d --param POINT:RATE
+    """
     c3d = _read(args.file)
     if args.param:
         try:
@@ -121,6 +128,12 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
+    """write points and analog data as CSV (one file each, labels as columns) and/or one .npz
+
+    exit codes: 0 written, 2 unreadable or neither --csv nor --npz, 5 an output cannot be written
+
+    example: c3dfix export walk.c3d --csv walk-csv/ --npz walk.npz
+    """
     from .export import to_csv, to_npz
 
     if not (args.csv or args.npz):
@@ -140,6 +153,12 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_roundtrip(args: argparse.Namespace) -> int:
+    """check that files re-serialize byte for byte
+
+    exit codes: 0 all identical, 1 any differs, 2 any unreadable
+
+    example: c3dfix roundtrip *.c3d
+    """
     worst = EXIT_OK
     for path in args.files:
         try:
@@ -257,6 +276,13 @@ def _verdict(result: dict) -> str:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
+    """list every quirk found, with its code and byte offset; folders are walked for .c3d files
+
+    exit codes: 0 clean (info findings only), 1 a file would be repaired, 2 a file is unreadable
+    (with --strict: any warning or worse) or a folder holds no .c3d file
+
+    example: c3dfix check /archive/1998 --severity warning --ignore EVENT_COUNT_INVALID -q
+    """
     ignore = frozenset(args.ignore or ())
     results = [_check_one(path, args.strict, ignore) for path in _check_paths(args.files)]
     exit_code = max((EXIT_OF_CHECK[r["status"]] for r in results), default=EXIT_OK)
@@ -284,6 +310,12 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_diff(args: argparse.Namespace) -> int:
+    """prove that B (a rewrite of A) lost nothing of A
+
+    exit codes: 0 equivalent, 1 not equivalent, 2 unreadable
+
+    example: c3dfix diff walk.c3d fixed/walk.c3d --bytes
+    """
     report = diff(_read(args.a), _read(args.b), tolerance=args.tolerance)
     if args.json:
         print(json.dumps(report.to_dict(), indent=1))
@@ -378,10 +410,26 @@ def _backup_name(path: str) -> str:
 
 
 def cmd_repair(args: argparse.Namespace) -> int:
+    """tolerant read, canonical write, verified by the diff harness
+
+    exit codes: 0 written (or --in-place on a file already canonical: left alone), 2 unreadable or
+    OUT is IN without --in-place, 3 not written (something would be lost or cannot be stored), 5 OUT
+    cannot be written
+
+    example: c3dfix repair walk.c3d -o fixed.c3d
+    """
     return _rewrite(args, storage=None)
 
 
 def cmd_convert(args: argparse.Namespace) -> int:
+    """migrate to another processor format or storage, verified by the diff harness
+
+    exit codes: 0 written (or --in-place on a file already canonical: left alone), 2 unreadable or
+    OUT is IN without --in-place, 3 not written (something would be lost or cannot be stored), 5 OUT
+    cannot be written
+
+    example: c3dfix convert walk.c3d -o walk-dec.c3d --processor dec
+    """
     return _rewrite(args, storage=args.storage)
 
 
@@ -389,6 +437,13 @@ def cmd_convert(args: argparse.Namespace) -> int:
 
 
 def cmd_batch(args: argparse.Namespace) -> int:
+    """repair every .c3d file under SRC into the same relative path under DST, in parallel
+
+    exit codes: 0 every file written, 1 a file refused or unreadable, 2 bad usage or no .c3d file
+    under SRC, 5 an output or the report cannot be written, 130 interrupted (finish with --resume)
+
+    example: c3dfix batch /archive/1998 /repaired/1998 -j 8 --html 1998.html
+    """
     options = Options(processor=args.processor, ids=args.ids, storage=args.storage, dry_run=args.dry_run)
     try:
         summary = run_batch(
@@ -421,6 +476,12 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    """write one self-contained HTML page from a batch report (statuses, findings, byte maps, data plots)
+
+    exit codes: 0 written, 2 the report cannot be read, 5 OUT cannot be written
+
+    example: c3dfix report /repaired/1998/c3dfix-report.jsonl -o 1998.html
+    """
     from .batch import read_report_lines
 
     try:
@@ -437,6 +498,12 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_corpus(args: argparse.Namespace) -> int:
+    """regression-test a folder of C3D files against its baseline
+
+    exit codes: 0 no regression, 1 any regression (or no baseline), 2 not a folder
+
+    example: c3dfix corpus my-lab-files/ --update-baseline
+    """
     directory = Path(args.directory)
     if not directory.is_dir():
         raise _Usage(f"{directory} is not a directory")
@@ -474,16 +541,15 @@ def _jobs(text: str) -> int:
     return value
 
 
-def _epilog(codes: str, example: str) -> str:
-    return f"exit codes: {codes}\n\nexample:\n  {example}"
-
-
-def _command(commands, name: str, description: str, codes: str, example: str, run) -> argparse.ArgumentParser:
+def _command(commands, name: str, run: Callable[[argparse.Namespace], int]) -> argparse.ArgumentParser:
+    """A subcommand whose --help comes from its function's docstring: the first line is the
+    description, then the exit codes and an example, so each is written once."""
+    description, codes, example = (" ".join(part.split()) for part in (run.__doc__ or "").strip().split("\n\n"))
     sub = commands.add_parser(
         name,
         help=description,
         description=description,
-        epilog=_epilog(codes, example),
+        epilog=textwrap.fill(codes, 100, subsequent_indent="  ") + "\n\n" + example.replace(": ", ":\n  ", 1),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub.set_defaults(run=run)
@@ -506,6 +572,14 @@ def _output_options(sub: argparse.ArgumentParser, default_processor: str | None)
     )
 
 
+def _one_file(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("file", metavar="FILE", help="the C3D file")
+
+
+def _json_option(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("--json", action="store_true", help="machine-readable output (README: JSON shapes)")
+
+
 def _storage_option(sub: argparse.ArgumentParser) -> None:
     sub.add_argument(
         "--storage",
@@ -515,177 +589,127 @@ def _storage_option(sub: argparse.ArgumentParser) -> None:
     )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="c3dfix", description="Read, repair and rewrite C3D files losslessly.")
-    parser.add_argument("--version", action="version", version=f"c3dfix {__version__}")
-    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+def _inspect_arguments(sub: argparse.ArgumentParser) -> None:
+    _one_file(sub)
+    _json_option(sub)
+    sub.add_argument("--param", metavar="GROUP:NAME", help="only this parameter, with its record's bytes")
+    sub.add_argument("--html", metavar="OUT", help="write the file's HTML page (byte map, findings, data plots)")
 
-    inspect = _command(
-        commands,
-        "inspect",
-        "show header, groups, parameters, data layout and the span list, with byte offsets",
-        "0 read, 2 unreadable or no such parameter, 5 --html output not writable",
-        "c3dfix inspect walk.c3d --param POINT:RATE",
-        cmd_inspect,
-    )
-    inspect.add_argument("file", metavar="FILE", help="the C3D file")
-    inspect.add_argument("--json", action="store_true", help="machine-readable output (README: JSON shapes)")
-    inspect.add_argument("--param", metavar="GROUP:NAME", help="only this parameter, with its record's bytes")
-    inspect.add_argument("--html", metavar="OUT", help="write the file's HTML page (byte map, findings, data plots)")
 
-    check = _command(
-        commands,
-        "check",
-        "list every quirk found, with its code and byte offset; folders are walked for .c3d files",
-        "0 clean (info findings only), 1 a file would be repaired, 2 a file is unreadable "
-        "(with --strict: any warning or worse) or a folder holds no .c3d file",
-        "c3dfix check /archive/1998 --severity warning --ignore EVENT_COUNT_INVALID -q",
-        cmd_check,
-    )
-    check.add_argument("files", nargs="+", metavar="PATH", help="C3D files and folders (walked recursively)")
-    check.add_argument("--json", action="store_true", help="machine-readable output (README: JSON shapes)")
-    check.add_argument("--strict", action="store_true", help="treat any warning or error finding as unreadable")
-    check.add_argument(
+def _check_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("files", nargs="+", metavar="PATH", help="C3D files and folders (walked recursively)")
+    _json_option(sub)
+    sub.add_argument("--strict", action="store_true", help="treat any warning or error finding as unreadable")
+    sub.add_argument(
         "--severity",
         choices=[str(s) for s in Severity],
         default=str(Severity.INFO),
         help="list only findings of this severity or worse (the status and exit code still count all)",
     )
-    check.add_argument(
+    sub.add_argument(
         "--ignore",
         action="append",
         metavar="CODE",
         help="leave this finding code out of the listing, the status and the exit code (repeatable)",
     )
-    check.add_argument("-q", "--quiet", action="store_true", help="print the summary only")
+    sub.add_argument("-q", "--quiet", action="store_true", help="print the summary only")
 
-    difference = _command(
-        commands,
-        "diff",
-        "prove that B (a rewrite of A) lost nothing of A",
-        "0 equivalent, 1 not equivalent, 2 unreadable",
-        "c3dfix diff walk.c3d fixed/walk.c3d --bytes",
-        cmd_diff,
-    )
-    difference.add_argument("a", metavar="A", help="the original file")
-    difference.add_argument("b", metavar="B", help="the rewrite to verify against A")
-    difference.add_argument("--json", action="store_true", help="machine-readable output (README: JSON shapes)")
-    difference.add_argument("--bytes", action="store_true", help="list every byte range of A and its class")
-    difference.add_argument(
+
+def _diff_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("a", metavar="A", help="the original file")
+    sub.add_argument("b", metavar="B", help="the rewrite to verify against A")
+    _json_option(sub)
+    sub.add_argument("--bytes", action="store_true", help="list every byte range of A and its class")
+    sub.add_argument(
         "--tolerance",
         type=float,
         default=0.0,
         help="largest accepted difference of coordinates and analog values (default 0: bit-exact)",
     )
 
-    rewrite_codes = (
-        "0 written (or --in-place on a file already canonical: left alone), 2 unreadable or OUT is IN without "
-        "--in-place, 3 not written (something would be lost or cannot be stored), 5 OUT cannot be written"
-    )
-    for name, description, example, run in (
-        (
-            "repair",
-            "tolerant read, canonical write, verified by the diff harness",
-            "c3dfix repair walk.c3d -o fixed.c3d",
-            cmd_repair,
-        ),
-        (
-            "convert",
-            "migrate to another processor format or storage, verified by the diff harness",
-            "c3dfix convert walk.c3d -o walk-dec.c3d --processor dec",
-            cmd_convert,
-        ),
-    ):
-        sub = _command(commands, name, description, rewrite_codes, example, run)
-        sub.add_argument("input", metavar="IN", help="the C3D file to read")
-        sub.add_argument("-o", "--output", metavar="OUT", required=True, help="where to write the verified result")
-        _output_options(sub, "intel" if name == "repair" else None)
-        sub.add_argument(
-            "--in-place", action="store_true", help="allow OUT = IN; the input is first copied to IN.bak (IN.bak1 ...)"
-        )
-        sub.add_argument("-v", "--verbose", action="store_true", help="list every finding and rewrite")
-        if name == "convert":
-            _storage_option(sub)
 
-    batch = _command(
-        commands,
-        "batch",
-        "repair every .c3d file under SRC into the same relative path under DST, in parallel",
-        "0 every file written, 1 a file refused or unreadable, 2 bad usage or no .c3d file under SRC, "
-        "5 an output or the report cannot be written, 130 interrupted (finish with --resume)",
-        "c3dfix batch /archive/1998 /repaired/1998 -j 8 --html 1998.html",
-        cmd_batch,
+def _rewrite_arguments(sub: argparse.ArgumentParser, default_processor: str | None) -> None:
+    sub.add_argument("input", metavar="IN", help="the C3D file to read")
+    sub.add_argument("-o", "--output", metavar="OUT", required=True, help="where to write the verified result")
+    _output_options(sub, default_processor)
+    sub.add_argument(
+        "--in-place", action="store_true", help="allow OUT = IN; the input is first copied to IN.bak (IN.bak1 ...)"
     )
-    batch.add_argument("source", metavar="SRC", help="folder walked recursively for .c3d files (any case)")
-    batch.add_argument("destination", metavar="DST", help="folder the repaired tree is written to (outside SRC)")
-    batch.add_argument("-j", "--jobs", type=_jobs, default=0, help="worker processes (default 0: all cores)")
-    _output_options(batch, "intel")
-    _storage_option(batch)
-    batch.add_argument("--report", metavar="FILE", help=f"JSON lines report (default DST/{REPORT_NAME})")
-    batch.add_argument(
+    sub.add_argument("-v", "--verbose", action="store_true", help="list every finding and rewrite")
+
+
+def _convert_arguments(sub: argparse.ArgumentParser) -> None:
+    _rewrite_arguments(sub, None)
+    _storage_option(sub)
+
+
+def _batch_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("source", metavar="SRC", help="folder walked recursively for .c3d files (any case)")
+    sub.add_argument("destination", metavar="DST", help="folder the repaired tree is written to (outside SRC)")
+    sub.add_argument("-j", "--jobs", type=_jobs, default=0, help="worker processes (default 0: all cores)")
+    _output_options(sub, "intel")
+    _storage_option(sub)
+    sub.add_argument("--report", metavar="FILE", help=f"JSON lines report (default DST/{REPORT_NAME})")
+    sub.add_argument(
         "--resume",
         action="store_true",
         help="keep files the report says are done (same input sha256, same options, output intact); redo the rest",
     )
-    batch.add_argument(
+    sub.add_argument(
         "--dry-run",
         action="store_true",
         help="check and verify only: print the plan and the verdicts, write nothing into DST "
         "(a report only where --report names a file outside DST)",
     )
-    batch.add_argument("--fail-fast", action="store_true", help="stop at the first refused or unreadable file")
-    batch.add_argument(
-        "--executor", choices=["local", "dask"], default="local", help="local process pool, or a dask cluster"
-    )
-    batch.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address (only with --executor dask)")
-    batch.add_argument("--html", metavar="OUT", help="also write the HTML report of the whole batch")
+    sub.add_argument("--fail-fast", action="store_true", help="stop at the first refused or unreadable file")
+    sub.add_argument("--executor", choices=["local", "dask"], default="local", help="local process pool, or dask")
+    sub.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address (only with --executor dask)")
+    sub.add_argument("--html", metavar="OUT", help="also write the HTML report of the whole batch")
 
-    report = _command(
-        commands,
-        "report",
-        "write one self-contained HTML page from a batch report (statuses, findings, byte maps, data plots)",
-        "0 written, 2 the report cannot be read, 5 OUT cannot be written",
-        "c3dfix report /repaired/1998/c3dfix-report.jsonl -o 1998.html",
-        cmd_report,
-    )
-    report.add_argument("report", metavar="REPORT.jsonl", help="the JSON lines report of `c3dfix batch`")
-    report.add_argument("-o", "--output", metavar="OUT", required=True, help="the HTML file to write")
-    report.add_argument("--title", help="page title (default: the report's name)")
 
-    export = _command(
-        commands,
-        "export",
-        "write points and analog data as CSV (one file each, labels as columns) and/or one .npz",
-        "0 written, 2 unreadable or neither --csv nor --npz, 5 an output cannot be written",
-        "c3dfix export walk.c3d --csv walk-csv/ --npz walk.npz",
-        cmd_export,
-    )
-    export.add_argument("file", metavar="FILE", help="the C3D file")
-    export.add_argument("--csv", metavar="DIR", help="folder for FILE-points.csv and FILE-analog.csv")
-    export.add_argument("--npz", metavar="OUT", help="numpy archive with the arrays, labels and rates")
+def _report_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("report", metavar="REPORT.jsonl", help="the JSON lines report of `c3dfix batch`")
+    sub.add_argument("-o", "--output", metavar="OUT", required=True, help="the HTML file to write")
+    sub.add_argument("--title", help="page title (default: the report's name)")
 
-    regression = _command(
-        commands,
-        "corpus",
-        "regression-test a folder of C3D files against its baseline",
-        "0 no regression, 1 any regression (or no baseline), 2 not a folder",
-        "c3dfix corpus my-lab-files/ --update-baseline",
-        cmd_corpus,
-    )
-    regression.add_argument("directory", metavar="DIR", help="folder walked recursively for .c3d files")
-    regression.add_argument("--baseline", metavar="FILE", help=f"baseline file (default DIR/{BASELINE_NAME})")
-    regression.add_argument("--update-baseline", action="store_true", help="write the baseline from this run")
-    regression.add_argument("-j", "--jobs", type=_jobs, default=1, help="worker processes (default 1)")
 
-    roundtrip = _command(
-        commands,
-        "roundtrip",
-        "check that files re-serialize byte for byte",
-        "0 all identical, 1 any differs, 2 any unreadable",
-        "c3dfix roundtrip *.c3d",
-        cmd_roundtrip,
-    )
-    roundtrip.add_argument("files", nargs="+", metavar="FILE", help="C3D files")
+def _export_arguments(sub: argparse.ArgumentParser) -> None:
+    _one_file(sub)
+    sub.add_argument("--csv", metavar="DIR", help="folder for FILE-points.csv and FILE-analog.csv")
+    sub.add_argument("--npz", metavar="OUT", help="numpy archive with the arrays, labels and rates")
+
+
+def _corpus_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("directory", metavar="DIR", help="folder walked recursively for .c3d files")
+    sub.add_argument("--baseline", metavar="FILE", help=f"baseline file (default DIR/{BASELINE_NAME})")
+    sub.add_argument("--update-baseline", action="store_true", help="write the baseline from this run")
+    sub.add_argument("-j", "--jobs", type=_jobs, default=1, help="worker processes (default 1)")
+
+
+def _roundtrip_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("files", nargs="+", metavar="FILE", help="C3D files")
+
+
+COMMANDS: tuple[tuple[str, Callable[[argparse.Namespace], int], Callable[[argparse.ArgumentParser], None]], ...] = (
+    ("inspect", cmd_inspect, _inspect_arguments),
+    ("check", cmd_check, _check_arguments),
+    ("diff", cmd_diff, _diff_arguments),
+    ("repair", cmd_repair, lambda sub: _rewrite_arguments(sub, "intel")),
+    ("convert", cmd_convert, _convert_arguments),
+    ("batch", cmd_batch, _batch_arguments),
+    ("report", cmd_report, _report_arguments),
+    ("export", cmd_export, _export_arguments),
+    ("corpus", cmd_corpus, _corpus_arguments),
+    ("roundtrip", cmd_roundtrip, _roundtrip_arguments),
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="c3dfix", description="Read, repair and rewrite C3D files losslessly.")
+    parser.add_argument("--version", action="version", version=f"c3dfix {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, run, arguments in COMMANDS:
+        arguments(_command(commands, name, run))
     return parser
 
 
