@@ -144,8 +144,11 @@ th, td { padding: .2em .6em; text-align: left; border-bottom: 1px solid #e4e4e4;
 th { background: #f0f0f0; position: sticky; top: 0; cursor: pointer; user-select: none; }
 th.sorted-asc::after { content: " \25B2"; } th.sorted-desc::after { content: " \25BC"; }
 td.num, th.num { text-align: right; font-variant-numeric: tabular-nums; }
+#files > tbody > tr.file > td:first-child { max-width: 30em; overflow-wrap: anywhere; }
 #files tbody tr.file:hover { background: #f4f8ff; cursor: pointer; }
 tr.detail > td { background: #fbfbfb; padding: .6em 1em 1em; }
+.detail-box { max-width: 1000px; overflow-x: auto; }
+table.findings { width: 100%; }
 .badge { display: inline-block; padding: 0 .5em; border-radius: .6em; color: #fff; font-size: .85em; }
 .clean { background: #2ca02c; } .repaired { background: #1f77b4; }
 .refused { background: #e0a000; } .unreadable { background: #d62728; }
@@ -248,6 +251,7 @@ function html(name, text, parent) {
   return node;
 }
 function hex(n) { return "0x" + n.toString(16).padStart(6, "0"); }
+function count(n, noun) { return n + " " + noun + (n === 1 ? "" : "s"); }
 
 // The byte map: one rectangle per region run, widths proportional to the lengths; a run too
 // short to see gets a minimum width and the others share what is left.  data-length holds the
@@ -292,12 +296,15 @@ function plot(title, seconds, traces, parent) {
   var svg = el("svg", {"class": "plot", width: W, height: H, viewBox: "0 0 " + W + " " + H}, box);
   el("rect", {x: 0, y: 0, width: W, height: H, fill: "#fff", stroke: "#ccc"}, svg);
   traces.forEach(function (t) {
-    var steps = t.trace.steps, n = steps.length, d = "", pen = false;
+    var steps = t.trace.steps, n = steps.length, d = "";
     steps.forEach(function (s, i) {
-      if (s === null) { pen = false; return; }
+      if (s === null) { return; }
       var px = P + (n > 1 ? i / (n - 1) : 0.5) * (W - 2 * P), py = H - P - s / 999 * (H - 2 * P);
-      d += (pen ? " L" : " M") + px.toFixed(1) + " " + py.toFixed(1);
-      pen = true;
+      var joined = i > 0 && steps[i - 1] !== null, alone = !joined && (i === n - 1 || steps[i + 1] === null);
+      if (alone) {  // a sample between gaps (or a one-frame trial) is a dot, not an invisible line
+        el("circle", {cx: px.toFixed(1), cy: py.toFixed(1), r: 2, fill: t.colour}, svg);
+      }
+      d += (joined ? " L" : " M") + px.toFixed(1) + " " + py.toFixed(1);
     });
     if (d) { el("path", {d: d, fill: "none", stroke: t.colour, "stroke-width": 1.3}, svg); }
   });
@@ -316,16 +323,17 @@ function renderDetail(file, cell) {
   if (file.dry_run) { html("p", "nothing written: what a repair would make of the file", cell).className = "muted"; }
   if (!detail) { html("p", "no byte map: the file could not be read", cell).className = "muted"; return; }
   var d = detail.data;
-  html("p", detail.size + " bytes, " + detail.processor + " processor, " + d.frames + " frames of " + d.points +
-       " points at " + (d.point_rate === null ? "?" : d.point_rate) + " Hz, " + d.analog_channels +
-       " analog channels at " + (d.analog_rate === null ? "?" : d.analog_rate) + " Hz, " + (d.storage || "no") +
+  html("p", detail.size + " bytes, " + detail.processor + " processor, " + count(d.frames, "frame") + " of " +
+       count(d.points, "point") + " at " + (d.point_rate === null ? "?" : d.point_rate) + " Hz, " +
+       count(d.analog_channels, "analog channel") + " at " + (d.analog_rate === null ? "?" : d.analog_rate) +
+       " Hz, " + (d.storage || "no") +
        " storage" + (file.verdict ? "; diff verdict: " + file.verdict : ""), cell);
   byteMap(detail, cell);
   var glance = html("div", undefined, cell);
   glance.className = "glance";
   if (detail.marker) {
     var m = detail.marker;
-    plot("marker " + m.label + " (" + m.valid_frames + " of " + d.frames + " frames valid)", m.seconds,
+    plot("marker " + m.label + " (" + m.valid_frames + " of " + count(d.frames, "frame") + " valid)", m.seconds,
          [{name: "x", colour: "#d62728", trace: m.x}, {name: "y", colour: "#2ca02c", trace: m.y},
           {name: "z", colour: "#1f77b4", trace: m.z}], glance);
   } else { html("div", "no marker data", glance).className = "muted"; }
@@ -356,8 +364,9 @@ function toggle(row, open) {
   if (!isOpen && open) {
     var tr = document.createElement("tr");
     tr.className = "detail";
-    var cell = html("td", undefined, tr);
-    cell.colSpan = 9;
+    var td = html("td", undefined, tr), cell = html("div", undefined, td);
+    td.colSpan = 9;
+    cell.className = "detail-box";  // long messages wrap instead of widening the file table
     renderDetail(files[Number(row.dataset.index)], cell);
     row.after(tr);
   }
