@@ -33,17 +33,19 @@ from typing import NoReturn
 import numpy as np
 
 from . import __version__
-from .batch import REPORT_NAME, NoInputs, Options, OutputError, find_inputs, run_batch
+from .batch import REPORT_NAME, NoInputs, Options, OutputError, file_line, find_inputs, read_report_lines, run_batch
 from .canonical import IDS_SEQUENTIAL, IDS_STANDARD, STORAGE_FLOAT, STORAGE_INT
 from .codecs import Processor
 from .corpus import BASELINE_NAME, run_corpus
 from .describe import describe, render_parameter, render_text
 from .diff import diff
 from .errors import C3DError, StrictModeError
+from .export import to_csv, to_npz
 from .findings import Severity
 from .model import C3DFile
 from .reader import read
 from .repair import repair
+from .report import render_page
 from .status import Status
 from .writer import write_atomic
 
@@ -94,9 +96,11 @@ def _write(path: str, data: bytes) -> None:
 
 
 def _html(path: str, lines: list[dict], title: str) -> None:
-    from .report import render_page  # Jinja2 is an optional extra: only these commands need it
-
-    _write(path, render_page(lines, title).encode())
+    try:
+        page = render_page(lines, title)
+    except ImportError as error:  # Jinja2 is an optional extra: only the HTML needs it
+        raise _Usage(f"the HTML report needs Jinja2: pip install 'c3dfix[report]' ({error})") from error
+    _write(path, page.encode())
 
 
 # --- inspect, export, roundtrip --------------------------------------------------------------
@@ -117,8 +121,6 @@ def cmd_inspect(args: argparse.Namespace) -> int:
             raise _Unreadable(f"{args.file}: no parameter {args.param} ({error.args[0]})") from error
         return EXIT_OK
     if args.html:
-        from .batch import file_line
-
         _html(args.html, [file_line(c3d, Path(args.file).name)], f"c3dfix: {Path(args.file).name}")
         print(f"{args.html}: written")
         return EXIT_OK
@@ -134,8 +136,6 @@ def cmd_export(args: argparse.Namespace) -> int:
 
     example: c3dfix export walk.c3d --csv walk-csv/ --npz walk.npz
     """
-    from .export import to_csv, to_npz
-
     if not (args.csv or args.npz):
         raise _Usage("export: give --csv DIR and/or --npz OUT")
     c3d = _read(args.file)
@@ -301,7 +301,7 @@ def cmd_check(args: argparse.Namespace) -> int:
                     f"  {f['severity']:7} {f['code']:30} 0x{f['offset']:06x} {f['offset']:>9}  {f['message']}"
                     + (f" -> {f['action']}" if f["action"] else "")
                 )
-    if args.quiet or len(results) > 1:
+    if args.quiet or len(results) > 1 or any(os.path.isdir(path) for path in args.files):
         print("\n".join(_summary_lines(summary)))
     return exit_code
 
@@ -482,8 +482,6 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     example: c3dfix report /repaired/1998/c3dfix-report.jsonl -o 1998.html
     """
-    from .batch import read_report_lines
-
     try:
         lines = read_report_lines(Path(args.report))
     except OSError as error:
