@@ -306,7 +306,7 @@ class Summary:
         rate = len(self.lines) / self.seconds if self.seconds else 0.0
         out = [
             ("DRY RUN, nothing written: " if self.dry_run else "")
-            + f"{_count(len(self.lines), 'file')} processed, {self.skipped} skipped as already done, "
+            + f"{plural(len(self.lines), 'file')} processed, {self.skipped} skipped as already done, "
             f"{size / 1e6:.1f} MB in {self.seconds:.1f} s ({rate:.1f} files/s, "
             f"{size / 1e6 / self.seconds if self.seconds else 0.0:.1f} MB/s)",
             ("  whole batch (would be): " if self.dry_run else "  whole batch: ")
@@ -337,8 +337,8 @@ class Plan:
     def lines(self) -> list[str]:
         """The plan of a dry run, one line per file, and where nothing will be written."""
         out = [
-            f"DRY RUN: {_count(len(self.tasks), 'file')} would be processed from {self.source} into "
-            f"{self.destination}, {_count(len(self.done), 'file')} kept as already done; "
+            f"DRY RUN: {plural(len(self.tasks), 'file')} would be processed from {self.source} into "
+            f"{self.destination}, {plural(len(self.done), 'file')} kept as already done; "
             f"nothing is written to {self.destination}"
         ]
         out += [f"  {task.relative} -> {task.target}" for task in self.tasks]
@@ -369,7 +369,8 @@ def plan(source: Path, destination: Path, report: Path | None, options: Options,
     return Plan(source, destination, report, tasks, done)
 
 
-def _count(number: int, noun: str) -> str:
+def plural(number: int, noun: str) -> str:
+    """``1 file``, ``2 files``: every count c3dfix prints."""
     return f"{number} {noun}" if number == 1 else f"{number} {noun}s"
 
 

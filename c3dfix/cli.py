@@ -33,7 +33,17 @@ from typing import NoReturn
 import numpy as np
 
 from . import __version__
-from .batch import REPORT_NAME, NoInputs, Options, OutputError, file_line, find_inputs, read_report_lines, run_batch
+from .batch import (
+    REPORT_NAME,
+    NoInputs,
+    Options,
+    OutputError,
+    file_line,
+    find_inputs,
+    plural,
+    read_report_lines,
+    run_batch,
+)
 from .canonical import IDS_SEQUENTIAL, IDS_STANDARD, STORAGE_FLOAT, STORAGE_INT
 from .codecs import Processor
 from .corpus import BASELINE_NAME, run_corpus
@@ -68,10 +78,6 @@ class _Unreadable(Exception):
 
 class _NotWritten(Exception):
     pass
-
-
-def _plural(number: int, noun: str) -> str:
-    return f"{number} {noun}" if number == 1 else f"{number} {noun}s"
 
 
 def _read(path: str) -> C3DFile:
@@ -137,7 +143,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     example: c3dfix export walk.c3d --csv walk-csv/ --npz walk.npz
     """
     if not (args.csv or args.npz):
-        raise _Usage("export: give --csv DIR and/or --npz OUT")
+        raise _Usage("give --csv DIR and/or --npz OUT")
     c3d = _read(args.file)
     try:
         written = (to_csv(c3d, Path(args.csv)) if args.csv else []) + (
@@ -218,7 +224,7 @@ def _check_paths(paths: list[str]) -> list[str]:
 
 def _severity_counts(findings: list[dict]) -> str:
     counts = Counter(f["severity"] for f in findings)
-    return ", ".join(_plural(counts[s], str(s)) for s in reversed(Severity) if counts[s])
+    return ", ".join(plural(counts[s], str(s)) for s in reversed(Severity) if counts[s])
 
 
 def check_summary(results: list[dict]) -> dict:
@@ -252,16 +258,14 @@ def check_summary(results: list[dict]) -> dict:
 def _summary_lines(summary: dict) -> list[str]:
     files = summary["files"]
     out = [
-        f"summary: {_plural(files, 'file')}: "
+        f"summary: {plural(files, 'file')}: "
         + ", ".join(f"{count} {status}" for status, count in summary["statuses"].items())
     ]
     for code, e in summary["codes"].items():
-        out.append(
-            f"  {e['severity']:7} {code:30} {_plural(e['findings'], 'finding')} in {_plural(e['files'], 'file')}"
-        )
+        out.append(f"  {e['severity']:7} {code:30} {plural(e['findings'], 'finding')} in {plural(e['files'], 'file')}")
     if summary["worst"]:
         out.append("  worst files:")
-        out += [f"    {w['file']}: {w['status']}, {_plural(w['findings'], 'finding')}" for w in summary["worst"]]
+        out += [f"    {w['file']}: {w['status']}, {plural(w['findings'], 'finding')}" for w in summary["worst"]]
     return out
 
 
@@ -272,7 +276,7 @@ def _verdict(result: dict) -> str:
     findings = result["findings"]
     what = "would be repaired" if result["status"] == Status.REPAIRED else "clean"
     counts = f": {_severity_counts(findings)}" if findings else ""
-    return f"{result['file']}: {what} ({_plural(len(findings), 'finding')}{counts})"
+    return f"{result['file']}: {what} ({plural(len(findings), 'finding')}{counts})"
 
 
 def cmd_check(args: argparse.Namespace) -> int:
@@ -351,7 +355,7 @@ def _not_storable(c3d: C3DFile, processor: Processor | None) -> str:
         if bad_points.any():
             frame, point, axis = (int(i) for i in np.argwhere(bad_points)[0])
             where.append(
-                f"{_plural(int(bad_points.any(axis=-1).sum()), 'point')}, the first at frame {frame + 1}, "
+                f"{plural(int(bad_points.any(axis=-1).sum()), 'point')}, the first at frame {frame + 1}, "
                 f"point {c3d.point_labels[point]!r} {'xyz'[axis]} = {c3d.points[frame, point, axis]}"
             )
         bad_analog = _beyond_vax(c3d.analog)
@@ -393,8 +397,8 @@ def _rewrite(args: argparse.Namespace, storage: str | None) -> int:
     rewrites = outcome.result.findings if outcome.result else []
     first_line = outcome.report.summary().splitlines()[0] if outcome.report else ""
     print(
-        f"{args.input} -> {args.output}: {outcome.status} ({_plural(len(findings), 'finding')}, "
-        f"{len(serious)} of them warning or worse; {_plural(len(rewrites), 'rewrite')}); {first_line}"
+        f"{args.input} -> {args.output}: {outcome.status} ({plural(len(findings), 'finding')}, "
+        f"{len(serious)} of them warning or worse; {plural(len(rewrites), 'rewrite')}); {first_line}"
     )
     if args.verbose:
         for finding in [*findings, *rewrites]:
@@ -491,7 +495,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     if not lines:
         raise _Unreadable(f"{args.report}: no report lines (is it a c3dfix batch report?)")
     _html(args.output, lines, args.title or f"c3dfix report {Path(args.report).name}")
-    print(f"{args.output}: {_plural(len(lines), 'file')}")
+    print(f"{args.output}: {plural(len(lines), 'file')}")
     return EXIT_OK
 
 
@@ -511,7 +515,7 @@ def cmd_corpus(args: argparse.Namespace) -> int:
     for line in found:
         print(f"REGRESSION {line}")
     verb = "baseline written for" if args.update_baseline else "checked"
-    print(f"{verb} {_plural(len(current), 'file')}: {_plural(len(found), 'regression')}")
+    print(f"{verb} {plural(len(current), 'file')}: {plural(len(found), 'regression')}")
     return EXIT_DIFFERENT if found else EXIT_OK
 
 

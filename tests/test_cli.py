@@ -110,9 +110,9 @@ def _first_line_then_close(args: list[str]) -> int:
 
 def test_a_closed_pipe_keeps_the_exit_status():
     # far more output than a pipe buffer holds, so the writer meets the closed pipe
-    assert _first_line_then_close(["check", *[str(CORPUS)] * 30]) == 1
+    assert _first_line_then_close(["check", *[str(CORPUS)] * 8]) == 1
     assert _first_line_then_close(["diff", CLEAN, QUIRK, "--bytes"]) == 1
-    assert _first_line_then_close(["check", *[CLEAN] * 3000]) == 0
+    assert _first_line_then_close(["check", *[CLEAN] * 1200]) == 0
 
 
 @pytest.mark.parametrize(

@@ -60,7 +60,7 @@ def regression_lines(out: str) -> list[str]:
 
 
 def check_count_line(out: str, files: int, found: int) -> None:
-    assert f"checked {files} files: {found} regressions" in out, out
+    assert f"checked {files} files: {found} regression{'' if found == 1 else 's'}" in out, out
 
 
 @pytest.fixture
