@@ -77,16 +77,24 @@ def _row(line: dict) -> dict:
     }
 
 
-def _embedded(lines: list[dict]) -> str:
-    """The per-file data as JSON that cannot end the script element early."""
+def _script_json(value: object) -> str:
+    """JSON that cannot end the script element it is embedded in."""
+    return json.dumps(value, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+
+
+def _embedded(lines: list[dict]) -> tuple[str, str]:
+    """The table's data (parsed when the page opens) and each file's detail (parsed only when a
+    file is first opened: most of the page's bytes, so a page of 10,000 files opens fast)."""
     files = [
         {
-            **{k: line.get(k) for k in ("path", "status", "error", "verdict", "size", "detail", "dry_run")},
+            **{k: line.get(k) for k in ("path", "status", "error", "size")},
             "row": _row(line),
+            "codes": sorted(line.get("findings") or {}),
         }
         for line in lines
     ]
-    return json.dumps(files, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    details = [{k: line.get(k) for k in ("verdict", "detail", "dry_run")} for line in lines]
+    return _script_json(files), _script_json(details)
 
 
 def render_page(lines: list[dict], title: str, expand: bool | None = None) -> str:
@@ -96,6 +104,7 @@ def render_page(lines: list[dict], title: str, expand: bool | None = None) -> st
 
     environment = Environment(autoescape=True, trim_blocks=True, lstrip_blocks=True)
     statuses = Counter(line.get("status") for line in lines)
+    data, details = _embedded(lines)
     return environment.from_string(TEMPLATE).render(
         title=title,
         version=__version__,
@@ -106,7 +115,8 @@ def render_page(lines: list[dict], title: str, expand: bool | None = None) -> st
         chart_width=260 + CHART_WIDTH + 140,
         severity_colours={str(k): v for k, v in SEVERITY_COLOURS.items()},
         region_colours=REGION_COLOURS,
-        data=_embedded(lines),
+        data=data,
+        details=details,
         config=json.dumps(
             {
                 "regions": REGION_COLOURS,
@@ -224,11 +234,16 @@ code { font-size: .95em; }
 </table>
 
 <script type="application/json" id="c3dfix-data">{{ data|safe }}</script>
+<script type="application/json" id="c3dfix-details">{{ details|safe }}</script>
 <script type="application/json" id="c3dfix-config">{{ config|safe }}</script>
 <script>
 (function () {
 "use strict";
-var files = JSON.parse(document.getElementById("c3dfix-data").textContent);
+var files = JSON.parse(document.getElementById("c3dfix-data").textContent), details = null;
+function fileWithDetail(index) {
+  if (details === null) { details = JSON.parse(document.getElementById("c3dfix-details").textContent); }
+  return Object.assign({}, files[index], details[index]);
+}
 var config = JSON.parse(document.getElementById("c3dfix-config").textContent);
 var SVG = "http://www.w3.org/2000/svg";
 var tbody = document.querySelector("#files tbody");
@@ -367,7 +382,7 @@ function toggle(row, open) {
     var td = html("td", undefined, tr), cell = html("div", undefined, td);
     td.colSpan = 9;
     cell.className = "detail-box";  // long messages wrap instead of widening the file table
-    renderDetail(files[Number(row.dataset.index)], cell);
+    renderDetail(fileWithDetail(Number(row.dataset.index)), cell);
     row.after(tr);
   }
 }
@@ -421,8 +436,7 @@ function applyFilter() {
     var file = files[index];
     if (status && file.status !== status) { return false; }
     if (!text) { return true; }
-    var codes = ((file.detail && file.detail.findings) || []).map(function (f) { return f.code; });
-    return (file.path + " " + (file.error || "") + " " + codes.join(" ")).toLowerCase().indexOf(text) >= 0;
+    return (file.path + " " + (file.error || "") + " " + file.codes.join(" ")).toLowerCase().indexOf(text) >= 0;
   });
   page = 0;
   renderRows();

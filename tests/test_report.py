@@ -118,10 +118,7 @@ def archive(tmp_path_factory) -> tuple[Path, Path, Path]:
 
 
 def embedded(page: Path) -> list[dict]:
-    text = page.read_text(encoding="utf-8")
-    match = re.search(r'<script type="application/json" id="c3dfix-data">(.*?)</script>', text, re.S)
-    assert match
-    return json.loads(match.group(1))
+    return embedded_text(page.read_text(encoding="utf-8"))
 
 
 def test_the_page_is_self_contained_and_holds_every_file(archive):
@@ -183,9 +180,12 @@ def test_markup_in_names_and_messages_is_escaped():
 
 
 def embedded_text(page: str) -> list[dict]:
-    match = re.search(r'<script type="application/json" id="c3dfix-data">(.*?)</script>', page, re.S)
-    assert match
-    return json.loads(match.group(1))
+    """Each file's table data and detail, as the page's script joins them."""
+    parts = [
+        json.loads(re.search(rf'<script type="application/json" id="c3dfix-{name}">(.*?)</script>', page, re.S)[1])
+        for name in ("data", "details")
+    ]
+    return [{**row, **detail} for row, detail in zip(*parts)]
 
 
 # --- in a real browser ----------------------------------------------------------------------------
