@@ -1,41 +1,86 @@
 """Command-line front end: one function per subcommand.
 
-Exit codes are part of the interface: 0 = all good, 1 = a difference or a recovered quirk,
-2 = unreadable input or bad usage.  Errors are one line on stderr, never a traceback
-(set C3DFIX_DEBUG=1 to see one).
+Exit codes are part of the interface, the same in every command (each is one constant below):
+
+    0    all good: read, equivalent, clean, written
+    1    a difference, a quirk recovered (check: the file would be repaired), a batch with a
+         refused or unreadable file, a regression
+    2    unreadable input or bad usage (an unknown option, a bad value, OUT = IN without
+         --in-place, a folder without .c3d files)
+    3    not written: the output would lose information or cannot be stored
+    5    the output could not be written (permissions, a full disk): the path named is the user's
+    130  interrupted (Ctrl-C); a batch resumes with --resume
+
+(4 is kept for "written, but the source was incomplete".)  Errors are one line on stderr,
+never a traceback (set C3DFIX_DEBUG=1 to see one).  A closed pipe (``c3dfix check DIR | head``)
+does not change the exit status: the rest of the output is discarded, the verdict is kept.
 """
 
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import os
 import shutil
 import sys
+import textwrap
+from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import NoReturn
+
+import numpy as np
 
 from . import __version__
-from .batch import REPORT_NAME, Options, run_batch
+from .batch import (
+    REPORT_NAME,
+    NoInputs,
+    Options,
+    OutputError,
+    file_line,
+    find_inputs,
+    plural,
+    read_report_lines,
+    run_batch,
+)
 from .codecs import Processor
 from .corpus import BASELINE_NAME, run_corpus
 from .derivations import IdMode, StorageMode
-from .describe import describe, render_text
+from .describe import describe, render_parameter, render_text
 from .diff import diff
 from .errors import C3DError, StrictModeError
-from .findings import Severity, needs_attention
+from .export import to_csv, to_npz
+from .findings import Severity
+from .model import C3DFile
 from .reader import read
 from .repair import repair
+from .report import render_page
+from .status import Status
 from .writer import write_atomic
 
-EXIT_OK, EXIT_DIFFERENT, EXIT_UNREADABLE, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_OK = 0
+EXIT_DIFFERENT = 1
+EXIT_UNREADABLE = 2
+EXIT_USAGE = EXIT_UNREADABLE  # bad usage shares the code of unreadable input (README)
+EXIT_REFUSED = 3
+EXIT_NOT_WRITTEN = 5
+EXIT_INTERRUPTED = 130
+
+PROCESSORS = ("intel", "dec", "mips")
+EXIT_OF_CHECK = {Status.CLEAN: EXIT_OK, Status.REPAIRED: EXIT_DIFFERENT, Status.UNREADABLE: EXIT_UNREADABLE}
+WORST_LISTED = 10
 
 
 class _Unreadable(Exception):
     pass
 
 
-def _read(path: str):
+class _NotWritten(Exception):
+    pass
+
+
+def _read(path: str) -> C3DFile:
     """Read or turn every failure into one line naming the file."""
     try:
         return read(path)
@@ -49,14 +94,77 @@ def _read(path: str):
         raise _Unreadable(f"{path}: internal error {type(error).__name__}: {error}") from error
 
 
+def _write(path: str, data: bytes) -> None:
+    try:
+        write_atomic(path, data)
+    except OSError as error:  # the temporary's name means nothing to the user: name their path
+        raise _NotWritten(f"{path}: cannot write: {error.strerror or error}") from error
+
+
+def _html(path: str, lines: list[dict], title: str) -> None:
+    try:
+        page = render_page(lines, title)
+    except ImportError as error:  # Jinja2 is an optional extra: only the HTML needs it
+        raise _Usage(f"the HTML report needs Jinja2: pip install 'c3dfix[report]' ({error})") from error
+    _write(path, page.encode())
+
+
+# --- inspect, export, roundtrip --------------------------------------------------------------
+
+
 def cmd_inspect(args: argparse.Namespace) -> int:
+    """show header, groups, parameters, data layout and the span list, with byte offsets
+
+    exit codes: 0 read, 2 unreadable or no such parameter, 5 the --html output cannot be written
+
+    example: c3dfix inspect walk.c3d --param POINT:RATE
+    """
     c3d = _read(args.file)
+    if args.param:
+        try:
+            print(render_parameter(c3d, args.param))
+        except KeyError as error:
+            raise _Unreadable(f"{args.file}: no parameter {args.param} ({error.args[0]})") from error
+        return EXIT_OK
+    if args.html:
+        _html(args.html, [file_line(c3d, Path(args.file).name)], f"c3dfix: {Path(args.file).name}")
+        print(f"{args.html}: written")
+        return EXIT_OK
     info = describe(c3d)
     print(json.dumps(info, indent=1) if args.json else render_text(info))
     return EXIT_OK
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    """write points and analog data as CSV (one file each, labels as columns) and/or one .npz
+
+    exit codes: 0 written, 2 unreadable or neither --csv nor --npz, 5 an output cannot be written
+
+    example: c3dfix export walk.c3d --csv walk-csv/ --npz walk.npz
+    """
+    if not (args.csv or args.npz):
+        raise _Usage("give --csv DIR and/or --npz OUT")
+    c3d = _read(args.file)
+    try:
+        written = (to_csv(c3d, Path(args.csv)) if args.csv else []) + (
+            [to_npz(c3d, Path(args.npz))] if args.npz else []
+        )
+    except OSError as error:
+        raise _NotWritten(
+            f"{error.filename or args.csv or args.npz}: cannot write: {error.strerror or error}"
+        ) from error
+    for path in written:
+        print(f"{path}: written")
+    return EXIT_OK
+
+
 def cmd_roundtrip(args: argparse.Namespace) -> int:
+    """check that files re-serialize byte for byte
+
+    exit codes: 0 all identical, 1 any differs, 2 any unreadable
+
+    example: c3dfix roundtrip *.c3d
+    """
     worst = EXIT_OK
     for path in args.files:
         try:
@@ -65,60 +173,153 @@ def cmd_roundtrip(args: argparse.Namespace) -> int:
             print(f"UNREADABLE {error}")
             worst = max(worst, EXIT_UNREADABLE)
             continue
-        original = bytes(c3d.buffer)
-        rewritten = c3d.to_bytes()
-        if rewritten == original:
-            print(f"IDENTICAL  {path} ({len(original)} bytes, {len(c3d.spans)} spans)")
+        original = np.frombuffer(c3d.buffer, np.uint8)
+        rewritten = np.frombuffer(c3d.to_bytes(), np.uint8)
+        if original.size == rewritten.size and np.array_equal(original, rewritten):
+            print(f"IDENTICAL  {path} ({original.size} bytes, {len(c3d.spans)} spans)")
             continue
-        first = next(
-            (i for i, (a, b) in enumerate(zip(original, rewritten)) if a != b), min(len(original), len(rewritten))
-        )
-        print(f"DIFFERENT  {path}: first difference at byte {first} ({len(original)} -> {len(rewritten)} bytes)")
+        shorter = min(original.size, rewritten.size)
+        differ = np.flatnonzero(original[:shorter] != rewritten[:shorter])
+        first = int(differ[0]) if differ.size else shorter
+        print(f"DIFFERENT  {path}: first difference at byte {first} ({original.size} -> {rewritten.size} bytes)")
         worst = max(worst, EXIT_DIFFERENT)
     return worst
 
 
-def _check_one(path: str, strict: bool) -> dict:
-    """One file's check result as plain data (the --json shape, see README)."""
+# --- check -----------------------------------------------------------------------------------
+
+
+def _check_one(path: str, strict: bool, ignore: frozenset[str]) -> dict:
+    """One file's check result as plain data (the --json shape, see README): the status is what
+    `repair` would make of it, ignored codes left out."""
     try:
         c3d = _read(path)
         if strict:
             c3d.raise_for_findings()
     except (_Unreadable, StrictModeError) as error:
-        return {"file": path, "status": "unreadable", "error": str(error), "findings": []}
-    findings = c3d.findings
-    recovered = needs_attention(findings)
+        return {"file": path, "status": Status.UNREADABLE, "error": str(error), "findings": []}
+    findings = [f for f in c3d.findings if f.code not in ignore]
+    attention = any(f.severity >= Severity.WARNING for f in findings)
     return {
         "file": path,
-        "status": "recovered" if recovered else "clean",
+        "status": Status.REPAIRED if attention else Status.CLEAN,
         "error": None,
         "findings": [f.to_dict() for f in findings],
     }
 
 
-def cmd_check(args: argparse.Namespace) -> int:
-    results = [_check_one(path, args.strict) for path in args.files]
-    exit_code = max(
-        ({"clean": EXIT_OK, "recovered": EXIT_DIFFERENT, "unreadable": EXIT_UNREADABLE}[r["status"]] for r in results),
-        default=EXIT_OK,
-    )
-    if args.json:
-        print(json.dumps({"files": results, "exit": exit_code}, indent=1))
-        return exit_code
+def _check_paths(paths: list[str]) -> list[str]:
+    """Files as given; folders walked for .c3d files in any case, as `batch` does."""
+    out = []
+    for path in paths:
+        if os.path.isdir(path):
+            found = find_inputs(Path(path))
+            if not found:
+                raise _Usage(f"{path}: no .c3d files found (the extension is matched in any case)")
+            out += [str(p) for p in found]
+        else:
+            out.append(path)
+    return out
+
+
+def _severity_counts(findings: list[dict]) -> str:
+    counts = Counter(f["severity"] for f in findings)
+    return ", ".join(plural(counts[s], str(s)) for s in reversed(Severity) if counts[s])
+
+
+def check_summary(results: list[dict]) -> dict:
+    """Over all files: files per status, findings per code (with severity), the worst files."""
+    statuses = Counter(r["status"] for r in results)
+    codes: dict[str, dict] = {}
     for result in results:
-        if result["status"] == "unreadable":
-            print(f"{result['file']}: UNREADABLE {result['error']}")
-            continue
-        print(f"{result['file']}: {result['status']}, {len(result['findings'])} findings")
         for f in result["findings"]:
-            print(
-                f"  {f['severity']:7} {f['code']:30} 0x{f['offset']:06x} {f['offset']:>9}  {f['message']}"
-                + (f" -> {f['action']}" if f["action"] else "")
-            )
+            entry = codes.setdefault(f["code"], {"severity": f["severity"], "findings": 0, "files": set()})
+            entry["findings"] += 1
+            entry["files"].add(result["file"])
+
+    def badness(result: dict) -> tuple:
+        ranks = [Severity(f["severity"]).rank for f in result["findings"]]
+        return (result["status"] == Status.UNREADABLE, max(ranks, default=-1), len(ranks))
+
+    worst = sorted((r for r in results if r["status"] != Status.CLEAN), key=badness, reverse=True)
+    return {
+        "files": len(results),
+        "statuses": {str(s): statuses.get(s, 0) for s in EXIT_OF_CHECK},
+        "codes": {
+            code: {"severity": e["severity"], "findings": e["findings"], "files": len(e["files"])}
+            for code, e in sorted(codes.items())
+        },
+        "worst": [
+            {"file": r["file"], "status": r["status"], "findings": len(r["findings"])} for r in worst[:WORST_LISTED]
+        ],
+    }
+
+
+def _summary_lines(summary: dict) -> list[str]:
+    files = summary["files"]
+    out = [
+        f"summary: {plural(files, 'file')}: "
+        + ", ".join(f"{count} {status}" for status, count in summary["statuses"].items())
+    ]
+    for code, e in summary["codes"].items():
+        out.append(f"  {e['severity']:7} {code:30} {plural(e['findings'], 'finding')} in {plural(e['files'], 'file')}")
+    if summary["worst"]:
+        out.append("  worst files:")
+        out += [f"    {w['file']}: {w['status']}, {plural(w['findings'], 'finding')}" for w in summary["worst"]]
+    return out
+
+
+def _verdict(result: dict) -> str:
+    """`check` says what `repair` would make of the file, in the status words of the report."""
+    if result["status"] == Status.UNREADABLE:
+        return f"{result['file']}: UNREADABLE {result['error']}"
+    findings = result["findings"]
+    what = "would be repaired" if result["status"] == Status.REPAIRED else "clean"
+    counts = f": {_severity_counts(findings)}" if findings else ""
+    return f"{result['file']}: {what} ({plural(len(findings), 'finding')}{counts})"
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    """list every quirk found, with its code and byte offset; folders are walked for .c3d files
+
+    exit codes: 0 clean (info findings only), 1 a file would be repaired, 2 a file is unreadable
+    (with --strict: any warning or worse) or a folder holds no .c3d file
+
+    example: c3dfix check /archive/1998 --severity warning --ignore EVENT_COUNT_INVALID -q
+    """
+    ignore = frozenset(args.ignore or ())
+    results = [_check_one(path, args.strict, ignore) for path in _check_paths(args.files)]
+    exit_code = max((EXIT_OF_CHECK[r["status"]] for r in results), default=EXIT_OK)
+    shown = Severity(args.severity)
+    for result in results:
+        result["findings"] = [f for f in result["findings"] if Severity(f["severity"]) >= shown]
+    summary = check_summary(results)
+    if args.json:
+        print(json.dumps({"files": [] if args.quiet else results, "summary": summary, "exit": exit_code}, indent=1))
+        return exit_code
+    if not args.quiet:
+        for result in results:
+            print(_verdict(result))
+            for f in result["findings"]:
+                print(
+                    f"  {f['severity']:7} {f['code']:30} 0x{f['offset']:06x} {f['offset']:>9}  {f['message']}"
+                    + (f" -> {f['action']}" if f["action"] else "")
+                )
+    if args.quiet or len(results) > 1 or any(os.path.isdir(path) for path in args.files):
+        print("\n".join(_summary_lines(summary)))
     return exit_code
 
 
+# --- diff, repair, convert -------------------------------------------------------------------
+
+
 def cmd_diff(args: argparse.Namespace) -> int:
+    """prove that B (a rewrite of A) lost nothing of A
+
+    exit codes: 0 equivalent, 1 not equivalent, 2 unreadable
+
+    example: c3dfix diff walk.c3d fixed/walk.c3d --bytes
+    """
     report = diff(_read(args.a), _read(args.b), tolerance=args.tolerance)
     if args.json:
         print(json.dumps(report.to_dict(), indent=1))
@@ -140,30 +341,34 @@ def _same_file(a: str, b: str) -> bool:
 def _rewrite(args: argparse.Namespace, storage: str | None) -> int:
     """Tolerant read, canonical write, diff against the input; write only what is proven."""
     if _same_file(args.input, args.output) and not args.in_place:
-        print(f"c3dfix: refusing to overwrite {args.input} (use --in-place, which keeps a .bak copy)", file=sys.stderr)
-        return EXIT_UNREADABLE
+        raise _Usage(f"refusing to overwrite {args.input} (use --in-place, which keeps a .bak copy)")
     processor = Processor.from_name(args.processor) if args.processor else None
-    outcome = repair(_read(args.input), processor, ids=args.ids, storage=storage)
+    source = _read(args.input)
+    outcome = repair(source, processor, ids=args.ids, storage=storage)
     if outcome.output is None:
         print(f"c3dfix: {args.input}: not written: {outcome.reason}", file=sys.stderr)
         return EXIT_REFUSED
     if args.in_place and _same_file(args.input, args.output):
+        if outcome.output == bytes(source.buffer):
+            print(f"{args.input}: already canonical, left unchanged (no backup made)")
+            return EXIT_OK
         backup = _backup_name(args.input)
-        shutil.copy2(args.input, backup)  # the original stays in place until the new file replaces it
+        try:
+            shutil.copy2(args.input, backup)  # the original stays in place until the new file replaces it
+        except OSError as error:
+            raise _NotWritten(f"{backup}: cannot write the backup: {error.strerror or error}") from error
         print(f"backup: {backup}")
-    try:
-        write_atomic(args.output, outcome.output)
-    except OSError as error:
-        print(f"c3dfix: {args.output}: cannot write: {error.strerror or error}", file=sys.stderr)
-        return EXIT_UNREADABLE
+    _write(args.output, outcome.output)
     findings = outcome.findings
-    warnings = [f for f in findings if f.severity != Severity.INFO]
+    serious = [f for f in findings if f.severity >= Severity.WARNING]
+    rewrites = outcome.result.findings if outcome.result else []
+    first_line = outcome.report.summary().splitlines()[0] if outcome.report else ""
     print(
-        f"{args.input} -> {args.output}: {len(findings)} findings ({len(warnings)} warnings or errors), "
-        f"{len(outcome.result.findings)} rewrites; {outcome.report.summary().splitlines()[0]}"
+        f"{args.input} -> {args.output}: {outcome.status} ({plural(len(findings), 'finding')}, "
+        f"{len(serious)} of them warning or worse; {plural(len(rewrites), 'rewrite')}); {first_line}"
     )
     if args.verbose:
-        for finding in [*findings, *outcome.result.findings]:
+        for finding in [*findings, *rewrites]:
             print(f"  {finding.line()}")
     return EXIT_OK
 
@@ -176,15 +381,41 @@ def _backup_name(path: str) -> str:
 
 
 def cmd_repair(args: argparse.Namespace) -> int:
+    """tolerant read, canonical write, verified by the diff harness
+
+    exit codes: 0 written (or --in-place on a file already canonical: left alone), 2 unreadable or
+    OUT is IN without --in-place, 3 not written (something would be lost or cannot be stored), 5 OUT
+    cannot be written
+
+    example: c3dfix repair walk.c3d -o fixed.c3d
+    """
     return _rewrite(args, storage=None)
 
 
 def cmd_convert(args: argparse.Namespace) -> int:
+    """migrate to another processor format or storage, verified by the diff harness
+
+    exit codes: 0 written (or --in-place on a file already canonical: left alone), 2 unreadable or
+    OUT is IN without --in-place, 3 not written (something would be lost or cannot be stored), 5 OUT
+    cannot be written
+
+    example: c3dfix convert walk.c3d -o walk-dec.c3d --processor dec
+    """
     return _rewrite(args, storage=args.storage)
 
 
+# --- batch, report, corpus -------------------------------------------------------------------
+
+
 def cmd_batch(args: argparse.Namespace) -> int:
-    options = Options(processor=args.processor, ids=args.ids, dry_run=args.dry_run)
+    """repair every .c3d file under SRC into the same relative path under DST, in parallel
+
+    exit codes: 0 every file written, 1 a file refused or unreadable, 2 bad usage or no .c3d file
+    under SRC, 5 an output or the report cannot be written, 130 interrupted (finish with --resume)
+
+    example: c3dfix batch /archive/1998 /repaired/1998 -j 8 --html 1998.html
+    """
+    options = Options(processor=args.processor, ids=args.ids, storage=args.storage, dry_run=args.dry_run)
     try:
         summary = run_batch(
             Path(args.source),
@@ -200,112 +431,288 @@ def cmd_batch(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("c3dfix: batch interrupted; run again with --resume to finish it", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except (OSError, RuntimeError, ValueError) as error:
+    except OutputError as error:
         print(f"c3dfix: {error}", file=sys.stderr)
-        return EXIT_UNREADABLE
+        return EXIT_NOT_WRITTEN
+    except (NoInputs, OSError, RuntimeError, ValueError) as error:
+        print(f"c3dfix: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    if summary.dry_run and summary.plan is not None:
+        print("\n".join(summary.plan.lines()))
     print(summary.table())
+    if args.html:
+        _html(args.html, [*summary.earlier, *summary.lines], f"c3dfix batch of {args.source}")
+        print(f"  html: {args.html}")
     return EXIT_DIFFERENT if summary.failed else EXIT_OK
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    """write one self-contained HTML page from a batch report (statuses, findings, byte maps, data plots)
+
+    exit codes: 0 written, 2 the report cannot be read, 5 OUT cannot be written
+
+    example: c3dfix report /repaired/1998/c3dfix-report.jsonl -o 1998.html
+    """
+    try:
+        lines = read_report_lines(Path(args.report))
+    except OSError as error:
+        raise _Unreadable(f"{args.report}: {error.strerror or error}") from error
+    except ValueError as error:  # not text
+        raise _Unreadable(f"{args.report}: not a c3dfix batch report ({error})") from error
+    if not lines:
+        raise _Unreadable(f"{args.report}: no report lines (is it a c3dfix batch report?)")
+    _html(args.output, lines, args.title or f"c3dfix report {Path(args.report).name}")
+    print(f"{args.output}: {plural(len(lines), 'file')}")
+    return EXIT_OK
+
+
 def cmd_corpus(args: argparse.Namespace) -> int:
+    """regression-test a folder of C3D files against its baseline
+
+    exit codes: 0 no regression, 1 any regression (or no baseline), 2 not a folder
+
+    example: c3dfix corpus my-lab-files/ --update-baseline
+    """
     directory = Path(args.directory)
     if not directory.is_dir():
-        print(f"c3dfix: {directory} is not a directory", file=sys.stderr)
-        return EXIT_UNREADABLE
+        raise _Usage(f"{directory} is not a directory")
     found, current = run_corpus(
         directory, Path(args.baseline) if args.baseline else None, update=args.update_baseline, jobs=args.jobs
     )
     for line in found:
         print(f"REGRESSION {line}")
     verb = "baseline written for" if args.update_baseline else "checked"
-    print(f"{verb} {len(current)} files: {len(found)} regressions")
+    print(f"{verb} {plural(len(current), 'file')}: {plural(len(found), 'regression')}")
     return EXIT_DIFFERENT if found else EXIT_OK
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="c3dfix", description="Read, repair and rewrite C3D files losslessly.")
-    parser.add_argument("--version", action="version", version=f"c3dfix {__version__}")
-    commands = parser.add_subparsers(dest="command", required=True)
+# --- the parser ------------------------------------------------------------------------------
 
-    inspect = commands.add_parser("inspect", help="show header, groups, parameters and data layout with offsets")
-    inspect.add_argument("file")
-    inspect.add_argument("--json", action="store_true", help="machine-readable output")
-    inspect.set_defaults(run=cmd_inspect)
 
-    check = commands.add_parser("check", help="list every quirk found, with its code and byte offset")
-    check.add_argument("files", nargs="+")
-    check.add_argument("--json", action="store_true", help="machine-readable output")
-    check.add_argument("--strict", action="store_true", help="treat any warning or error finding as unreadable")
-    check.set_defaults(run=cmd_check)
+class _Usage(Exception):
+    """Bad usage found after parsing (one line, exit 2)."""
 
-    difference = commands.add_parser("diff", help="prove that B (a rewrite of A) lost nothing of A")
-    difference.add_argument("a")
-    difference.add_argument("b")
-    difference.add_argument("--json", action="store_true", help="machine-readable output")
-    difference.add_argument("--bytes", action="store_true", help="list every byte range of A and its class")
-    difference.add_argument(
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its errors as one line naming the command (exit 2, as the README says)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def _jobs(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value}: give 0 (all cores) or a positive number of workers")
+    return value
+
+
+def _command(commands, name: str, run: Callable[[argparse.Namespace], int]) -> argparse.ArgumentParser:
+    """A subcommand whose --help comes from its function's docstring: the first line is the
+    description, then the exit codes and an example, so each is written once."""
+    description, codes, example = (" ".join(part.split()) for part in (run.__doc__ or "").strip().split("\n\n"))
+    sub = commands.add_parser(
+        name,
+        help=description,
+        description=description,
+        epilog=textwrap.fill(codes, 100, subsequent_indent="  ") + "\n\n" + example.replace(": ", ":\n  ", 1),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub.set_defaults(run=run)
+    return sub
+
+
+def _output_options(sub: argparse.ArgumentParser, default_processor: str | None) -> None:
+    sub.add_argument(
+        "--processor",
+        choices=PROCESSORS,
+        default=default_processor,
+        help="number format of the output: intel (little-endian IEEE), dec (VAX) or mips (big-endian IEEE)"
+        + (f"; default {default_processor}" if default_processor else "; default: keep the input's"),
+    )
+    sub.add_argument(
+        "--ids",
+        choices=[mode.value for mode in IdMode],
+        default=IdMode.SEQUENTIAL.value,
+        help="group IDs: sequential numbers 1..N in file order, or standard fixed IDs for the common groups",
+    )
+
+
+def _one_file(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("file", metavar="FILE", help="the C3D file")
+
+
+def _json_option(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("--json", action="store_true", help="machine-readable output (README: JSON shapes)")
+
+
+def _storage_option(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument(
+        "--storage",
+        choices=[mode.value for mode in StorageMode],
+        default=None,
+        help="integer or float storage of points and analog (default: keep the input's)",
+    )
+
+
+def _inspect_arguments(sub: argparse.ArgumentParser) -> None:
+    _one_file(sub)
+    _json_option(sub)
+    sub.add_argument("--param", metavar="GROUP:NAME", help="only this parameter, with its record's bytes")
+    sub.add_argument("--html", metavar="OUT", help="write the file's HTML page (byte map, findings, data plots)")
+
+
+def _check_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("files", nargs="+", metavar="PATH", help="C3D files and folders (walked recursively)")
+    _json_option(sub)
+    sub.add_argument("--strict", action="store_true", help="treat any warning or error finding as unreadable")
+    sub.add_argument(
+        "--severity",
+        choices=[str(s) for s in Severity],
+        default=str(Severity.INFO),
+        help="list only findings of this severity or worse (the status and exit code still count all)",
+    )
+    sub.add_argument(
+        "--ignore",
+        action="append",
+        metavar="CODE",
+        help="leave this finding code out of the listing, the status and the exit code (repeatable)",
+    )
+    sub.add_argument("-q", "--quiet", action="store_true", help="print the summary only")
+
+
+def _diff_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("a", metavar="A", help="the original file")
+    sub.add_argument("b", metavar="B", help="the rewrite to verify against A")
+    _json_option(sub)
+    sub.add_argument("--bytes", action="store_true", help="list every byte range of A and its class")
+    sub.add_argument(
         "--tolerance",
         type=float,
         default=0.0,
         help="largest accepted difference of coordinates and analog values (default 0: bit-exact)",
     )
-    difference.set_defaults(run=cmd_diff)
 
-    for name, help_text, run in (
-        ("repair", "tolerant read, canonical write, verified by the diff harness", cmd_repair),
-        ("convert", "migrate to another processor or storage, verified", cmd_convert),
-    ):
-        sub = commands.add_parser(name, help=help_text)
-        sub.add_argument("input")
-        sub.add_argument("-o", "--output", required=True)
-        sub.add_argument(
-            "--processor",
-            choices=["intel", "dec", "mips"],
-            default="intel" if name == "repair" else None,
-            help="number format of the output (repair: intel; convert: keep the input's)",
-        )
-        sub.add_argument(
-            "--ids",
-            choices=[mode.value for mode in IdMode],
-            default=IdMode.SEQUENTIAL.value,
-            help="group IDs 1..N in order, or fixed IDs for the common groups",
-        )
-        sub.add_argument("--in-place", action="store_true", help="allow OUTPUT = INPUT; the input is kept as .bak")
-        sub.add_argument("-v", "--verbose", action="store_true", help="list every finding and rewrite")
-        if name == "convert":
-            sub.add_argument(
-                "--storage",
-                choices=[mode.value for mode in StorageMode],
-                default=None,
-                help="integer or float storage of points and analog (default: keep)",
-            )
-        sub.set_defaults(run=run)
 
-    batch = commands.add_parser("batch", help="repair every C3D file under SRC into the same place under DST")
-    batch.add_argument("source", metavar="SRC")
-    batch.add_argument("destination", metavar="DST")
-    batch.add_argument("-j", "--jobs", type=int, default=0, help="worker processes (default: all cores)")
-    batch.add_argument("--processor", choices=["intel", "dec", "mips"], default="intel")
-    batch.add_argument("--ids", choices=[mode.value for mode in IdMode], default=IdMode.SEQUENTIAL.value)
-    batch.add_argument("--report", help=f"JSON lines report (default DST/{REPORT_NAME})")
-    batch.add_argument("--resume", action="store_true", help="skip files the report says are done")
-    batch.add_argument("--dry-run", action="store_true", help="check and verify only, write no output")
-    batch.add_argument("--fail-fast", action="store_true", help="stop at the first refused or unreadable file")
-    batch.add_argument("--executor", choices=["local", "dask"], default="local")
-    batch.add_argument("--scheduler", help="dask scheduler address (with --executor dask)")
-    batch.set_defaults(run=cmd_batch)
+def _rewrite_arguments(sub: argparse.ArgumentParser, default_processor: str | None) -> None:
+    sub.add_argument("input", metavar="IN", help="the C3D file to read")
+    sub.add_argument("-o", "--output", metavar="OUT", required=True, help="where to write the verified result")
+    _output_options(sub, default_processor)
+    sub.add_argument(
+        "--in-place", action="store_true", help="allow OUT = IN; the input is first copied to IN.bak (IN.bak1 ...)"
+    )
+    sub.add_argument("-v", "--verbose", action="store_true", help="list every finding and rewrite")
 
-    regression = commands.add_parser("corpus", help="regression-test a directory against its baseline")
-    regression.add_argument("directory", metavar="DIR")
-    regression.add_argument("--baseline", help=f"baseline file (default DIR/{BASELINE_NAME})")
-    regression.add_argument("--update-baseline", action="store_true", help="write the baseline from this run")
-    regression.add_argument("-j", "--jobs", type=int, default=1, help="worker processes")
-    regression.set_defaults(run=cmd_corpus)
 
-    roundtrip = commands.add_parser("roundtrip", help="check that files re-serialize byte for byte")
-    roundtrip.add_argument("files", nargs="+")
-    roundtrip.set_defaults(run=cmd_roundtrip)
+def _convert_arguments(sub: argparse.ArgumentParser) -> None:
+    _rewrite_arguments(sub, None)
+    _storage_option(sub)
+
+
+def _batch_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("source", metavar="SRC", help="folder walked recursively for .c3d files (any case)")
+    sub.add_argument("destination", metavar="DST", help="folder the repaired tree is written to (outside SRC)")
+    sub.add_argument("-j", "--jobs", type=_jobs, default=0, help="worker processes (default 0: all cores)")
+    _output_options(sub, "intel")
+    _storage_option(sub)
+    sub.add_argument("--report", metavar="FILE", help=f"JSON lines report (default DST/{REPORT_NAME})")
+    sub.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep files the report says are done (same input sha256, same options, output intact); redo the rest",
+    )
+    sub.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="check and verify only: print the plan and the verdicts, write nothing into DST "
+        "(a report only where --report names a file outside DST)",
+    )
+    sub.add_argument("--fail-fast", action="store_true", help="stop at the first refused or unreadable file")
+    sub.add_argument("--executor", choices=["local", "dask"], default="local", help="local process pool, or dask")
+    sub.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address (only with --executor dask)")
+    sub.add_argument("--html", metavar="OUT", help="also write the HTML report of the whole batch")
+
+
+def _report_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("report", metavar="REPORT.jsonl", help="the JSON lines report of `c3dfix batch`")
+    sub.add_argument("-o", "--output", metavar="OUT", required=True, help="the HTML file to write")
+    sub.add_argument("--title", help="page title (default: the report's name)")
+
+
+def _export_arguments(sub: argparse.ArgumentParser) -> None:
+    _one_file(sub)
+    sub.add_argument("--csv", metavar="DIR", help="folder for FILE-points.csv and FILE-analog.csv")
+    sub.add_argument("--npz", metavar="OUT", help="numpy archive with the arrays, labels and rates")
+
+
+def _corpus_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("directory", metavar="DIR", help="folder walked recursively for .c3d files")
+    sub.add_argument("--baseline", metavar="FILE", help=f"baseline file (default DIR/{BASELINE_NAME})")
+    sub.add_argument("--update-baseline", action="store_true", help="write the baseline from this run")
+    sub.add_argument("-j", "--jobs", type=_jobs, default=1, help="worker processes (default 1)")
+
+
+def _roundtrip_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("files", nargs="+", metavar="FILE", help="C3D files")
+
+
+COMMANDS: tuple[tuple[str, Callable[[argparse.Namespace], int], Callable[[argparse.ArgumentParser], None]], ...] = (
+    ("inspect", cmd_inspect, _inspect_arguments),
+    ("check", cmd_check, _check_arguments),
+    ("diff", cmd_diff, _diff_arguments),
+    ("repair", cmd_repair, lambda sub: _rewrite_arguments(sub, "intel")),
+    ("convert", cmd_convert, _convert_arguments),
+    ("batch", cmd_batch, _batch_arguments),
+    ("report", cmd_report, _report_arguments),
+    ("export", cmd_export, _export_arguments),
+    ("corpus", cmd_corpus, _corpus_arguments),
+    ("roundtrip", cmd_roundtrip, _roundtrip_arguments),
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="c3dfix", description="Read, repair and rewrite C3D files losslessly.")
+    parser.add_argument("--version", action="version", version=f"c3dfix {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, run, arguments in COMMANDS:
+        arguments(_command(commands, name, run))
     return parser
+
+
+class _PipeSafe(io.TextIOBase):
+    """stdout that survives its reader going away (``| head``): once the pipe is closed, the rest
+    of the output is discarded, so the command finishes and returns its real exit status."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def _discard(self) -> None:
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, self.stream.fileno())  # the interpreter's final flush goes nowhere, quietly
+            os.close(devnull)
+        except (OSError, ValueError, io.UnsupportedOperation):
+            pass
+        self.stream = open(os.devnull, "w")  # noqa: SIM115 (lives as long as the process)
+
+    def write(self, text: str) -> int:
+        try:
+            return self.stream.write(text)
+        except BrokenPipeError:
+            self._discard()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self.stream.flush()
+        except BrokenPipeError:
+            self._discard()
+
+    def isatty(self) -> bool:
+        return self.stream.isatty()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -313,12 +720,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
     except SystemExit as exit_:
-        return EXIT_UNREADABLE if exit_.code not in (0, None) else EXIT_OK
+        return EXIT_USAGE if exit_.code not in (0, None) else EXIT_OK
     run: Callable[[argparse.Namespace], int] = args.run
+    stdout = sys.stdout
+    sys.stdout = _PipeSafe(stdout)
     try:
-        return run(args)
+        code = run(args)
+        sys.stdout.flush()
+        return code
     except _Unreadable as error:
         print(f"c3dfix: {error}", file=sys.stderr)
         return EXIT_UNREADABLE
-    except BrokenPipeError:
-        return EXIT_OK
+    except _Usage as error:
+        print(f"c3dfix {args.command}: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    except _NotWritten as error:
+        print(f"c3dfix: {error}", file=sys.stderr)
+        return EXIT_NOT_WRITTEN
+    finally:
+        sys.stdout = stdout
