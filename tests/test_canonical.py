@@ -371,9 +371,13 @@ def record_problems(f, result, parsed: Parsed) -> list[str]:
                 problems.append(f"{key} added without a finding")
     for record, params in out[len(source_groups(f)) :]:
         gkey = key_of(record.name)
+        codes = {x.code for x in result.findings}
         if gkey == "C3DFIX_SALVAGE":
-            if "GAP_SALVAGED" not in {x.code for x in result.findings}:
-                problems.append("salvage group without GAP_SALVAGED")
+            if not codes & {"GAP_SALVAGED", "INCOMPLETE_SOURCE_MARKED"}:
+                problems.append("salvage group without GAP_SALVAGED or INCOMPLETE_SOURCE_MARKED")
+        elif gkey == "C3DFIX":  # an incomplete source says so (CANONICAL.md)
+            if "INCOMPLETE_SOURCE_MARKED" not in codes or [key_of(p.name) for p in params] != ["INCOMPLETE"]:
+                problems.append("C3DFIX group without INCOMPLETE_SOURCE_MARKED or with other parameters")
         elif record.desc != b"added by c3dfix" or not all(covered(f"{gkey}:{key_of(p.name)}", named) for p in params):
             problems.append(f"group {gkey} added without findings")
     return problems
@@ -470,7 +474,13 @@ def frame_problems(f, parsed: Parsed) -> list[str]:
                 hb = words16(written, parsed.proc).reshape(g.frames, -1, 2)[halves]
                 if not np.array_equal(ha, hb):
                     problems.append("word-4 halves differ")
-    tails = [s for s in f.spans if s.kind == "tail"]
+    # a partial frame (and what an incomplete source holds past its parameters) is salvaged into
+    # the parameters, not kept after the frames (CANONICAL.md)
+    tails = [
+        s
+        for s in f.spans
+        if s.kind == "tail" and not (s.reason == "partial_frame" or (s.reason == "no_data_section" and f.incomplete))
+    ]
     if tails:
         at = -(-end // 512) * 512 + tails[0].offset % 512
         tail = b"".join(s.to_bytes() for s in tails)
