@@ -137,6 +137,7 @@ def _new_line(relative: str, options: Options) -> dict:
         "error": None,
         "options": options.recorded(),
         "detail": None,
+        "missing": [],  # what a salvaged source declares and does not hold
     }
 
 
@@ -148,6 +149,7 @@ def _judge(line: dict, source: C3DFile, options: Options) -> bytes | None:
     processor = Processor.from_name(options.processor) if options.processor else None
     outcome = repair(source, processor, ids=options.ids, storage=options.storage)
     line["status"] = outcome.status
+    line["missing"] = outcome.missing
     if outcome.report is not None:
         line["verdict"] = "equivalent" if outcome.report.equivalent else "not equivalent"
     if outcome.output is None:
@@ -297,6 +299,11 @@ class Summary:
     def failed(self) -> bool:
         return any(Status(line["status"]).failed for line in [*self.earlier, *self.lines])
 
+    @property
+    def salvaged(self) -> bool:
+        """Written from an incomplete source: the batch exits 1 so nobody takes it for clean."""
+        return any(line["status"] == Status.SALVAGED for line in [*self.earlier, *self.lines])
+
     def table(self) -> str:
         statuses = self.statuses
         codes: Counter = Counter()
@@ -318,6 +325,8 @@ class Summary:
             out += [f"    {code:{width}}  {count}" for code, count in sorted(codes.items())]
         failures = [line for line in [*self.earlier, *self.lines] if Status(line["status"]).failed]
         out += [f"  {line['status'].upper()} {line['path']}: {line['error']}" for line in failures]
+        salvaged = [line for line in [*self.earlier, *self.lines] if line["status"] == Status.SALVAGED]
+        out += [f"  SALVAGED {line['path']}: {'; '.join(line.get('missing') or [])}" for line in salvaged]
         out.append(f"  report: {self.report}" if self.report else "  report: none written (dry run)")
         return "\n".join(out)
 

@@ -8,10 +8,11 @@ Exit codes are part of the interface, the same in every command (each is one con
     2    unreadable input or bad usage (an unknown option, a bad value, OUT = IN without
          --in-place, a folder without .c3d files)
     3    not written: the output would lose information or cannot be stored
+    4    written, but the source was incomplete (repair, convert): what is missing is listed
     5    the output could not be written (permissions, a full disk): the path named is the user's
     130  interrupted (Ctrl-C); a batch resumes with --resume
 
-(4 is kept for "written, but the source was incomplete".)  Errors are one line on stderr,
+Errors are one line on stderr,
 never a traceback (set C3DFIX_DEBUG=1 to see one).  A closed pipe (``c3dfix check DIR | head``)
 does not change the exit status: the rest of the output is discarded, the verdict is kept.
 """
@@ -56,6 +57,7 @@ from .model import C3DFile
 from .reader import read
 from .repair import repair
 from .report import render_page
+from .rules import incomplete
 from .status import Status
 from .writer import write_atomic
 
@@ -64,11 +66,17 @@ EXIT_DIFFERENT = 1
 EXIT_UNREADABLE = 2
 EXIT_USAGE = EXIT_UNREADABLE  # bad usage shares the code of unreadable input (README)
 EXIT_REFUSED = 3
+EXIT_INCOMPLETE = 4
 EXIT_NOT_WRITTEN = 5
 EXIT_INTERRUPTED = 130
 
 PROCESSORS = ("intel", "dec", "mips")
-EXIT_OF_CHECK = {Status.CLEAN: EXIT_OK, Status.REPAIRED: EXIT_DIFFERENT, Status.UNREADABLE: EXIT_UNREADABLE}
+EXIT_OF_CHECK = {
+    Status.CLEAN: EXIT_OK,
+    Status.REPAIRED: EXIT_DIFFERENT,
+    Status.SALVAGED: EXIT_DIFFERENT,
+    Status.UNREADABLE: EXIT_UNREADABLE,
+}
 WORST_LISTED = 10
 
 
@@ -200,9 +208,10 @@ def _check_one(path: str, strict: bool, ignore: frozenset[str]) -> dict:
         return {"file": path, "status": Status.UNREADABLE, "error": str(error), "findings": []}
     findings = [f for f in c3d.findings if f.code not in ignore]
     attention = any(f.severity >= Severity.WARNING for f in findings)
+    status = Status.SALVAGED if incomplete(c3d.findings) else Status.REPAIRED if attention else Status.CLEAN
     return {
         "file": path,
-        "status": Status.REPAIRED if attention else Status.CLEAN,
+        "status": status,
         "error": None,
         "findings": [f.to_dict() for f in findings],
     }
@@ -274,7 +283,10 @@ def _verdict(result: dict) -> str:
     if result["status"] == Status.UNREADABLE:
         return f"{result['file']}: UNREADABLE {result['error']}"
     findings = result["findings"]
-    what = "would be repaired" if result["status"] == Status.REPAIRED else "clean"
+    what = {
+        Status.REPAIRED: "would be repaired",
+        Status.SALVAGED: "would be salvaged (the source is incomplete)",
+    }.get(result["status"], "clean")
     counts = f": {_severity_counts(findings)}" if findings else ""
     return f"{result['file']}: {what} ({plural(len(findings), 'finding')}{counts})"
 
@@ -363,14 +375,22 @@ def _rewrite(args: argparse.Namespace, storage: str | None) -> int:
     serious = [f for f in findings if f.severity >= Severity.WARNING]
     rewrites = outcome.result.findings if outcome.result else []
     first_line = outcome.report.summary().splitlines()[0] if outcome.report else ""
+    result = outcome.result
+    quantisation = (
+        f"; largest quantisation error: coordinates {result.coordinate_error:g}, analog {result.analog_error:g}"
+        if result is not None and (result.coordinate_error or result.analog_error)
+        else ""
+    )
     print(
         f"{args.input} -> {args.output}: {outcome.status} ({plural(len(findings), 'finding')}, "
-        f"{len(serious)} of them warning or worse; {plural(len(rewrites), 'rewrite')}); {first_line}"
+        f"{len(serious)} of them warning or worse; {plural(len(rewrites), 'rewrite')}){quantisation}; {first_line}"
     )
+    for missing in outcome.missing:
+        print(f"  missing: {missing}")
     if args.verbose:
         for finding in [*findings, *rewrites]:
             print(f"  {finding.line()}")
-    return EXIT_OK
+    return EXIT_INCOMPLETE if outcome.status == Status.SALVAGED else EXIT_OK
 
 
 def _backup_name(path: str) -> str:
@@ -384,8 +404,8 @@ def cmd_repair(args: argparse.Namespace) -> int:
     """tolerant read, canonical write, verified by the diff harness
 
     exit codes: 0 written (or --in-place on a file already canonical: left alone), 2 unreadable or
-    OUT is IN without --in-place, 3 not written (something would be lost or cannot be stored), 5 OUT
-    cannot be written
+    OUT is IN without --in-place, 3 not written (something would be lost or cannot be stored), 4
+    written, but the source was incomplete (what is missing is listed), 5 OUT cannot be written
 
     example: c3dfix repair walk.c3d -o fixed.c3d
     """
@@ -396,8 +416,8 @@ def cmd_convert(args: argparse.Namespace) -> int:
     """migrate to another processor format or storage, verified by the diff harness
 
     exit codes: 0 written (or --in-place on a file already canonical: left alone), 2 unreadable or
-    OUT is IN without --in-place, 3 not written (something would be lost or cannot be stored), 5 OUT
-    cannot be written
+    OUT is IN without --in-place, 3 not written (something would be lost or cannot be stored), 4
+    written, but the source was incomplete (what is missing is listed), 5 OUT cannot be written
 
     example: c3dfix convert walk.c3d -o walk-dec.c3d --processor dec
     """
@@ -443,7 +463,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
     if args.html:
         _html(args.html, [*summary.earlier, *summary.lines], f"c3dfix batch of {args.source}")
         print(f"  html: {args.html}")
-    return EXIT_DIFFERENT if summary.failed else EXIT_OK
+    return EXIT_DIFFERENT if summary.failed or summary.salvaged else EXIT_OK
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -592,8 +612,9 @@ def _diff_arguments(sub: argparse.ArgumentParser) -> None:
     sub.add_argument(
         "--tolerance",
         type=float,
-        default=0.0,
-        help="largest accepted difference of coordinates and analog values (default 0: bit-exact)",
+        default=None,
+        help="largest accepted difference of coordinates and analog values (default: bit-exact, except "
+        "across a storage change, where half a scale step of B's integer storage is applied and stated)",
     )
 
 
