@@ -14,6 +14,7 @@ makes an exact, branch-free numpy conversion possible (spec §2.1).
 from __future__ import annotations
 
 import enum
+import struct
 
 import numpy as np
 
@@ -127,6 +128,12 @@ class Codec:
         self._u16 = np.dtype(">u2" if big else "<u2")
         self._f32 = None if self.processor is Processor.DEC else np.dtype(">f4" if big else "<f4")
         self._u32 = np.dtype(">u4" if big else "<u4")  # the bits of an IEEE real, for exact transcoding
+        # one value at a time (record fields, header words) is the per-file hot path, where a
+        # numpy call per value costs ten times a precompiled struct
+        order = ">" if big else "<"
+        self._uint16_from = struct.Struct(order + "H").unpack_from
+        self._int16_from = struct.Struct(order + "h").unpack_from
+        self._float_from = None if self._f32 is None else struct.Struct(order + "f").unpack_from
 
     def __repr__(self) -> str:
         return f"Codec({self.processor.label})"
@@ -186,14 +193,18 @@ class Codec:
         )
         return view.astype(dtype.newbyteorder("="))
 
+    # one value from any contiguous buffer (a numpy array is read through its bytes)
     def uint16_at(self, raw: Buffer, offset: int) -> int:
-        return int(self.uint16(_as_u8(raw)[offset : offset + 2])[0])
+        return self._uint16_from(raw, offset)[0]
 
     def int16_at(self, raw: Buffer, offset: int) -> int:
-        return int(self.int16(_as_u8(raw)[offset : offset + 2])[0])
+        return self._int16_from(raw, offset)[0]
 
     def float_at(self, raw: Buffer, offset: int) -> float:
-        return float(self.float64(_as_u8(raw)[offset : offset + 4])[0])
+        """A real widened exactly to a Python float (DEC through :func:`vax_to_float64`)."""
+        if self._float_from is None:
+            return float(vax_to_float64(_as_u8(raw)[offset : offset + 4])[0])
+        return self._float_from(raw, offset)[0]
 
     # encoding -----------------------------------------------------------------
     def encode_int16(self, values) -> bytes:

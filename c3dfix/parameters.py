@@ -48,6 +48,10 @@ class Parameter:
         self.record = record
         self.codec = codec
         self._group: weakref.ref | None = None
+        # every lookup and every name rule needs these, so they are decoded once, here;
+        # descriptions and values are decoded only when asked for
+        self.name = record.name.decode("latin-1")
+        self.key = name_key(self.name)
 
     @property
     def group(self) -> Group | None:
@@ -64,10 +68,6 @@ class Parameter:
         return f"<Parameter {group}:{self.name} {self.type_name}{list(self.dimensions)} @{self.record.offset}>"
 
     # structure ----------------------------------------------------------------
-    @property
-    def name(self) -> str:
-        return self.record.name.decode("latin-1")
-
     @property
     def type_code(self) -> int:
         return self.record.type_code
@@ -172,6 +172,8 @@ class Group:
         self.id = group_id
         self.codec = codec
         self.params: ParameterTable = ParameterTable()
+        self.name = f"<orphans of group id {group_id}>" if record is None else record.name.decode("latin-1")
+        self.key = name_key(self.name)
 
     def __repr__(self) -> str:
         where = f"@{self.record.offset}" if self.record else "synthetic"
@@ -180,12 +182,6 @@ class Group:
     @property
     def synthetic(self) -> bool:
         return self.record is None
-
-    @property
-    def name(self) -> str:
-        if self.record is None:
-            return f"<orphans of group id {self.id}>"
-        return self.record.name.decode("latin-1")
 
     @property
     def locked(self) -> bool:
@@ -206,7 +202,10 @@ T = TypeVar("T", Parameter, Group)
 
 
 class _NamedTable(Generic[T]):
-    """Items in file order, looked up by exact name, then by :func:`name_key`."""
+    """Items in file order, looked up by exact name, then by :func:`name_key`.
+
+    The two indexes are built on the first lookup after a change, once per table: the
+    reader and the rules look names up hundreds of times per file."""
 
     def __init__(self) -> None:
         self._items: list[T] = []
@@ -223,7 +222,7 @@ class _NamedTable(Generic[T]):
         return len(self._items)
 
     def __contains__(self, name: str) -> bool:
-        return bool(self.all(name))
+        return bool(self._find(name))
 
     def _lookup(self) -> tuple[dict[str, list[T]], dict[str, list[T]]]:
         if self._index is None:
@@ -231,14 +230,18 @@ class _NamedTable(Generic[T]):
             keyed: dict[str, list[T]] = {}
             for item in self._items:
                 exact.setdefault(item.name, []).append(item)
-                keyed.setdefault(name_key(item.name), []).append(item)
+                keyed.setdefault(item.key, []).append(item)
             self._index = exact, keyed
         return self._index
 
+    def _find(self, name: str) -> list[T]:
+        """The index's own list (not to be changed): exact matches, else key matches."""
+        exact, keyed = self._lookup()
+        return exact.get(name) or keyed.get(name_key(name)) or []
+
     def all(self, name: str) -> list[T]:
         """Every item of that name, in file order: exact matches, else key matches."""
-        exact, keyed = self._lookup()
-        return list(exact.get(name) or keyed.get(name_key(name), []))
+        return list(self._find(name))
 
     def names(self) -> list[str]:
         return [item.name for item in self._items]
@@ -246,30 +249,42 @@ class _NamedTable(Generic[T]):
 
 class ParameterTable(_NamedTable[Parameter]):
     def __getitem__(self, name: str) -> Parameter:
-        found = self.all(name)
+        found = self._find(name)
         if not found:
             raise KeyError(name)
         return found[-1]
 
     def get(self, name: str) -> Parameter | None:
-        found = self.all(name)
+        found = self._find(name)
         return found[-1] if found else None
 
 
 class GroupTable(_NamedTable[Group]):
+    def __init__(self) -> None:
+        super().__init__()
+        self._merged: dict[int, Group] = {}  # merged views of repeated names, by id of the index list
+
+    def append(self, item: Group) -> None:
+        super().append(item)
+        self._merged.clear()
+
     def __getitem__(self, name: str) -> Group:
-        found = self.all(name)
-        if not found:
+        group = self.get(name)
+        if group is None:
             raise KeyError(name)
-        if len(found) == 1:
-            return found[0]
-        merged = Group(found[0].record, found[0].id, found[0].codec)
-        for parameter in sorted((p for group in found for p in group.params), key=lambda p: p.record.offset):
-            merged.params.append(parameter)
-        return merged
+        return group
 
     def get(self, name: str) -> Group | None:
-        return self[name] if name in self else None  # noqa: SIM401 (get is this method)
+        found = self._find(name)
+        if len(found) <= 1:
+            return found[0] if found else None
+        merged = self._merged.get(id(found))
+        if merged is None:
+            merged = Group(found[0].record, found[0].id, found[0].codec)
+            for parameter in sorted((p for group in found for p in group.params), key=lambda p: p.record.offset):
+                merged.params.append(parameter)
+            self._merged[id(found)] = merged
+        return merged
 
 
 def build_groups(records: list, codec: Codec) -> tuple[GroupTable, list[Parameter]]:
@@ -293,9 +308,14 @@ def build_groups(records: list, codec: Codec) -> tuple[GroupTable, list[Paramete
             synthetic = Group(None, record.group_id, codec)
             groups.append(synthetic)
             candidates = by_id[record.group_id] = [synthetic]
-        preceding = [g for g in candidates if g.record is None or g.record.offset < record.offset]
-        group = preceding[-1] if preceding else candidates[0]
+        group = candidates[0] if len(candidates) == 1 else _nearest_preceding(candidates, record.offset)
         parameter.group = group
         group.params.append(parameter)
         parameters.append(parameter)
     return groups, parameters
+
+
+def _nearest_preceding(candidates: list[Group], offset: int) -> Group:
+    """Of several groups sharing an ID, the last one before ``offset`` (else the first)."""
+    preceding = [g for g in candidates if g.record is None or g.record.offset < offset]
+    return preceding[-1] if preceding else candidates[0]

@@ -5,13 +5,18 @@ name, raw next-offset, type, dimensions, raw data, description length and raw de
 together with the absolute offset of the record, so that lossless output re-emits ``raw``
 and the canonical writer re-compiles from the fields.  Nothing here decodes values or text:
 that happens lazily, on request, in :mod:`c3dfix.parameters`.
+
+Archives are many small files of a few hundred records each, so decompiling is the
+per-file cost: the fixed-layout fields are read by direct byte indexing and one
+precompiled ``struct`` per processor, and records are plain slotted objects built from
+positional fields (a keyword-built frozen dataclass cost five times as much per record).
+Records are never changed after they are made; the writers build new ones.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from math import prod
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 from .codecs import Codec
 from .layout import SpanKind, SpanLike
@@ -20,6 +25,8 @@ TYPE_CHAR, TYPE_BYTE, TYPE_INT16, TYPE_FLOAT = -1, 1, 2, 4
 VALID_TYPES = (TYPE_CHAR, TYPE_BYTE, TYPE_INT16, TYPE_FLOAT)
 TYPE_NAMES = {TYPE_CHAR: "char", TYPE_BYTE: "byte", TYPE_INT16: "int16", TYPE_FLOAT: "float"}
 MAX_DIMENSIONS = 7
+
+INT8 = (*range(128), *range(-128, 0))  # the signed reading of a byte, by table: no call per byte
 
 
 class RecordError(Exception):
@@ -30,16 +37,9 @@ class RecordError(Exception):
         self.offset = offset
 
 
-def _int8(byte: int) -> int:
-    return byte - 256 if byte > 127 else byte
+class Prefix(NamedTuple):
+    """The fields every record starts with, enough to follow the chain."""
 
-
-def _uint8(value: int) -> int:
-    return value & 0xFF
-
-
-@dataclass(frozen=True, eq=False)
-class _Prefix:
     name_length: int  # signed: negative means locked
     group_id: int  # signed: negative for groups, positive for parameters
     name: bytes
@@ -47,22 +47,26 @@ class _Prefix:
     next_offset: int  # unsigned distance from the field itself to the next record; 0 = last
 
 
-def decompile_prefix(buf: memoryview, pos: int, bound: int, codec: Codec) -> _Prefix:
+def _prefix(buf: memoryview, pos: int, bound: int, codec: Codec) -> tuple[int, int, bytes, int, int]:
+    """The fields of :class:`Prefix` as a plain tuple (the hot path builds no object for it)."""
     if pos + 2 > bound:
         raise RecordError("record header runs past the end of the section", pos)
-    name_length, group_id = _int8(buf[pos]), _int8(buf[pos + 1])
+    name_length, group_id = INT8[buf[pos]], INT8[buf[pos + 1]]
     if name_length == 0 or group_id == 0:
         raise RecordError("zero name length or zero id", pos)
-    field = pos + 2 + abs(name_length)
+    field = pos + 2 + (name_length if name_length > 0 else -name_length)
     if field + 2 > bound:
         raise RecordError("name runs past the end of the section", pos)
-    return _Prefix(name_length, group_id, bytes(buf[pos + 2 : field]), field, codec.uint16_at(buf, field))
+    return name_length, group_id, bytes(buf[pos + 2 : field]), field, codec.uint16_at(buf, field)
 
 
-def _finish_record(
-    cls, buf: memoryview, pos: int, bound: int, prefix: _Prefix, body: int, description_end: int | None, **fields
-):
-    """Read the description that ends every record and build the record of type ``cls``."""
+def decompile_prefix(buf: memoryview, pos: int, bound: int, codec: Codec) -> Prefix:
+    return Prefix(*_prefix(buf, pos, bound, codec))
+
+
+def _description(buf: memoryview, body: int, bound: int, description_end: int | None) -> tuple[int, int | None]:
+    """End of the record and its description length byte (None when it was written without
+    one, quirk P-09: the description is then the bytes from ``body`` to ``description_end``)."""
     if description_end is None:
         if body + 1 > bound:
             raise RecordError("description length byte past the end of the section", body)
@@ -70,39 +74,52 @@ def _finish_record(
         end = body + 1 + length
         if end > bound:
             raise RecordError("description runs past the end of the section", body)
-        description, description_length = bytes(buf[body + 1 : end]), length
-    else:
-        if not body <= description_end <= bound:
-            raise RecordError("description end outside the record", body)
-        end = description_end
-        description, description_length = bytes(buf[body:end]), None
-    return cls(
-        offset=pos,
-        raw=buf[pos:end],
-        name_length=prefix.name_length,
-        group_id=prefix.group_id,
-        name=prefix.name,
-        next_field_offset=prefix.next_field_offset,
-        next_offset=prefix.next_offset,
-        description_length=description_length,
-        description=description,
-        **fields,
-    )
+        return end, length
+    if not body <= description_end <= bound:
+        raise RecordError("description end outside the record", body)
+    return description_end, None
 
 
-@dataclass(frozen=True, eq=False)
 class Record(SpanLike):
     """Fields shared by group and parameter records."""
 
-    offset: int
-    raw: memoryview
-    name_length: int  # signed: negative means locked
-    group_id: int  # signed: negative for groups, positive for parameters
-    name: bytes
-    next_field_offset: int  # absolute offset of the 16-bit next-offset field
-    next_offset: int  # unsigned; 0 = last record
-    description_length: int | None  # None when the record was written without the byte (P-09)
-    description: bytes
+    __slots__ = (
+        "description",
+        "description_length",
+        "group_id",
+        "name",
+        "name_length",
+        "next_field_offset",
+        "next_offset",
+        "offset",
+        "raw",
+    )
+    kind: ClassVar[str]
+
+    def __init__(
+        self,
+        offset: int,
+        raw: memoryview,
+        name_length: int,  # signed: negative means locked
+        group_id: int,  # signed: negative for groups, positive for parameters
+        name: bytes,
+        next_field_offset: int,  # absolute offset of the 16-bit next-offset field
+        next_offset: int,  # unsigned; 0 = last record
+        description_length: int | None,  # None when the record was written without the byte (P-09)
+        description: bytes,
+    ):
+        self.offset = offset
+        self.raw = raw
+        self.name_length = name_length
+        self.group_id = group_id
+        self.name = name
+        self.next_field_offset = next_field_offset
+        self.next_offset = next_offset
+        self.description_length = description_length
+        self.description = description
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self.describe()}>"
 
     @property
     def locked(self) -> bool:
@@ -121,7 +138,7 @@ class Record(SpanLike):
         return f"{self.kind} {self.name.decode('latin-1')} @{self.offset}+{self.length}"
 
     def _compile_prefix(self, codec: Codec, next_offset: int) -> bytes:
-        return bytes([_uint8(self.name_length), _uint8(self.group_id)]) + self.name + codec.encode_int16(next_offset)
+        return bytes([self.name_length & 0xFF, self.group_id & 0xFF]) + self.name + codec.encode_int16(next_offset)
 
     def _compile_description(self) -> bytes:
         return bytes([len(self.description)]) + self.description
@@ -138,8 +155,8 @@ class Record(SpanLike):
         raise NotImplementedError
 
 
-@dataclass(frozen=True, eq=False)
 class GroupRecord(Record):
+    __slots__ = ()
     kind: ClassVar[str] = SpanKind.GROUP
 
     @property
@@ -153,11 +170,13 @@ class GroupRecord(Record):
     ) -> GroupRecord:
         """Decompile a group record at ``pos``; with ``description_end`` the description is
         taken as the bytes up to that offset, without a length byte (quirk P-09)."""
-        prefix = decompile_prefix(buf, pos, bound, codec)
-        if prefix.group_id > 0:
+        name_length, group_id, name, field, next_offset = _prefix(buf, pos, bound, codec)
+        if group_id > 0:
             raise RecordError("not a group record", pos)
-        body = prefix.next_field_offset + 2
-        return _finish_record(cls, buf, pos, bound, prefix, body, description_end)
+        body = field + 2
+        end, length = _description(buf, body, bound, description_end)
+        description = bytes(buf[body if length is None else body + 1 : end])
+        return cls(pos, buf[pos:end], name_length, group_id, name, field, next_offset, length, description)
 
     def compiled_length(self) -> int:
         return 2 + len(self.name) + 2 + 1 + len(self.description)
@@ -168,13 +187,33 @@ class GroupRecord(Record):
         return self._compile_prefix(codec, next_offset) + self._compile_description()
 
 
-@dataclass(frozen=True, eq=False)
 class ParameterRecord(Record):
+    __slots__ = ("data", "data_offset", "dimensions", "type_code")
     kind: ClassVar[str] = SpanKind.PARAMETER
-    type_code: int
-    dimensions: tuple[int, ...]
-    data_offset: int
-    data: memoryview
+
+    def __init__(
+        self,
+        offset: int,
+        raw: memoryview,
+        name_length: int,
+        group_id: int,
+        name: bytes,
+        next_field_offset: int,
+        next_offset: int,
+        description_length: int | None,
+        description: bytes,
+        type_code: int,
+        dimensions: tuple[int, ...],
+        data_offset: int,
+        data: memoryview,
+    ):
+        super().__init__(
+            offset, raw, name_length, group_id, name, next_field_offset, next_offset, description_length, description
+        )
+        self.type_code = type_code
+        self.dimensions = dimensions
+        self.data_offset = data_offset
+        self.data = data
 
     @property
     def element_size(self) -> int:
@@ -188,13 +227,13 @@ class ParameterRecord(Record):
     def decompile(
         cls, buf: memoryview, pos: int, bound: int, codec: Codec, description_end: int | None = None
     ) -> ParameterRecord:
-        prefix = decompile_prefix(buf, pos, bound, codec)
-        if prefix.group_id < 0:
+        name_length, group_id, name, field, next_offset = _prefix(buf, pos, bound, codec)
+        if group_id < 0:
             raise RecordError("not a parameter record", pos)
-        at = prefix.next_field_offset + 2
+        at = field + 2
         if at + 2 > bound:
             raise RecordError("type and dimension count past the end of the section", at)
-        type_code, ndim = _int8(buf[at]), buf[at + 1]
+        type_code, ndim = INT8[buf[at]], buf[at + 1]
         if type_code not in VALID_TYPES:
             raise RecordError(f"invalid parameter type {type_code}", at)
         if ndim > MAX_DIMENSIONS:
@@ -204,21 +243,25 @@ class ParameterRecord(Record):
             raise RecordError("dimensions past the end of the section", at)
         dimensions = tuple(buf[at : at + ndim])
         at += ndim
-        data_end = at + abs(type_code) * prod(dimensions)
+        data_end = at + (-type_code if type_code < 0 else type_code) * prod(dimensions)
         if data_end > bound:
             raise RecordError("parameter data runs past the end of the section", at)
-        return _finish_record(
-            cls,
-            buf,
+        end, length = _description(buf, data_end, bound, description_end)
+        description = bytes(buf[data_end if length is None else data_end + 1 : end])
+        return cls(
             pos,
-            bound,
-            prefix,
-            data_end,
-            description_end,
-            type_code=type_code,
-            dimensions=dimensions,
-            data_offset=at,
-            data=buf[at:data_end],
+            buf[pos:end],
+            name_length,
+            group_id,
+            name,
+            field,
+            next_offset,
+            length,
+            description,
+            type_code,
+            dimensions,
+            at,
+            buf[at:data_end],
         )
 
     def compiled_length(self) -> int:
@@ -234,7 +277,7 @@ class ParameterRecord(Record):
             raise ValueError("replacement data must keep the parameter's size")
         return (
             self._compile_prefix(codec, next_offset)
-            + bytes([_uint8(self.type_code), len(self.dimensions)])
+            + bytes([self.type_code & 0xFF, len(self.dimensions)])
             + bytes(self.dimensions)
             + value
             + self._compile_description()

@@ -10,7 +10,7 @@ import itertools
 from collections import Counter
 
 from ..findings import Severity
-from ..parameters import GroupTable, Parameter, name_key
+from ..parameters import GroupTable, Parameter
 from .base import ReadContext, Rule
 
 PARAM_BEFORE_GROUP = Rule(
@@ -95,10 +95,10 @@ def check_groups(ctx: ReadContext, groups: GroupTable, parameters: list[Paramete
                 group.record.offset + 1,
                 f"group {group.name} has the id {group.id} of group {seen_ids[group.id]}",
             )
-        if name_key(group.name) in seen_names:
+        if group.key in seen_names:
             ctx.report(DUPLICATE_GROUP_NAME, group.record.offset, f"a second group {group.name} (id {group.id})")
         seen_ids.setdefault(group.id, group.name)
-        seen_names.setdefault(name_key(group.name), group.name)
+        seen_names.setdefault(group.key, group.name)
     for group in groups:
         if group.synthetic:
             first = min(p.record.offset for p in group.params)
@@ -109,18 +109,24 @@ def check_groups(ctx: ReadContext, groups: GroupTable, parameters: list[Paramete
                 f"record: {', '.join(group.params.names()[:6])}",
             )
             continue
-        repeats = [name for name, count in Counter(name_key(n) for n in group.params.names()).items() if count > 1]
-        if repeats:
-            later = [p for p in group.params if name_key(p.name) in repeats]
+        keys = [p.key for p in group.params]
+        if len(set(keys)) < len(keys):
+            repeats = [key for key, count in Counter(keys).items() if count > 1]
+            later = [p for p in group.params if p.key in repeats]
             ctx.report(
                 DUPLICATE_PARAMETER,
                 later[-1].record.offset,
                 f"group {group.name} repeats {len(repeats)} names ({', '.join(repeats[:5])}) in {len(later)} records",
             )
-    early = [p for p in parameters if p.group and p.group.record and p.record.offset < p.group.record.offset]
+    early = [p for p in parameters if _precedes_its_group(p)]
     if early:
         ctx.report(
             PARAM_BEFORE_GROUP,
             early[0].record.offset,
             f"{len(early)} parameters precede their group record, first {early[0].group.name}:{early[0].name}",
         )
+
+
+def _precedes_its_group(parameter: Parameter) -> bool:
+    group = parameter.group
+    return group is not None and group.record is not None and parameter.record.offset < group.record.offset

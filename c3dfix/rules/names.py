@@ -5,6 +5,8 @@ Names are kept byte for byte; these rules say where a name will trip a strict re
 
 from __future__ import annotations
 
+import functools
+
 from ..findings import Severity
 from ..parameters import GroupTable
 from ..records import Record
@@ -48,21 +50,26 @@ NAME_SIX_CHARACTER_COLLISION = Rule(
 
 RULES = (NAME_LOWERCASE, NAME_TRAILING_BLANKS, NAME_NON_ASCII, NAME_UNUSUAL_CHARACTERS, NAME_SIX_CHARACTER_COLLISION)
 
-_PLAIN = set(b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_")
+_PLAIN = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_"
+_PRINTABLE = bytes(range(0x20, 0x7F))
+_PLAIN_OR_UNPRINTABLE = _PLAIN + bytes(range(0x20)) + bytes(range(0x7F, 0x100))
 
 
-def _name_quirks(name: bytes) -> list[Rule]:
+@functools.lru_cache(maxsize=4096)
+def _name_quirks(name: bytes) -> tuple[Rule, ...]:
+    """The quirks of one name, by whole-name byte operations (no Python step per byte).
+    Cached: the same names (USED, LABELS, SCALE ...) recur in every group and every file."""
     stripped = name.rstrip(b" \0")
     quirks = []
-    if any(byte < 0x20 or byte >= 0x7F for byte in stripped):
+    if stripped.translate(None, _PRINTABLE):  # what is left is outside printable ASCII
         quirks.append(NAME_NON_ASCII)
     if name != stripped:
         quirks.append(NAME_TRAILING_BLANKS)
-    if any(0x61 <= byte <= 0x7A for byte in name):
+    if name.upper() != name:  # bytes.upper changes a-z and nothing else
         quirks.append(NAME_LOWERCASE)
-    if any(byte not in _PLAIN for byte in stripped if 0x20 <= byte < 0x7F) or stripped[:1].isdigit():
+    if stripped.translate(None, _PLAIN_OR_UNPRINTABLE) or stripped[:1].isdigit():
         quirks.append(NAME_UNUSUAL_CHARACTERS)
-    return quirks
+    return tuple(quirks)
 
 
 def check_names(ctx: ReadContext, groups: GroupTable) -> None:
@@ -92,9 +99,11 @@ def _check_six_characters(ctx: ReadContext, group) -> None:
     prefixes: dict[bytes, str] = {}
     pairs = []
     for parameter in group.params:
+        if len(parameter.record.name) < 6:  # a shorter stem can never equal a six-character one
+            continue
         stem, name = parameter.record.name[:6].upper(), parameter.name
         other = prefixes.setdefault(stem, name)
-        if len(stem) == 6 and other.upper() != name.upper() and not _is_overflow_sibling(name, other):
+        if other is not name and other.upper() != name.upper() and not _is_overflow_sibling(name, other):
             pairs.append((parameter, other))
     if pairs:
         shown = ", ".join(f"{p.name}/{other}" for p, other in pairs[:5])

@@ -7,7 +7,7 @@ FORCE_PLATFORM:USED; these rules say which parameters a type-trusting reader wou
 from __future__ import annotations
 
 from ..findings import Severity
-from ..parameters import GroupTable, name_key
+from ..parameters import GroupTable
 from .base import ReadContext, Rule
 
 PARAMETER_TYPE_UNEXPECTED = Rule(
@@ -71,27 +71,41 @@ REQUIRED = {
 REQUIRED_WHEN_NO_CHANNELS = ("USED",)
 
 
+def _by_group(expected: dict[str, tuple[str, ...]]) -> dict[str, dict[str, tuple[str, ...]]]:
+    """``GROUP:NAME`` keys split into group, then name: a group without expectations (most
+    of them) then costs one lookup, not one per parameter."""
+    nested: dict[str, dict[str, tuple[str, ...]]] = {}
+    for key, types in expected.items():
+        group, _, name = key.partition(":")
+        nested.setdefault(group, {})[name] = types
+    return nested
+
+
+_EXPECTED_BY_GROUP = _by_group(EXPECTED_TYPES)
+_NO_EXPECTATIONS: dict[str, tuple[str, ...]] = {}
+
+
 def check_values(ctx: ReadContext, groups: GroupTable, analog_channels: int) -> None:
     for group in groups:
         empty = [] if group.record is None or group.record.description else [group.record]
+        expectations = _EXPECTED_BY_GROUP.get(group.key, _NO_EXPECTATIONS)
         for parameter in group.params:
-            key = f"{name_key(group.name)}:{name_key(parameter.name)}"
-            expected = EXPECTED_TYPES.get(key)
+            record = parameter.record
+            expected = expectations.get(parameter.key)
             if expected and parameter.type_name not in expected:
                 ctx.report(
                     PARAMETER_TYPE_UNEXPECTED,
-                    parameter.record.offset,
-                    f"{key} is {parameter.type_name}, expected {' or '.join(expected)}",
+                    record.offset,
+                    f"{group.key}:{parameter.key} is {parameter.type_name}, expected {' or '.join(expected)}",
                 )
-            big = [d for d in parameter.dimensions if d > 127]
-            if big:
+            if record.dimensions and max(record.dimensions) > 127:
                 ctx.report(
                     DIMENSIONS_UNSIGNED,
-                    parameter.record.data_offset - len(parameter.dimensions),
-                    f"{key} has dimensions {list(parameter.dimensions)}",
+                    record.data_offset - len(record.dimensions),
+                    f"{group.key}:{parameter.key} has dimensions {list(record.dimensions)}",
                 )
-            if not parameter.record.description:
-                empty.append(parameter.record)
+            if not record.description:
+                empty.append(record)
         if empty:
             names = ", ".join(r.name.decode("latin-1") for r in empty[:5])
             ctx.report(
