@@ -1,10 +1,15 @@
-"""Benchmark c3dfix's full decode against a raw read and against ezc3d and py-c3d.
+"""Benchmark c3dfix against a raw read and against ezc3d and py-c3d, on one big file or a corpus.
 
-Why: c3dfix promises that a full decode (``c3dfix.read(path)`` plus ``.points`` and
-``.analog`` as numpy arrays) costs at most 3x a plain ``open(path, "rb").read()`` of the
-same file and runs at least 10x faster than the two established Python readers, ezc3d and
-py-c3d.  This script measures all four on one large file, and the diff harness on that
-file and its canonical rewrite, and tells whether those targets are met.
+Why: c3dfix promises to cost little more than reading the bytes.  Archives are both big
+files and many small ones, so there are two modes, each of which measures every number in
+one run and judges them as ratios (absolute seconds depend on the machine and its load;
+ratios much less).
+
+**Big-file mode** (default): one large file.  A full decode (``c3dfix.read(path)`` plus
+``.points`` and ``.analog`` as numpy arrays) costs at most 1.5x a plain
+``open(path, "rb").read()`` of the same file and runs at least 12x faster than the two
+established Python readers, ezc3d and py-c3d; the diff of the file against its canonical
+rewrite costs at most one decode.
 
 The file is made with :func:`c3dfix.builder.standard_groups` and
 :func:`c3dfix.builder.compose`: 60 points, 16 analog channels at 10 samples per frame,
@@ -23,7 +28,34 @@ that later large reads skip their page faults (a raw read drops from about 45 ms
 * py-c3d: ``c3d.Reader(open(path, "rb"))`` and every frame of ``read_frames()``
 * diff: ``c3dfix.diff.diff(path, copy)``, where ``copy`` is the canonical rewrite of the
   file (``c3dfix.canonical.canonical``), written to the temporary directory before the
-  clock starts: the proof that a rewrite lost nothing must cost at most 3x a decode
+  clock starts
+
+**Corpus mode** (``--corpus DIR``): every ``.c3d`` file under DIR (any case), in one
+process, each row the best of ``--repeat`` passes over all files (page cache warm):
+
+* raw: ``open(path, "rb").read()`` of every file
+* walk: the reference for the parameter section, a bare walk of its records over the
+  bytes in memory (:func:`bare_walk`: every fixed-layout field read once with direct
+  indexing and ``struct``, one tuple per record, no checks beyond the bounds)
+* parameters: ``c3dfix.read(data)`` over the same bytes: the parameter section parsed
+  and every rule that runs at read time (the frames are not touched)
+* check: ``c3dfix.read(data).findings``: all of ``check``'s rules, frame content included
+* decode: ``f = c3dfix.read(path); f.points; f.analog``
+* repair: ``c3dfix.repair.repair(c3dfix.read(path))``: read, canonical write and diff
+  verification of the output, in memory, nothing written to disk
+* ezc3d, py-c3d: as above, on the files each peer reads (a peer "reads" a file when it
+  returns without an exception within ``--peer-limit`` seconds, probed once in a process
+  of its own so that a crash or a hang cannot stop the benchmark), compared with the
+  c3dfix decode of the same files
+
+Targets: decode <= 2x raw, parameters <= 10x walk, repair <= 8x raw.  Two more rows:
+
+* tiny: CPU time (``time.process_time``) per file of read + repair (whose diff verifies
+  the output) of a file with one point and five frames, made with the builder: <= 1 ms
+* memory: peak resident memory of a full decode of the largest file (of the corpus, or
+  the big file), measured in a fresh process: below the file size + the decoded arrays
+  + 16 MB (the growth of the peak RSS over the RSS before the read; the file's pages
+  count because the memory map touches them)
 
 ezc3d and py-c3d are optional; a missing one is reported as "not installed" and its
 target as skipped.  The exit code is 0 unless ``--check`` is given, in which case it is 1
@@ -36,6 +68,7 @@ Run from the repository root, with c3dfix importable (``pip install -e .`` or
     python tools/bench.py --frames 2000         # quick smoke run (its ratios mean little:
                                                 # the targets are set for the full file)
     python tools/bench.py --file /tmp/big.c3d --json --check
+    python tools/bench.py --corpus ../shared/corpus/real --repeat 5 --check
 """
 
 from __future__ import annotations
@@ -46,11 +79,16 @@ import gc
 import importlib
 import json
 import multiprocessing
+import os
+import resource
+import struct
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from math import prod
 from pathlib import Path
 from types import ModuleType
 
@@ -61,6 +99,7 @@ from c3dfix.builder import compose, standard_groups
 from c3dfix.canonical import canonical
 from c3dfix.codecs import Processor
 from c3dfix.diff import diff
+from c3dfix.repair import repair
 
 POINTS = 60
 CHANNELS = 16
@@ -69,10 +108,12 @@ FRAMES = 60_000
 MAX_FRAMES = 65_535  # standard_groups stores POINT:FRAMES as one 16-bit word
 POINT_RATE = 100.0
 ANALOG_SCALE = 10.0 / 2048  # volts per count of a +/-10 V, 12-bit converter
+TINY_FRAMES = 5
+TINY_RUNS = 300
 
-RAW_TARGET = 3.0  # c3dfix may take at most this many raw reads
-PEER_TARGET = 10.0  # and must be at least this many times faster than each peer
-DIFF_TARGET = 3.0  # diff(file, canonical copy) may take at most this many c3dfix decodes
+MB = 1_000_000
+MEMORY_SLACK = 16 * 2**20  # a full decode may hold the file, its arrays and this much more
+PEER_LIMIT = 5.0  # seconds a peer may take for one file before it counts as not reading it
 
 
 @dataclass(frozen=True)
@@ -83,13 +124,39 @@ class Target:
     limit: float
     at_most: bool  # ratio <= limit passes (else ratio >= limit passes)
 
+    def passes(self, ratio: float) -> bool:
+        return ratio <= self.limit if self.at_most else ratio >= self.limit
 
-TARGETS = (
-    Target("c3dfix/raw", "c3dfix", "raw", RAW_TARGET, at_most=True),
-    Target("ezc3d/c3dfix", "ezc3d", "c3dfix", PEER_TARGET, at_most=False),
-    Target("py-c3d/c3dfix", "py-c3d", "c3dfix", PEER_TARGET, at_most=False),
-    Target("diff/c3dfix", "diff", "c3dfix", DIFF_TARGET, at_most=True),
+    def describe(self) -> str:
+        return f"{'<=' if self.at_most else '>='} {self.limit:g}"
+
+
+BIG_FILE_TARGETS = (
+    Target("c3dfix/raw", "c3dfix", "raw", 1.5, at_most=True),
+    Target("ezc3d/c3dfix", "ezc3d", "c3dfix", 12.0, at_most=False),
+    Target("py-c3d/c3dfix", "py-c3d", "c3dfix", 12.0, at_most=False),
+    Target("diff/c3dfix", "diff", "c3dfix", 1.0, at_most=True),
 )
+CORPUS_TARGETS = (
+    Target("decode/raw", "decode", "raw", 2.0, at_most=True),
+    Target("parameters/walk", "parameters", "walk", 10.0, at_most=True),
+    Target("repair/raw", "repair", "raw", 8.0, at_most=True),
+)
+TINY_TARGET_MS = 1.0
+
+
+def judge(seconds: dict[str, float | None], targets: Sequence[Target]) -> list[dict]:
+    """One row per target: the ratio of its two times, the limit and pass / FAIL / skipped."""
+    results = []
+    for target in targets:
+        slower, faster = seconds.get(target.slower), seconds.get(target.faster)
+        ratio = slower / faster if slower is not None and faster else None
+        status = "skipped" if ratio is None else "pass" if target.passes(ratio) else "FAIL"
+        results.append({"ratio": target.name, "value": ratio, "target": target.describe(), "status": status})
+    return results
+
+
+# big-file mode -----------------------------------------------------------------
 
 
 def generate(path: Path, frames: int) -> float:
@@ -172,6 +239,22 @@ PEERS: dict[str, tuple[str, Callable[[ModuleType, Path], object]]] = {
 CONTESTANTS = ("raw", "c3dfix", *PEERS, "diff")
 
 
+def load_peer(name: str) -> Reader | None:
+    """The peer reader called ``name`` with its module imported; None when it is not
+    installed.  py-c3d's warnings about odd files are silenced: they are not its speed."""
+    module_name, read = PEERS[name]
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError:
+        return None
+    if name == "py-c3d":
+        warnings.simplefilter("ignore")
+        import logging
+
+        logging.disable(logging.CRITICAL)
+    return functools.partial(read, module)
+
+
 def load_reader(name: str, copy: Path | None = None) -> Reader | None:
     """The reader called ``name``, with its module imported; None for a peer that is not installed.
     ``copy`` is the canonical copy that "diff" compares the file with."""
@@ -181,12 +264,7 @@ def load_reader(name: str, copy: Path | None = None) -> Reader | None:
         return read_c3dfix
     if name == "diff":
         return functools.partial(diff_copy, copy)
-    module_name, read = PEERS[name]
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError:
-        return None
-    return functools.partial(read, module)
+    return load_peer(name)
 
 
 def best_time(name: str, path: Path, repeat: int, copy: Path | None = None) -> float | None:
@@ -218,26 +296,6 @@ def best_times(path: Path, repeat: int, copy: Path) -> dict[str, float | None]:
     return seconds
 
 
-def judge(seconds: dict[str, float | None]) -> list[dict]:
-    results = []
-    for target in TARGETS:
-        slower, faster = seconds[target.slower], seconds[target.faster]
-        ratio = slower / faster if slower is not None and faster else None
-        if ratio is None:
-            status = "skipped"
-        else:
-            status = "pass" if (ratio <= target.limit if target.at_most else ratio >= target.limit) else "FAIL"
-        results.append(
-            {
-                "ratio": target.name,
-                "value": ratio,
-                "target": f"{'<=' if target.at_most else '>='} {target.limit:g}",
-                "status": status,
-            }
-        )
-    return results
-
-
 def describe(path: Path) -> dict:
     f = c3dfix.read(path)
     return {
@@ -251,6 +309,315 @@ def describe(path: Path) -> dict:
         "float_storage": bool(f.geometry and f.geometry.float_storage),
         "findings": len(f.findings),
     }
+
+
+def run(path: Path, frames: int, repeat: int, directory: Path) -> dict:
+    """Measure every contestant on ``path`` (generated first if missing); the canonical copy
+    that "diff" compares it with is written to ``directory``."""
+    generate_seconds = None if path.exists() else generate(path, frames)
+    copy = directory / "bench-canonical.c3d"
+    canonical_seconds = write_canonical_copy(path, copy)
+    seconds = best_times(path, repeat, copy)
+    return {
+        "mode": "file",
+        "load": os.getloadavg(),
+        "file": {**describe(path), "generate_seconds": generate_seconds},
+        "canonical_copy": {
+            "path": str(copy),
+            "bytes": copy.stat().st_size,
+            "write_seconds": canonical_seconds,
+            "equivalent": diff_copy(copy, path),
+        },
+        "repeat": repeat,
+        "seconds": seconds,
+        "memory": peak_memory(path),
+        "targets": judge(seconds, BIG_FILE_TARGETS),
+    }
+
+
+# memory ------------------------------------------------------------------------
+
+
+def _resident_bytes() -> int:
+    """The process's resident set now (Linux /proc; elsewhere its peak so far)."""
+    try:
+        with open("/proc/self/statm") as statm:
+            return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except OSError:
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def _decode_peak(path: Path) -> dict:
+    """Run in a fresh process: how far a full decode raises the peak resident memory."""
+    gc.collect()
+    before = _resident_bytes()
+    f = c3dfix.read(path)
+    arrays = (f.points, f.camera_masks, f.analog_raw, f.analog)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    return {"path": str(path), "bytes": f.size, "arrays": sum(a.nbytes for a in arrays), "growth": peak - before}
+
+
+def peak_memory(path: Path) -> dict:
+    """Peak memory of a full decode of ``path``, judged against size + arrays + 16 MB."""
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        measured = pool.apply(_decode_peak, (path,))
+    budget = measured["bytes"] + measured["arrays"] + MEMORY_SLACK
+    return {**measured, "budget": budget, "status": "pass" if measured["growth"] < budget else "FAIL"}
+
+
+# corpus mode -------------------------------------------------------------------
+
+_UINT16 = {84: struct.Struct("<H"), 85: struct.Struct("<H"), 86: struct.Struct(">H")}
+_LEGACY_PROCESSOR = {1: 84, 2: 85, 3: 86}
+
+
+def bare_walk(data: bytes) -> list[tuple]:
+    """The reference cost of the parameter section: follow the record chain and read every
+    fixed-layout field of every record once (name length, id, name, next-offset, type,
+    dimensions, description), one tuple per record.  No checks beyond the bounds, no
+    bridges, no values decoded: what any reader must at least do."""
+    start = (data[0] - 1) * 512
+    if start < 512 or start + 4 > len(data):
+        return []
+    processor = data[start + 3]
+    uint16 = _UINT16.get(_LEGACY_PROCESSOR.get(processor, processor), _UINT16[84]).unpack_from
+    data_block = uint16(data, 16)[0]
+    bound = (data_block - 1) * 512 if start < (data_block - 1) * 512 <= len(data) else len(data)
+    records = []
+    pos = start + 4
+    while pos + 4 <= bound:
+        name_length, group_id = data[pos], data[pos + 1]
+        if name_length == 0 or group_id == 0:
+            break
+        field = pos + 2 + (name_length if name_length < 128 else 256 - name_length)
+        (next_offset,) = uint16(data, field)
+        body = field + 2
+        dimensions: bytes = b""
+        if group_id < 128:  # a parameter: type, dimensions and data before the description
+            type_code, ndim = data[body], data[body + 1]
+            dimensions = data[body + 2 : body + 2 + ndim]
+            body += 2 + ndim + (type_code if type_code < 128 else 256 - type_code) * prod(dimensions)
+        if body >= bound:
+            break
+        description_end = body + 1 + data[body]
+        records.append(
+            (
+                pos,
+                name_length,
+                group_id,
+                data[pos + 2 : field],
+                next_offset,
+                dimensions,
+                data[body + 1 : description_end],
+            )
+        )
+        if next_offset == 0:
+            break
+        pos = field + next_offset
+    return records
+
+
+def corpus_files(directory: Path) -> list[Path]:
+    """Every .c3d file under ``directory``, any case, recursively, in path order."""
+    return sorted(p for p in directory.rglob("*") if p.suffix.lower() == ".c3d" and p.is_file())
+
+
+def _parameters(data: bytes) -> object:
+    return c3dfix.read(data)
+
+
+def _check(data: bytes) -> object:
+    return c3dfix.read(data).findings
+
+
+def _repair(path: Path) -> object:
+    return repair(c3dfix.read(path))
+
+
+def best_pass(step: Callable, inputs: Sequence, repeat: int) -> tuple[float, list[float]]:
+    """Best total of ``repeat`` passes of ``step`` over ``inputs``, and the per-input times
+    of the best pass per input (to total any subset of the inputs later)."""
+    best_total = float("inf")
+    per_input = [float("inf")] * len(inputs)
+    for _ in range(repeat):
+        gc.collect()
+        times = []
+        for item in inputs:
+            start = time.perf_counter()
+            result = step(item)
+            times.append(time.perf_counter() - start)
+            del result
+        best_total = min(best_total, sum(times))
+        per_input = [min(a, b) for a, b in zip(per_input, times, strict=True)]
+    return best_total, per_input
+
+
+def _probe_worker(name: str, paths: list[str], connection) -> None:
+    """In a process of its own: tell the parent, file by file, whether peer ``name`` read it."""
+    read = load_peer(name)
+    for index, path in enumerate(paths):
+        try:
+            read(Path(path))  # type: ignore[misc]
+            connection.send((index, True))
+        except Exception:  # any failure of a peer means it does not read the file
+            connection.send((index, False))
+
+
+def peer_readable(name: str, paths: list[Path], limit: float) -> list[Path] | None:
+    """The files peer ``name`` reads within ``limit`` seconds each, without crashing; None
+    when it is not installed.  A file that crashes or hangs the peer ends its process, and
+    probing goes on in a new one from the next file."""
+    if load_peer(name) is None:
+        return None
+    context = multiprocessing.get_context("spawn")
+    readable: list[Path] = []
+    index = 0
+    while index < len(paths):
+        receiver, sender = context.Pipe(duplex=False)
+        worker = context.Process(target=_probe_worker, args=(name, [str(p) for p in paths[index:]], sender))
+        worker.start()
+        sender.close()
+        first = index
+        while index < len(paths):
+            timeout = limit + (30.0 if index == first else 0.0)  # the first file also pays the import
+            if not receiver.poll(timeout):
+                index += 1  # this file hung the peer or crashed it
+                break
+            try:
+                offset, ok = receiver.recv()
+            except EOFError:
+                index += 1
+                break
+            if ok:
+                readable.append(paths[first + offset])
+            index = first + offset + 1
+        worker.kill()
+        worker.join()
+        receiver.close()
+    return readable
+
+
+def _peer_pass(name: str, paths: list[Path], repeat: int) -> float:
+    read = load_peer(name)
+    assert read is not None
+    return best_pass(read, paths, repeat)[0]
+
+
+def peer_times(paths: list[Path], decode_times: list[float], repeat: int, limit: float) -> dict:
+    """Each peer on the files it reads (in a fresh process), and c3dfix's decode of the same files."""
+    out = {}
+    index = {path: i for i, path in enumerate(paths)}
+    context = multiprocessing.get_context("spawn")
+    for name in PEERS:
+        readable = peer_readable(name, paths, limit)
+        if readable is None:
+            out[name] = {"installed": False}
+            continue
+        with context.Pool(1) as pool:
+            seconds = pool.apply(_peer_pass, (name, readable, repeat)) if readable else None
+        out[name] = {
+            "installed": True,
+            "files": len(readable),
+            "bytes": sum(p.stat().st_size for p in readable),
+            "seconds": seconds,
+            "c3dfix_seconds": sum(decode_times[index[p]] for p in readable),
+        }
+    return out
+
+
+def tiny_file() -> bytes:
+    """One point, five frames, integer storage, no analog: the smallest realistic file."""
+    groups = standard_groups(1, 0, TINY_FRAMES, float_storage=False)
+    coordinates = np.arange(TINY_FRAMES * 3, dtype=np.float64).reshape(TINY_FRAMES, 1, 3)
+    return bytes(
+        compose(groups, float_storage=False, coordinates=coordinates, word4=np.zeros((TINY_FRAMES, 1), np.int64))
+    )
+
+
+def tiny_cpu(runs: int) -> dict:
+    """CPU milliseconds per file of read + repair (diff included) of :func:`tiny_file`."""
+    data = tiny_file()
+    outcome = repair(c3dfix.read(data))
+    if outcome.output is None:
+        raise RuntimeError(f"the tiny benchmark file is refused: {outcome.reason}")
+    gc.collect()
+    start = time.process_time()
+    for _ in range(runs):
+        repair(c3dfix.read(data))
+    per_file = (time.process_time() - start) / runs * 1000
+    return {
+        "bytes": len(data),
+        "runs": runs,
+        "cpu_ms": per_file,
+        "target": f"<= {TINY_TARGET_MS:g} ms",
+        "status": "pass" if per_file <= TINY_TARGET_MS else "FAIL",
+    }
+
+
+def run_corpus(directory: Path, repeat: int, peer_limit: float, peers: bool) -> dict:
+    """Every corpus row, ratio, the tiny-file row and the memory row (see the module docstring)."""
+    paths = []
+    unreadable = []
+    for path in corpus_files(directory):
+        try:
+            c3dfix.read(path)
+            paths.append(path)
+        except c3dfix.C3DError:
+            unreadable.append(str(path))
+    contents = [read_raw(path) for path in paths]  # also warms the page cache
+    total = sum(len(c) for c in contents)
+    steps: dict[str, tuple[Callable, Sequence]] = {
+        "raw": (read_raw, paths),
+        "walk": (bare_walk, contents),
+        "parameters": (_parameters, contents),
+        "check": (_check, contents),
+        "decode": (read_c3dfix, paths),
+        "repair": (_repair, paths),
+    }
+    seconds: dict[str, float | None] = {}
+    decode_times: list[float] = []
+    for name, (step, inputs) in steps.items():
+        seconds[name], per_file = best_pass(step, inputs, repeat)
+        if name == "decode":
+            decode_times = per_file
+    largest = max(paths, key=lambda p: p.stat().st_size)
+    return {
+        "mode": "corpus",
+        "load": os.getloadavg(),
+        "directory": str(directory),
+        "files": len(paths),
+        "unreadable": unreadable,
+        "bytes": total,
+        "records": sum(len(bare_walk(c)) for c in contents),
+        "repeat": repeat,
+        "seconds": seconds,
+        "peers": peer_times(paths, decode_times, repeat, peer_limit) if peers else {},
+        "tiny": tiny_cpu(TINY_RUNS),
+        "memory": peak_memory(largest),
+        "targets": judge(seconds, CORPUS_TARGETS),
+    }
+
+
+# output ------------------------------------------------------------------------
+
+
+def _rate(size: int, seconds: float | None) -> str:
+    return "-" if not seconds else f"{size / MB / seconds:,.0f}"
+
+
+def print_targets(rows: list[dict]) -> None:
+    print(f"\n{'ratio':<18}{'value':>10}{'target':>10}  result")
+    for row in rows:
+        value = "-" if row["value"] is None else f"{row['value']:.2f}"
+        print(f"{row['ratio']:<18}{value:>10}{row['target']:>10}  {row['status']}")
+
+
+def print_memory(memory: dict) -> None:
+    print(
+        f"\nmemory: full decode of {memory['path']} ({memory['bytes'] / MB:.1f} MB, arrays "
+        f"{memory['arrays'] / MB:.1f} MB) raised the peak RSS by {memory['growth'] / MB:.1f} MB, "
+        f"budget {memory['budget'] / MB:.1f} MB: {memory['status']}"
+    )
 
 
 def print_table(report: dict) -> None:
@@ -268,34 +635,52 @@ def print_table(report: dict) -> None:
         f"copy: {copy['path']} ({copy['bytes']:,} bytes, canonical rewrite in {copy['write_seconds']:.1f} s, "
         f"diff says {'equivalent' if copy['equivalent'] else 'NOT EQUIVALENT'})"
     )
-    print(f"\n{'reader':<16}{'best of ' + str(report['repeat']) + ' (s)':>18}")
+    print(f"load average: {' '.join(f'{x:.2f}' for x in report['load'])}")
+    print(f"\n{'reader':<16}{'best of ' + str(report['repeat']) + ' (s)':>18}{'MB/s':>10}")
     for name, seconds in report["seconds"].items():
-        print(f"{name:<16}{'not installed' if seconds is None else f'{seconds:.4f}':>18}")
-    print(f"\n{'ratio':<16}{'value':>10}{'target':>10}  result")
-    for row in report["targets"]:
-        value = "-" if row["value"] is None else f"{row['value']:.2f}"
-        print(f"{row['ratio']:<16}{value:>10}{row['target']:>10}  {row['status']}")
+        shown = "not installed" if seconds is None else f"{seconds:.4f}"
+        print(f"{name:<16}{shown:>18}{_rate(file['bytes'], seconds):>10}")
+    print_targets(report["targets"])
+    print_memory(report["memory"])
 
 
-def run(path: Path, frames: int, repeat: int, directory: Path) -> dict:
-    """Measure every contestant on ``path`` (generated first if missing); the canonical copy
-    that "diff" compares it with is written to ``directory``."""
-    generate_seconds = None if path.exists() else generate(path, frames)
-    copy = directory / "bench-canonical.c3d"
-    canonical_seconds = write_canonical_copy(path, copy)
-    seconds = best_times(path, repeat, copy)
-    return {
-        "file": {**describe(path), "generate_seconds": generate_seconds},
-        "canonical_copy": {
-            "path": str(copy),
-            "bytes": copy.stat().st_size,
-            "write_seconds": canonical_seconds,
-            "equivalent": diff_copy(copy, path),
-        },
-        "repeat": repeat,
-        "seconds": seconds,
-        "targets": judge(seconds),
-    }
+def print_corpus(report: dict) -> None:
+    print(
+        f"corpus: {report['directory']}: {report['files']} files, {report['bytes'] / MB:.1f} MB, "
+        f"{report['records']:,} records"
+        + (f"; {len(report['unreadable'])} not C3D files, left out" if report["unreadable"] else "")
+    )
+    print(f"load average: {' '.join(f'{x:.2f}' for x in report['load'])}")
+    raw = report["seconds"]["raw"]
+    print(f"\n{'row':<22}{'best of ' + str(report['repeat']) + ' (s)':>16}{'MB/s':>10}{'x raw':>8}")
+    for name, seconds in report["seconds"].items():
+        print(f"{name:<22}{seconds:>16.4f}{_rate(report['bytes'], seconds):>10}{seconds / raw:>8.1f}")
+    for name, peer in report["peers"].items():
+        if not peer["installed"]:
+            print(f"{name:<22}{'not installed':>16}")
+            continue
+        if peer["seconds"] is None:
+            print(f"{name:<22}{'reads no file':>16}")
+            continue
+        print(
+            f"{name + ' (' + str(peer['files']) + ' files)':<22}{peer['seconds']:>16.4f}"
+            f"{_rate(peer['bytes'], peer['seconds']):>10}   {peer['seconds'] / peer['c3dfix_seconds']:.1f}x the "
+            f"c3dfix decode of the same files ({peer['c3dfix_seconds']:.4f} s)"
+        )
+    print_targets(report["targets"])
+    tiny = report["tiny"]
+    print(
+        f"\ntiny file ({tiny['bytes']} bytes): read + repair + diff {tiny['cpu_ms']:.3f} ms CPU per file "
+        f"(mean of {tiny['runs']}), target {tiny['target']}: {tiny['status']}"
+    )
+    print_memory(report["memory"])
+
+
+def missed(report: dict) -> bool:
+    statuses = [row["status"] for row in report["targets"]] + [report["memory"]["status"]]
+    if report["mode"] == "corpus":
+        statuses.append(report["tiny"]["status"])
+    return "FAIL" in statuses
 
 
 def positive(text: str) -> int:
@@ -313,25 +698,39 @@ def frame_count(text: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
+    parser.add_argument("--corpus", type=Path, help="corpus mode: every .c3d file under this directory")
     parser.add_argument("--file", type=Path, help="benchmark file: reused if it exists, else generated and kept")
     parser.add_argument(
         "--frames", type=frame_count, default=FRAMES, help=f"frames of a generated file (default {FRAMES}, about 96 MB)"
     )
     parser.add_argument("--repeat", type=positive, default=3, help="repetitions per reader; the best counts")
+    parser.add_argument(
+        "--peer-limit",
+        type=float,
+        default=PEER_LIMIT,
+        help=f"corpus mode: seconds per file for a peer (default {PEER_LIMIT:g})",
+    )
+    parser.add_argument("--no-peers", action="store_true", help="corpus mode: leave ezc3d and py-c3d out")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     parser.add_argument("--check", action="store_true", help="exit with status 1 when a target is missed")
     args = parser.parse_args(argv)
 
-    with tempfile.TemporaryDirectory(prefix="c3dfix-bench-") as directory:
-        path = args.file if args.file is not None else Path(directory) / "bench.c3d"
-        report = run(path, args.frames, args.repeat, Path(directory))
+    if args.corpus is not None:
+        if not args.corpus.is_dir():
+            parser.error(f"{args.corpus} is not a directory")
+        report = run_corpus(args.corpus, args.repeat, args.peer_limit, not args.no_peers)
+    else:
+        with tempfile.TemporaryDirectory(prefix="c3dfix-bench-") as directory:
+            path = args.file if args.file is not None else Path(directory) / "bench.c3d"
+            report = run(path, args.frames, args.repeat, Path(directory))
     if args.json:
         print(json.dumps(report, indent=2))
+    elif report["mode"] == "corpus":
+        print_corpus(report)
     else:
         print_table(report)
-    missed = any(row["status"] == "FAIL" for row in report["targets"])
-    return 1 if args.check and missed else 0
+    return 1 if args.check and missed(report) else 0
 
 
 if __name__ == "__main__":
