@@ -80,7 +80,6 @@ import importlib
 import json
 import multiprocessing
 import os
-import resource
 import struct
 import sys
 import tempfile
@@ -338,23 +337,25 @@ def run(path: Path, frames: int, repeat: int, directory: Path) -> dict:
 # memory ------------------------------------------------------------------------
 
 
-def _resident_bytes() -> int:
-    """The process's resident set now (Linux /proc; elsewhere its peak so far)."""
-    try:
-        with open("/proc/self/statm") as statm:
-            return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-    except OSError:
-        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+def _status_bytes(field: str) -> int:
+    """A memory line of /proc/self/status (Linux), in bytes."""
+    with open("/proc/self/status") as status:
+        line = next(line for line in status if line.startswith(field + ":"))
+    return int(line.split()[1]) * 1024
 
 
 def _decode_peak(path: Path) -> dict:
-    """Run in a fresh process: how far a full decode raises the peak resident memory."""
+    """Run in a fresh process: how far a full decode raises the peak resident memory.  The
+    peak (VmHWM) is reset first: a spawned process inherits its parent's ru_maxrss, which
+    would charge the benchmark's own memory to the decode."""
     gc.collect()
-    before = _resident_bytes()
+    with open("/proc/self/clear_refs", "w") as clear:
+        clear.write("5")
+    before = _status_bytes("VmRSS")
     f = c3dfix.read(path)
     arrays = (f.points, f.camera_masks, f.analog_raw, f.analog)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    return {"path": str(path), "bytes": f.size, "arrays": sum(a.nbytes for a in arrays), "growth": peak - before}
+    growth = _status_bytes("VmHWM") - before
+    return {"path": str(path), "bytes": f.size, "arrays": sum(a.nbytes for a in arrays), "growth": growth}
 
 
 def peak_memory(path: Path) -> dict:
