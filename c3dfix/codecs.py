@@ -47,10 +47,15 @@ class NotRepresentable(ValueError):
 _VAX_EXPONENT_SHIFT = np.uint32(2 << 23)  # IEEE exponent = VAX exponent - 2
 
 
-def _as_u8(raw: Buffer) -> np.ndarray:
+def _as(raw: Buffer, dtype: np.dtype | type = np.uint8) -> np.ndarray:
+    """A flat view of ``raw``'s bytes as ``dtype``: one numpy call for a plain buffer."""
     if isinstance(raw, np.ndarray):
-        return raw.view(np.uint8).reshape(-1)
-    return np.frombuffer(raw, dtype=np.uint8)
+        return raw.view(np.uint8).reshape(-1).view(dtype)
+    return np.frombuffer(raw, dtype=dtype)
+
+
+def _as_u8(raw: Buffer) -> np.ndarray:
+    return _as(raw)
 
 
 def _vax_words(raw: Buffer) -> np.ndarray:
@@ -132,8 +137,10 @@ class Codec:
         # numpy call per value costs ten times a precompiled struct
         order = ">" if big else "<"
         self._uint16_from = struct.Struct(order + "H").unpack_from
+        self._uint16_pack = struct.Struct(order + "H").pack
         self._int16_from = struct.Struct(order + "h").unpack_from
-        self._float_from = None if self._f32 is None else struct.Struct(order + "f").unpack_from
+        self._float_from = struct.Struct(order + "f").unpack_from
+        self._float_pack = struct.Struct(order + "f").pack
 
     def __repr__(self) -> str:
         return f"Codec({self.processor.label})"
@@ -153,21 +160,21 @@ class Codec:
 
     # decoding -----------------------------------------------------------------
     def int16(self, raw: Buffer) -> np.ndarray:
-        return _as_u8(raw).view(self._i16).astype(np.int16)
+        return _as(raw, self._i16).astype(np.int16)
 
     def uint16(self, raw: Buffer) -> np.ndarray:
-        return _as_u8(raw).view(self._u16).astype(np.uint16)
+        return _as(raw, self._u16).astype(np.uint16)
 
     def float32(self, raw: Buffer) -> np.ndarray:
         if self._f32 is None:
             return vax_to_float32(raw)
-        return _as_u8(raw).view(self._f32).astype(np.float32)
+        return _as(raw, self._f32).astype(np.float32)
 
     def float64(self, raw: Buffer) -> np.ndarray:
         """Reals widened without loss (exact for every VAX value, subnormal range included)."""
         if self._f32 is None:
             return vax_to_float64(raw)
-        return _as_u8(raw).view(self._f32).astype(np.float64)
+        return _as(raw, self._f32).astype(np.float64)
 
     def strided(self, buffer: Buffer, offset: int, rows: int, row_stride: int, columns: int, kind: str) -> np.ndarray:
         """Decode ``rows`` x ``columns`` values of ``kind`` (int16, uint16 or float32) laid out
@@ -202,22 +209,33 @@ class Codec:
 
     def float_at(self, raw: Buffer, offset: int) -> float:
         """A real widened exactly to a Python float (DEC through :func:`vax_to_float64`)."""
-        if self._float_from is None:
+        if self._f32 is None:
             return float(vax_to_float64(_as_u8(raw)[offset : offset + 4])[0])
         return self._float_from(raw, offset)[0]
 
     # encoding -----------------------------------------------------------------
     def encode_int16(self, values) -> bytes:
-        """Encode integers in -32768..65535 (the unsigned reading keeps its bits)."""
+        """Encode integers in -32768..65535 (the unsigned reading keeps its bits).  One
+        integer (a next-offset, a header word) takes a precompiled struct, not numpy."""
+        if isinstance(values, (int, np.integer)):
+            if not -32768 <= values <= 65535:
+                raise NotRepresentable("16-bit integer out of range -32768..65535")
+            return self._uint16_pack(int(values) & 0xFFFF)
         v = np.atleast_1d(np.asarray(values, dtype=np.int64)).reshape(-1)
         if ((v < -32768) | (v > 65535)).any():
             raise NotRepresentable("16-bit integer out of range -32768..65535")
         return (v & 0xFFFF).astype(self._u16).tobytes()
 
     def encode_float32(self, values) -> bytes:
-        """Encode reals; a finite value too large for binary32 raises instead of becoming Inf."""
+        """Encode reals; a finite value too large for binary32 raises instead of becoming Inf.
+        One IEEE value takes a precompiled struct, which rounds and overflows as numpy does."""
         if self._f32 is None:
             return float_to_vax(values)
+        if isinstance(values, (float, int, np.floating, np.integer)):
+            try:
+                return self._float_pack(values)
+            except OverflowError:
+                raise NotRepresentable("a finite value is too large for a 32-bit real") from None
         wide = np.atleast_1d(np.asarray(values, dtype=np.float64)).reshape(-1)
         with np.errstate(over="ignore"):
             narrow = wide.astype(np.float32)
