@@ -141,7 +141,7 @@ class Parameter:
 
     def floats(self) -> np.ndarray:
         """Every element as float64, from any numeric type (reals decoded exactly)."""
-        return self._numeric(exact=True).astype(np.float64)
+        return np.asarray(self._numeric(exact=True), dtype=np.float64)  # reals: already a new float64 array
 
     def float_value(self) -> float:
         return float(self._single(self.floats()))
@@ -204,16 +204,19 @@ T = TypeVar("T", Parameter, Group)
 class _NamedTable(Generic[T]):
     """Items in file order, looked up by exact name, then by :func:`name_key`.
 
-    The two indexes are built on the first lookup after a change, once per table: the
-    reader and the rules look names up hundreds of times per file."""
+    The indexes are built on the first lookup after a change, once per table, and every
+    answer is remembered, misses included: the reader and the rules ask the same few
+    names (USED, RATE, SCALE ...) many times per file."""
 
     def __init__(self) -> None:
         self._items: list[T] = []
         self._index: tuple[dict[str, list[T]], dict[str, list[T]]] | None = None
+        self._answers: dict[str, list[T]] = {}
 
     def append(self, item: T) -> None:
         self._items.append(item)
         self._index = None
+        self._answers.clear()
 
     def __iter__(self) -> Iterator[T]:
         return iter(self._items)
@@ -236,8 +239,11 @@ class _NamedTable(Generic[T]):
 
     def _find(self, name: str) -> list[T]:
         """The index's own list (not to be changed): exact matches, else key matches."""
-        exact, keyed = self._lookup()
-        return exact.get(name) or keyed.get(name_key(name)) or []
+        found = self._answers.get(name)
+        if found is None:
+            exact, keyed = self._lookup()
+            found = self._answers[name] = exact.get(name) or keyed.get(name_key(name)) or []
+        return found
 
     def all(self, name: str) -> list[T]:
         """Every item of that name, in file order: exact matches, else key matches."""

@@ -64,7 +64,7 @@ def decompile_prefix(buf: memoryview, pos: int, bound: int, codec: Codec) -> Pre
     return Prefix(*_prefix(buf, pos, bound, codec))
 
 
-def _description(buf: memoryview, body: int, bound: int, description_end: int | None) -> tuple[int, int | None]:
+def _description_end(buf: memoryview, body: int, bound: int, description_end: int | None) -> tuple[int, int | None]:
     """End of the record and its description length byte (None when it was written without
     one, quirk P-09: the description is then the bytes from ``body`` to ``description_end``)."""
     if description_end is None:
@@ -86,11 +86,13 @@ class Record(SpanLike):
     __slots__ = (
         "description",
         "description_length",
+        "end",  # offset + length (what SpanLike computes), stored
         "group_id",
         "name",
         "name_length",
         "next_field_offset",
         "next_offset",
+        "next_target",  # absolute offset the next-offset points to, None for the last record
         "offset",
         "raw",
     )
@@ -117,6 +119,9 @@ class Record(SpanLike):
         self.next_offset = next_offset
         self.description_length = description_length
         self.description = description
+        # the chain walker asks every record for these two; stored, they cost no call
+        self.end = offset + len(raw)
+        self.next_target = None if next_offset == 0 else next_field_offset + next_offset
 
     def __repr__(self) -> str:
         return f"<{type(self).__name__} {self.describe()}>"
@@ -124,11 +129,6 @@ class Record(SpanLike):
     @property
     def locked(self) -> bool:
         return self.name_length < 0
-
-    @property
-    def next_target(self) -> int | None:
-        """Absolute offset the next-offset points to, None for the last record (next = 0)."""
-        return None if self.next_offset == 0 else self.next_field_offset + self.next_offset
 
     @property
     def has_description_length(self) -> bool:
@@ -174,7 +174,7 @@ class GroupRecord(Record):
         if group_id > 0:
             raise RecordError("not a group record", pos)
         body = field + 2
-        end, length = _description(buf, body, bound, description_end)
+        end, length = _description_end(buf, body, bound, description_end)
         description = bytes(buf[body if length is None else body + 1 : end])
         return cls(pos, buf[pos:end], name_length, group_id, name, field, next_offset, length, description)
 
@@ -246,7 +246,7 @@ class ParameterRecord(Record):
         data_end = at + (-type_code if type_code < 0 else type_code) * prod(dimensions)
         if data_end > bound:
             raise RecordError("parameter data runs past the end of the section", at)
-        end, length = _description(buf, data_end, bound, description_end)
+        end, length = _description_end(buf, data_end, bound, description_end)
         description = bytes(buf[data_end if length is None else data_end + 1 : end])
         return cls(
             pos,
