@@ -195,23 +195,25 @@ class Codec:
             )
             return _vax_words_to_float32(words)
         dtype = {"int16": self._i16, "uint16": self._u16, "float32": self._f32}[kind]
+        assert dtype is not None  # DEC reals were decoded above
         view = np.ndarray(
             (rows, columns), dtype=dtype, buffer=buffer, offset=offset, strides=(row_stride, dtype.itemsize)
         )
         return view.astype(dtype.newbyteorder("="))
 
-    # one value from any contiguous buffer (a numpy array is read through its bytes)
+    # one value from any contiguous buffer: numpy arrays expose the buffer protocol, which
+    # the type stubs do not say (hence the ignores)
     def uint16_at(self, raw: Buffer, offset: int) -> int:
-        return self._uint16_from(raw, offset)[0]
+        return self._uint16_from(raw, offset)[0]  # type: ignore[arg-type]
 
     def int16_at(self, raw: Buffer, offset: int) -> int:
-        return self._int16_from(raw, offset)[0]
+        return self._int16_from(raw, offset)[0]  # type: ignore[arg-type]
 
     def float_at(self, raw: Buffer, offset: int) -> float:
         """A real widened exactly to a Python float (DEC through :func:`vax_to_float64`)."""
         if self._f32 is None:
             return float(vax_to_float64(_as_u8(raw)[offset : offset + 4])[0])
-        return self._float_from(raw, offset)[0]
+        return self._float_from(raw, offset)[0]  # type: ignore[arg-type]
 
     # encoding -----------------------------------------------------------------
     def encode_int16(self, values) -> bytes:

@@ -16,7 +16,7 @@ Records are never changed after they are made; the writers build new ones.
 from __future__ import annotations
 
 from math import prod
-from typing import ClassVar, NamedTuple
+from typing import NamedTuple
 
 from .codecs import Codec
 from .layout import SpanKind, SpanLike
@@ -86,7 +86,6 @@ class Record(SpanLike):
     __slots__ = (
         "description",
         "description_length",
-        "end",  # offset + length (what SpanLike computes), stored
         "group_id",
         "name",
         "name_length",
@@ -96,7 +95,6 @@ class Record(SpanLike):
         "offset",
         "raw",
     )
-    kind: ClassVar[str]
 
     def __init__(
         self,
@@ -119,8 +117,7 @@ class Record(SpanLike):
         self.next_offset = next_offset
         self.description_length = description_length
         self.description = description
-        # the chain walker asks every record for these two; stored, they cost no call
-        self.end = offset + len(raw)
+        # the chain walker asks every record where it points; stored, that costs no call
         self.next_target = None if next_offset == 0 else next_field_offset + next_offset
 
     def __repr__(self) -> str:
@@ -157,7 +154,7 @@ class Record(SpanLike):
 
 class GroupRecord(Record):
     __slots__ = ()
-    kind: ClassVar[str] = SpanKind.GROUP
+    kind = SpanKind.GROUP
 
     @property
     def id(self) -> int:
@@ -189,7 +186,7 @@ class GroupRecord(Record):
 
 class ParameterRecord(Record):
     __slots__ = ("data", "data_offset", "dimensions", "type_code")
-    kind: ClassVar[str] = SpanKind.PARAMETER
+    kind = SpanKind.PARAMETER
 
     def __init__(
         self,

@@ -10,7 +10,7 @@ import itertools
 from collections import Counter
 
 from ..findings import Severity
-from ..parameters import GroupTable, Parameter
+from ..parameters import Group, GroupTable, Parameter
 from .base import ReadContext, Rule
 
 PARAM_BEFORE_GROUP = Rule(
@@ -80,7 +80,7 @@ def check_groups(ctx: ReadContext, groups: GroupTable, parameters: list[Paramete
         if after.id < before.id:
             ctx.report(
                 GROUPS_OUT_OF_ORDER,
-                after.record.offset,
+                _offset(after),
                 f"group {after.name} (id {after.id}) follows {before.name} (id {before.id})",
             )
             break
@@ -88,15 +88,15 @@ def check_groups(ctx: ReadContext, groups: GroupTable, parameters: list[Paramete
     seen_names: dict[str, str] = {}
     for group in real:
         if group.locked:
-            ctx.report(LOCKED_GROUP, group.record.offset, f"group {group.name} is locked")
+            ctx.report(LOCKED_GROUP, _offset(group), f"group {group.name} is locked")
         if group.id in seen_ids:
             ctx.report(
                 DUPLICATE_GROUP_ID,
-                group.record.offset + 1,
+                _offset(group) + 1,
                 f"group {group.name} has the id {group.id} of group {seen_ids[group.id]}",
             )
         if group.key in seen_names:
-            ctx.report(DUPLICATE_GROUP_NAME, group.record.offset, f"a second group {group.name} (id {group.id})")
+            ctx.report(DUPLICATE_GROUP_NAME, _offset(group), f"a second group {group.name} (id {group.id})")
         seen_ids.setdefault(group.id, group.name)
         seen_names.setdefault(group.key, group.name)
     for group in groups:
@@ -118,15 +118,21 @@ def check_groups(ctx: ReadContext, groups: GroupTable, parameters: list[Paramete
                 later[-1].record.offset,
                 f"group {group.name} repeats {len(repeats)} names ({', '.join(repeats[:5])}) in {len(later)} records",
             )
-    early = [p for p in parameters if _precedes_its_group(p)]
+    early = [
+        (p, owner)
+        for p in parameters
+        if (owner := p.group) is not None and owner.record is not None and p.record.offset < owner.record.offset
+    ]
     if early:
+        earliest, owner = early[0]
         ctx.report(
             PARAM_BEFORE_GROUP,
-            early[0].record.offset,
-            f"{len(early)} parameters precede their group record, first {early[0].group.name}:{early[0].name}",
+            earliest.record.offset,
+            f"{len(early)} parameters precede their group record, first {owner.name}:{earliest.name}",
         )
 
 
-def _precedes_its_group(parameter: Parameter) -> bool:
-    group = parameter.group
-    return group is not None and group.record is not None and parameter.record.offset < group.record.offset
+def _offset(group: Group) -> int:
+    """Where a group record starts (only asked of groups that have one)."""
+    assert group.record is not None
+    return group.record.offset

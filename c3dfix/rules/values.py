@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from ..findings import Severity
 from ..parameters import GroupTable
+from ..records import Record
 from .base import ReadContext, Rule
 
 PARAMETER_TYPE_UNEXPECTED = Rule(
@@ -87,7 +88,7 @@ _NO_EXPECTATIONS: dict[str, tuple[str, ...]] = {}
 
 def check_values(ctx: ReadContext, groups: GroupTable, analog_channels: int) -> None:
     for group in groups:
-        empty = [] if group.record is None or group.record.description else [group.record]
+        empty: list[Record] = [] if group.record is None or group.record.description else [group.record]
         expectations = _EXPECTED_BY_GROUP.get(group.key, _NO_EXPECTATIONS)
         for parameter in group.params:
             record = parameter.record
@@ -107,22 +108,22 @@ def check_values(ctx: ReadContext, groups: GroupTable, analog_channels: int) -> 
             if not record.description:
                 empty.append(record)
         if empty:
-            names = ", ".join(r.name.decode("latin-1") for r in empty[:5])
+            shown = ", ".join(r.name.decode("latin-1") for r in empty[:5])
             ctx.report(
                 DESCRIPTION_EMPTY,
                 empty[0].offset,
-                f"group {group.name}: {len(empty)} records without a description ({names}"
+                f"group {group.name}: {len(empty)} records without a description ({shown}"
                 f"{', ...' if len(empty) > 5 else ''})",
             )
     for group_name, names in REQUIRED.items():
-        group = groups.get(group_name)
+        required = groups.get(group_name)
         wanted = names if group_name != "ANALOG" or analog_channels else REQUIRED_WHEN_NO_CHANNELS
-        missing = [n for n in wanted if group is None or n not in group.params]
+        missing = [n for n in wanted if required is None or n not in required.params]
         if missing:
-            where = group.record.offset if group is not None and group.record is not None else 0
+            where = required.record.offset if required is not None and required.record is not None else 0
             ctx.report(
                 REQUIRED_PARAMETER_MISSING,
                 where,
-                f"{'group ' + group_name + ' is missing' if group is None else group_name + ' lacks'}: "
+                f"{'group ' + group_name + ' is missing' if required is None else group_name + ' lacks'}: "
                 f"{', '.join(missing)}",
             )
