@@ -74,7 +74,24 @@ def vax_to_float32(raw: Buffer) -> np.ndarray:
 
 
 def _vax_words_to_float64(words: np.ndarray) -> np.ndarray:
-    """``words[..., 0]`` is the sign/exponent word, ``words[..., 1]`` the low fraction word."""
+    """``words[..., 0]`` is the sign/exponent word, ``words[..., 1]`` the low fraction word.
+
+    The words as one IEEE binary32 are four times the VAX value wherever IEEE reads the
+    exponent field as a normal number (1..254), so those take one view and one exact
+    scaling; exponents 0 and 255 are decoded field by field (:func:`_vax_fields_to_float64`)."""
+    bits = (words[..., 0].astype(np.uint32) << 16) | words[..., 1]
+    exponent = bits >> 23 & 0xFF
+    special = (exponent == 0) | (exponent == 0xFF)
+    # zeroed first: exponent 255 would be an IEEE NaN, whose cast raises the invalid flag
+    out = np.where(special, 0, bits).astype(np.uint32, copy=False).view(np.float32).astype(np.float64)
+    out *= 0.25
+    if special.any():
+        out[special] = _vax_fields_to_float64(words[special])
+    return out
+
+
+def _vax_fields_to_float64(words: np.ndarray) -> np.ndarray:
+    """The VAX F_floating definition, field by field, for any exponent."""
     hi, lo = words[..., 0].astype(np.uint32), words[..., 1].astype(np.uint32)
     exponent = (hi >> 7) & 0xFF
     negative = (hi & 0x8000) != 0
@@ -95,7 +112,7 @@ def _vax_words_to_float32(words: np.ndarray) -> np.ndarray:
     out = np.where(normal, bits - _VAX_EXPONENT_SHIFT, 0).astype(np.uint32).view(np.float32)
     if not normal.all():
         special = ~normal
-        out[special] = _vax_words_to_float64(words[special]).astype(np.float32)
+        out[special] = _vax_fields_to_float64(words[special]).astype(np.float32)
     return out
 
 
