@@ -15,6 +15,7 @@ kept and the lookup rule is explicit:
 
 from __future__ import annotations
 
+import functools
 import weakref
 from collections.abc import Iterator
 from typing import Generic, TypeVar
@@ -26,8 +27,10 @@ from .errors import ParameterTypeError
 from .records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, TYPE_NAMES, GroupRecord, ParameterRecord
 
 
+@functools.lru_cache(maxsize=8192)
 def name_key(name: str | bytes) -> str:
-    """The lookup key of a name: ASCII upper-case, trailing blanks and NULs dropped."""
+    """The lookup key of a name: ASCII upper-case, trailing blanks and NULs dropped.
+    Cached: the same few hundred names recur in every group and every file of an archive."""
     if isinstance(name, bytes):
         name = name.decode("latin-1")
     return name.rstrip(" \0").upper()
@@ -44,10 +47,12 @@ def decode_text(raw: bytes) -> str:
 class Parameter:
     """One parameter record seen as a value with a type, dimensions and a description."""
 
+    __slots__ = ("_group", "codec", "key", "name", "record")
+
     def __init__(self, record: ParameterRecord, codec: Codec):
         self.record = record
         self.codec = codec
-        self._group: weakref.ref | None = None
+        self._group: weakref.ref[Group] | None = None
         # every lookup and every name rule needs these, so they are decoded once, here;
         # descriptions and values are decoded only when asked for
         self.name = record.name.decode("latin-1")
@@ -315,8 +320,8 @@ def build_groups(records: list, codec: Codec) -> tuple[GroupTable, list[Paramete
             groups.append(synthetic)
             candidates = by_id[record.group_id] = [synthetic]
         group = candidates[0] if len(candidates) == 1 else _nearest_preceding(candidates, record.offset)
-        parameter.group = group
-        group.params.append(parameter)
+        parameter._group = weakref.ref(group)
+        group.params._items.append(parameter)  # nothing has been looked up yet: no index to reset
         parameters.append(parameter)
     return groups, parameters
 

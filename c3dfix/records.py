@@ -204,8 +204,17 @@ class ParameterRecord(Record):
         data_offset: int,
         data: memoryview,
     ):
-        super().__init__(
-            offset, raw, name_length, group_id, name, next_field_offset, next_offset, description_length, description
+        Record.__init__(  # not super(): this runs once per record of every file
+            self,
+            offset,
+            raw,
+            name_length,
+            group_id,
+            name,
+            next_field_offset,
+            next_offset,
+            description_length,
+            description,
         )
         self.type_code = type_code
         self.dimensions = dimensions

@@ -92,7 +92,7 @@ def check_values(ctx: ReadContext, groups: GroupTable, analog_channels: int) -> 
         expectations = _EXPECTED_BY_GROUP.get(group.key, _NO_EXPECTATIONS)
         for parameter in group.params:
             record = parameter.record
-            expected = expectations.get(parameter.key)
+            expected = expectations and expectations.get(parameter.key)
             if expected and parameter.type_name not in expected:
                 ctx.report(
                     PARAMETER_TYPE_UNEXPECTED,
