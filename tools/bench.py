@@ -31,7 +31,9 @@ that later large reads skip their page faults (a raw read drops from about 45 ms
   clock starts
 
 **Corpus mode** (``--corpus DIR``): every ``.c3d`` file under DIR (any case), in one
-process, each row the best of ``--repeat`` passes over all files (page cache warm):
+process, each row the best of its passes over all files (page cache warm) in ``--repeat``
+rounds that pass every row in turn (rows shorter than a quarter second several times per
+round), so that a burst of load on a shared machine hits all rows alike:
 
 * raw: ``open(path, "rb").read()`` of every file
 * walk: the reference for the parameter section, a bare walk of its records over the
@@ -435,22 +437,37 @@ def _repair(path: Path) -> object:
     return repair(c3dfix.read(path))
 
 
-def best_pass(step: Callable, inputs: Sequence, repeat: int) -> tuple[float, list[float]]:
-    """Best total of ``repeat`` passes of ``step`` over ``inputs``, and the per-input times
-    of the best pass per input (to total any subset of the inputs later)."""
-    best_total = float("inf")
-    per_input = [float("inf")] * len(inputs)
-    for _ in range(repeat):
-        gc.collect()
-        times = []
-        for item in inputs:
-            start = time.perf_counter()
-            result = step(item)
-            times.append(time.perf_counter() - start)
-            del result
-        best_total = min(best_total, sum(times))
-        per_input = [min(a, b) for a, b in zip(per_input, times, strict=True)]
-    return best_total, per_input
+def one_pass(step: Callable, inputs: Sequence) -> tuple[float, list[float]]:
+    """The seconds of one pass of ``step`` over ``inputs`` and of each input in it (to total
+    any subset of the inputs later).  Each result is freed after its clock stops."""
+    gc.collect()
+    times = []
+    for item in inputs:
+        start = time.perf_counter()
+        result = step(item)
+        times.append(time.perf_counter() - start)
+        del result
+    return sum(times), times
+
+
+SHORT_PASS = 0.25  # seconds: a row whose pass is shorter is passed several times per round
+
+
+def interleaved_passes(
+    steps: dict[str, tuple[Callable, Sequence]], rounds: int
+) -> dict[str, tuple[float, list[float]]]:
+    """The best pass (:func:`one_pass`) of every row, in ``rounds`` rounds that each pass every row once
+    (short rows several times, to about :data:`SHORT_PASS` seconds): on a shared machine a
+    burst of load then hits all rows alike instead of one row's every repetition, and the
+    best pass of a 30 ms row has as many chances as that of a 3 s one."""
+    best: dict[str, tuple[float, list[float]]] = {}
+    for _ in range(rounds):
+        for name, (step, inputs) in steps.items():
+            passes = [one_pass(step, inputs)]
+            while sum(total for total, _ in passes) < SHORT_PASS:
+                passes.append(one_pass(step, inputs))
+            best[name] = min([*passes, best.get(name, (float("inf"), []))], key=lambda p: p[0])
+    return best
 
 
 def _probe_worker(name: str, paths: list[str], connection) -> None:
@@ -501,7 +518,7 @@ def peer_readable(name: str, paths: list[Path], limit: float) -> list[Path] | No
 def _peer_pass(name: str, paths: list[Path], repeat: int) -> float:
     read = load_peer(name)
     assert read is not None
-    return best_pass(read, paths, repeat)[0]
+    return min(one_pass(read, paths)[0] for _ in range(repeat))
 
 
 def peer_times(paths: list[Path], decode_times: list[float], repeat: int, limit: float) -> dict:
@@ -575,12 +592,9 @@ def run_corpus(directory: Path, repeat: int, peer_limit: float, peers: bool) -> 
         "decode": (read_c3dfix, paths),
         "repair": (_repair, paths),
     }
-    seconds: dict[str, float | None] = {}
-    decode_times: list[float] = []
-    for name, (step, inputs) in steps.items():
-        seconds[name], per_file = best_pass(step, inputs, repeat)
-        if name == "decode":
-            decode_times = per_file
+    best = interleaved_passes(steps, repeat)
+    seconds: dict[str, float | None] = {name: total for name, (total, _) in best.items()}
+    decode_times = best["decode"][1]
     largest = max(paths, key=lambda p: p.stat().st_size)
     return {
         "mode": "corpus",
