@@ -112,7 +112,8 @@ def check_groups(ctx: ReadContext, groups: GroupTable, parameters: list[Paramete
         keys = [p.key for p in group.params]
         if len(set(keys)) < len(keys):
             repeats = [key for key, count in Counter(keys).items() if count > 1]
-            later = [p for p in group.params if p.key in repeats]
+            repeated = set(repeats)
+            later = [p for p in group.params if p.key in repeated]
             ctx.report(
                 DUPLICATE_PARAMETER,
                 later[-1].record.offset,

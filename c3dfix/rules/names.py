@@ -91,7 +91,8 @@ def check_names(ctx: ReadContext, groups: GroupTable) -> None:
 
 def _is_overflow_sibling(a: str, b: str) -> bool:
     """LABELS and LABELS2 are one logical array, not a collision."""
-    short, long = sorted((a.upper(), b.upper()), key=len)
+    a, b = a.upper(), b.upper()
+    short, long = (a, b) if len(a) <= len(b) else (b, a)
     return long.startswith(short) and long[len(short) :].isdigit()
 
 
