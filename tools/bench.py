@@ -33,7 +33,10 @@ that later large reads skip their page faults (a raw read drops from about 45 ms
 **Corpus mode** (``--corpus DIR``): every ``.c3d`` file under DIR (any case), in one
 process, each row the best of its passes over all files (page cache warm) in ``--repeat``
 rounds that pass every row in turn (rows shorter than a quarter second several times per
-round), so that a burst of load on a shared machine hits all rows alike:
+round), so that a burst of load on a shared machine hits all rows alike.  The clock is
+CPU time by default (``--clock wall`` for wall time): the reads come from a warm page
+cache, so on an idle machine the two agree, and on a busy one CPU time leaves out the
+time spent waiting for a core:
 
 * raw: ``open(path, "rb").read()`` of every file
 * walk: the reference for the parameter section, a bare walk of its records over the
@@ -437,15 +440,22 @@ def _repair(path: Path) -> object:
     return repair(c3dfix.read(path))
 
 
-def one_pass(step: Callable, inputs: Sequence) -> tuple[float, list[float]]:
+# Corpus rows are timed in CPU seconds by default: on a machine shared with other work the
+# wall clock also counts the time the process waits for a core, which is not c3dfix's cost
+# (the reads are from a warm page cache, so the two agree on an idle machine).
+CLOCKS: dict[str, Callable[[], float]] = {"cpu": time.process_time, "wall": time.perf_counter}
+
+
+def one_pass(step: Callable, inputs: Sequence, clock: str = "cpu") -> tuple[float, list[float]]:
     """The seconds of one pass of ``step`` over ``inputs`` and of each input in it (to total
     any subset of the inputs later).  Each result is freed after its clock stops."""
+    now = CLOCKS[clock]
     gc.collect()
     times = []
     for item in inputs:
-        start = time.perf_counter()
+        start = now()
         result = step(item)
-        times.append(time.perf_counter() - start)
+        times.append(now() - start)
         del result
     return sum(times), times
 
@@ -454,7 +464,7 @@ SHORT_PASS = 0.25  # seconds: a row whose pass is shorter is passed several time
 
 
 def interleaved_passes(
-    steps: dict[str, tuple[Callable, Sequence]], rounds: int
+    steps: dict[str, tuple[Callable, Sequence]], rounds: int, clock: str = "cpu"
 ) -> dict[str, tuple[float, list[float]]]:
     """The best pass (:func:`one_pass`) of every row, in ``rounds`` rounds that each pass every row once
     (short rows several times, to about :data:`SHORT_PASS` seconds): on a shared machine a
@@ -463,9 +473,9 @@ def interleaved_passes(
     best: dict[str, tuple[float, list[float]]] = {}
     for _ in range(rounds):
         for name, (step, inputs) in steps.items():
-            passes = [one_pass(step, inputs)]
+            passes = [one_pass(step, inputs, clock)]
             while sum(total for total, _ in passes) < SHORT_PASS:
-                passes.append(one_pass(step, inputs))
+                passes.append(one_pass(step, inputs, clock))
             best[name] = min([*passes, best.get(name, (float("inf"), []))], key=lambda p: p[0])
     return best
 
@@ -515,13 +525,13 @@ def peer_readable(name: str, paths: list[Path], limit: float) -> list[Path] | No
     return readable
 
 
-def _peer_pass(name: str, paths: list[Path], repeat: int) -> float:
+def _peer_pass(name: str, paths: list[Path], repeat: int, clock: str) -> float:
     read = load_peer(name)
     assert read is not None
-    return min(one_pass(read, paths)[0] for _ in range(repeat))
+    return min(one_pass(read, paths, clock)[0] for _ in range(repeat))
 
 
-def peer_times(paths: list[Path], decode_times: list[float], repeat: int, limit: float) -> dict:
+def peer_times(paths: list[Path], decode_times: list[float], repeat: int, limit: float, clock: str) -> dict:
     """Each peer on the files it reads (in a fresh process), and c3dfix's decode of the same files."""
     out = {}
     index = {path: i for i, path in enumerate(paths)}
@@ -532,7 +542,7 @@ def peer_times(paths: list[Path], decode_times: list[float], repeat: int, limit:
             out[name] = {"installed": False}
             continue
         with context.Pool(1) as pool:
-            seconds = pool.apply(_peer_pass, (name, readable, repeat)) if readable else None
+            seconds = pool.apply(_peer_pass, (name, readable, repeat, clock)) if readable else None
         out[name] = {
             "installed": True,
             "files": len(readable),
@@ -572,7 +582,7 @@ def tiny_cpu(runs: int) -> dict:
     }
 
 
-def run_corpus(directory: Path, repeat: int, peer_limit: float, peers: bool) -> dict:
+def run_corpus(directory: Path, repeat: int, peer_limit: float, peers: bool, clock: str = "cpu") -> dict:
     """Every corpus row, ratio, the tiny-file row and the memory row (see the module docstring)."""
     paths = []
     unreadable = []
@@ -592,7 +602,7 @@ def run_corpus(directory: Path, repeat: int, peer_limit: float, peers: bool) -> 
         "decode": (read_c3dfix, paths),
         "repair": (_repair, paths),
     }
-    best = interleaved_passes(steps, repeat)
+    best = interleaved_passes(steps, repeat, clock)
     seconds: dict[str, float | None] = {name: total for name, (total, _) in best.items()}
     decode_times = best["decode"][1]
     largest = max(paths, key=lambda p: p.stat().st_size)
@@ -605,8 +615,9 @@ def run_corpus(directory: Path, repeat: int, peer_limit: float, peers: bool) -> 
         "bytes": total,
         "records": sum(len(bare_walk(c)) for c in contents),
         "repeat": repeat,
+        "clock": clock,
         "seconds": seconds,
-        "peers": peer_times(paths, decode_times, repeat, peer_limit) if peers else {},
+        "peers": peer_times(paths, decode_times, repeat, peer_limit, clock) if peers else {},
         "tiny": tiny_cpu(TINY_RUNS),
         "memory": peak_memory(largest),
         "targets": judge(seconds, CORPUS_TARGETS),
@@ -667,7 +678,7 @@ def print_corpus(report: dict) -> None:
     )
     print(f"load average: {' '.join(f'{x:.2f}' for x in report['load'])}")
     raw = report["seconds"]["raw"]
-    print(f"\n{'row':<22}{'best of ' + str(report['repeat']) + ' (s)':>16}{'MB/s':>10}{'x raw':>8}")
+    print(f"\n{'row':<22}{report['clock'] + ' s, best':>16}{'MB/s':>10}{'x raw':>8}")
     for name, seconds in report["seconds"].items():
         print(f"{name:<22}{seconds:>16.4f}{_rate(report['bytes'], seconds):>10}{seconds / raw:>8.1f}")
     for name, peer in report["peers"].items():
@@ -727,6 +738,12 @@ def main(argv: list[str] | None = None) -> int:
         help=f"corpus mode: seconds per file for a peer (default {PEER_LIMIT:g})",
     )
     parser.add_argument("--no-peers", action="store_true", help="corpus mode: leave ezc3d and py-c3d out")
+    parser.add_argument(
+        "--clock",
+        choices=sorted(CLOCKS),
+        default="cpu",
+        help="corpus mode: time CPU seconds (default; immune to waiting for a core) or wall seconds",
+    )
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     parser.add_argument("--check", action="store_true", help="exit with status 1 when a target is missed")
     args = parser.parse_args(argv)
@@ -734,7 +751,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.corpus is not None:
         if not args.corpus.is_dir():
             parser.error(f"{args.corpus} is not a directory")
-        report = run_corpus(args.corpus, args.repeat, args.peer_limit, not args.no_peers)
+        report = run_corpus(args.corpus, args.repeat, args.peer_limit, not args.no_peers, args.clock)
     else:
         with tempfile.TemporaryDirectory(prefix="c3dfix-bench-") as directory:
             path = args.file if args.file is not None else Path(directory) / "bench.c3d"
