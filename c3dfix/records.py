@@ -8,13 +8,16 @@ that happens lazily, on request, in :mod:`c3dfix.parameters`.
 
 Archives are many small files of a few hundred records each, so decompiling is the
 per-file cost: the fixed-layout fields are read by direct byte indexing and one
-precompiled ``struct`` per processor, and records are plain slotted objects built from
-positional fields (a keyword-built frozen dataclass cost five times as much per record).
-Records are never changed after they are made; the writers build new ones.
+precompiled ``struct`` per processor, and records are slotted dataclasses built from
+positional fields (not frozen: a frozen dataclass sets each field through
+``object.__setattr__``, and keyword construction cost five times as much per record).
+Records are never changed after they are made; the writers build new ones
+(``dataclasses.replace``).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from math import prod
 from typing import NamedTuple
 
@@ -80,48 +83,24 @@ def _description_end(buf: memoryview, body: int, bound: int, description_end: in
     return description_end, None
 
 
+@dataclass(eq=False, slots=True)
 class Record(SpanLike):
     """Fields shared by group and parameter records."""
 
-    __slots__ = (
-        "description",
-        "description_length",
-        "group_id",
-        "name",
-        "name_length",
-        "next_field_offset",
-        "next_offset",
-        "next_target",  # absolute offset the next-offset points to, None for the last record
-        "offset",
-        "raw",
-    )
+    offset: int
+    raw: memoryview
+    name_length: int  # signed: negative means locked
+    group_id: int  # signed: negative for groups, positive for parameters
+    name: bytes
+    next_field_offset: int  # absolute offset of the 16-bit next-offset field
+    next_offset: int  # unsigned; 0 = last record
+    description_length: int | None  # None when the record was written without the byte (P-09)
+    description: bytes
 
-    def __init__(
-        self,
-        offset: int,
-        raw: memoryview,
-        name_length: int,  # signed: negative means locked
-        group_id: int,  # signed: negative for groups, positive for parameters
-        name: bytes,
-        next_field_offset: int,  # absolute offset of the 16-bit next-offset field
-        next_offset: int,  # unsigned; 0 = last record
-        description_length: int | None,  # None when the record was written without the byte (P-09)
-        description: bytes,
-    ):
-        self.offset = offset
-        self.raw = raw
-        self.name_length = name_length
-        self.group_id = group_id
-        self.name = name
-        self.next_field_offset = next_field_offset
-        self.next_offset = next_offset
-        self.description_length = description_length
-        self.description = description
-        # the chain walker asks every record where it points; stored, that costs no call
-        self.next_target = None if next_offset == 0 else next_field_offset + next_offset
-
-    def __repr__(self) -> str:
-        return f"<{type(self).__name__} {self.describe()}>"
+    @property
+    def next_target(self) -> int | None:
+        """Absolute offset the next-offset points to, None for the last record (next = 0)."""
+        return None if self.next_offset == 0 else self.next_field_offset + self.next_offset
 
     @property
     def locked(self) -> bool:
@@ -152,8 +131,8 @@ class Record(SpanLike):
         raise NotImplementedError
 
 
+@dataclass(eq=False, slots=True)
 class GroupRecord(Record):
-    __slots__ = ()
     kind = SpanKind.GROUP
 
     @property
@@ -184,42 +163,13 @@ class GroupRecord(Record):
         return self._compile_prefix(codec, next_offset) + self._compile_description()
 
 
+@dataclass(eq=False, slots=True)
 class ParameterRecord(Record):
-    __slots__ = ("data", "data_offset", "dimensions", "type_code")
     kind = SpanKind.PARAMETER
-
-    def __init__(
-        self,
-        offset: int,
-        raw: memoryview,
-        name_length: int,
-        group_id: int,
-        name: bytes,
-        next_field_offset: int,
-        next_offset: int,
-        description_length: int | None,
-        description: bytes,
-        type_code: int,
-        dimensions: tuple[int, ...],
-        data_offset: int,
-        data: memoryview,
-    ):
-        Record.__init__(  # not super(): this runs once per record of every file
-            self,
-            offset,
-            raw,
-            name_length,
-            group_id,
-            name,
-            next_field_offset,
-            next_offset,
-            description_length,
-            description,
-        )
-        self.type_code = type_code
-        self.dimensions = dimensions
-        self.data_offset = data_offset
-        self.data = data
+    type_code: int
+    dimensions: tuple[int, ...]
+    data_offset: int
+    data: memoryview
 
     @property
     def element_size(self) -> int:
