@@ -18,9 +18,10 @@ to a temporary directory that is deleted afterwards, unless ``--file`` names a p
 file that already exists there is reused as it is, otherwise the new one is kept there.
 
 Each reader runs ``--repeat`` times in a fresh interpreter of its own and its best time
-counts.  The separate processes matter: after ezc3d has run, the process heap is left so
-that later large reads skip their page faults (a raw read drops from about 45 ms to
-18 ms), which would flatter whoever runs next.  The readers:
+(CPU seconds by default, see ``--clock`` below) counts.  The separate processes matter:
+after ezc3d has run, the process heap is left so that later large reads skip their page
+faults (a raw read drops from about 45 ms to 18 ms), which would flatter whoever runs
+next.  The readers:
 
 * raw: ``open(path, "rb").read()``
 * c3dfix: ``f = c3dfix.read(path); f.points; f.analog`` (a fresh read every time)
@@ -33,10 +34,10 @@ that later large reads skip their page faults (a raw read drops from about 45 ms
 **Corpus mode** (``--corpus DIR``): every ``.c3d`` file under DIR (any case), in one
 process, each row the best of its passes over all files (page cache warm) in ``--repeat``
 rounds that pass every row in turn (rows shorter than a quarter second several times per
-round), so that a burst of load on a shared machine hits all rows alike.  The clock is
-CPU time by default (``--clock wall`` for wall time): the reads come from a warm page
-cache, so on an idle machine the two agree, and on a busy one CPU time leaves out the
-time spent waiting for a core:
+round), so that a burst of load on a shared machine hits all rows alike.  In both modes
+the clock is CPU time by default (``--clock wall`` for wall time): the reads come from a
+warm page cache, so on an idle machine the two agree, and on a busy one CPU time leaves
+out the time spent waiting for a core:
 
 * raw: ``open(path, "rb").read()`` of every file
 * walk: the reference for the parameter section, a bare walk of its records over the
@@ -118,6 +119,12 @@ TINY_RUNS = 300
 MB = 1_000_000
 MEMORY_SLACK = 16 * 2**20  # a full decode may hold the file, its arrays and this much more
 PEER_LIMIT = 5.0  # seconds a peer may take for one file before it counts as not reading it
+
+
+# Times are CPU seconds by default: on a machine shared with other work the wall clock also
+# counts the time a process waits for a core, which is nobody's cost (the files come from a
+# warm page cache, so on an idle machine the two clocks agree).
+CLOCKS: dict[str, Callable[[], float]] = {"cpu": time.process_time, "wall": time.perf_counter}
 
 
 @dataclass(frozen=True)
@@ -271,24 +278,25 @@ def load_reader(name: str, copy: Path | None = None) -> Reader | None:
     return load_peer(name)
 
 
-def best_time(name: str, path: Path, repeat: int, copy: Path | None = None) -> float | None:
-    """Best wall time of ``repeat`` runs of reader ``name``.  Only the read is timed: each
+def best_time(name: str, path: Path, repeat: int, copy: Path | None = None, clock: str = "cpu") -> float | None:
+    """Best time of ``repeat`` runs of reader ``name``.  Only the read is timed: each
     result is freed after the clock stops."""
     run = load_reader(name, copy)
     if run is None:
         return None
+    now = CLOCKS[clock]
     best = float("inf")
     for _ in range(repeat):
         gc.collect()
-        start = time.perf_counter()
+        start = now()
         result = run(path)
-        elapsed = time.perf_counter() - start
+        elapsed = now() - start
         del result
         best = min(best, elapsed)
     return best
 
 
-def best_times(path: Path, repeat: int, copy: Path) -> dict[str, float | None]:
+def best_times(path: Path, repeat: int, copy: Path, clock: str = "cpu") -> dict[str, float | None]:
     """:func:`best_time` of every contestant, each in a fresh interpreter."""
     read_raw(path)  # every contestant then starts from the same warm page cache
     read_raw(copy)
@@ -296,7 +304,7 @@ def best_times(path: Path, repeat: int, copy: Path) -> dict[str, float | None]:
     seconds: dict[str, float | None] = {}
     for name in CONTESTANTS:
         with context.Pool(1) as pool:
-            seconds[name] = pool.apply(best_time, (name, path, repeat, copy))
+            seconds[name] = pool.apply(best_time, (name, path, repeat, copy, clock))
     return seconds
 
 
@@ -315,15 +323,16 @@ def describe(path: Path) -> dict:
     }
 
 
-def run(path: Path, frames: int, repeat: int, directory: Path) -> dict:
+def run(path: Path, frames: int, repeat: int, directory: Path, clock: str = "cpu") -> dict:
     """Measure every contestant on ``path`` (generated first if missing); the canonical copy
     that "diff" compares it with is written to ``directory``."""
     generate_seconds = None if path.exists() else generate(path, frames)
     copy = directory / "bench-canonical.c3d"
     canonical_seconds = write_canonical_copy(path, copy)
-    seconds = best_times(path, repeat, copy)
+    seconds = best_times(path, repeat, copy, clock)
     return {
         "mode": "file",
+        "clock": clock,
         "load": os.getloadavg(),
         "file": {**describe(path), "generate_seconds": generate_seconds},
         "canonical_copy": {
@@ -438,12 +447,6 @@ def _check(data: bytes) -> object:
 
 def _repair(path: Path) -> object:
     return repair(c3dfix.read(path))
-
-
-# Corpus rows are timed in CPU seconds by default: on a machine shared with other work the
-# wall clock also counts the time the process waits for a core, which is not c3dfix's cost
-# (the reads are from a warm page cache, so the two agree on an idle machine).
-CLOCKS: dict[str, Callable[[], float]] = {"cpu": time.process_time, "wall": time.perf_counter}
 
 
 def one_pass(step: Callable, inputs: Sequence, clock: str = "cpu") -> tuple[float, list[float]]:
@@ -662,7 +665,7 @@ def print_table(report: dict) -> None:
         f"diff says {'equivalent' if copy['equivalent'] else 'NOT EQUIVALENT'})"
     )
     print(f"load average: {' '.join(f'{x:.2f}' for x in report['load'])}")
-    print(f"\n{'reader':<16}{'best of ' + str(report['repeat']) + ' (s)':>18}{'MB/s':>10}")
+    print(f"\n{'reader':<16}{report['clock'] + ' s, best of ' + str(report['repeat']):>18}{'MB/s':>10}")
     for name, seconds in report["seconds"].items():
         shown = "not installed" if seconds is None else f"{seconds:.4f}"
         print(f"{name:<16}{shown:>18}{_rate(file['bytes'], seconds):>10}")
@@ -742,7 +745,7 @@ def main(argv: list[str] | None = None) -> int:
         "--clock",
         choices=sorted(CLOCKS),
         default="cpu",
-        help="corpus mode: time CPU seconds (default; immune to waiting for a core) or wall seconds",
+        help="time CPU seconds (default; immune to waiting for a core) or wall seconds",
     )
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     parser.add_argument("--check", action="store_true", help="exit with status 1 when a target is missed")
@@ -755,7 +758,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         with tempfile.TemporaryDirectory(prefix="c3dfix-bench-") as directory:
             path = args.file if args.file is not None else Path(directory) / "bench.c3d"
-            report = run(path, args.frames, args.repeat, Path(directory))
+            report = run(path, args.frames, args.repeat, Path(directory), args.clock)
     if args.json:
         print(json.dumps(report, indent=2))
     elif report["mode"] == "corpus":
