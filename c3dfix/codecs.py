@@ -14,6 +14,7 @@ makes an exact, branch-free numpy conversion possible (spec §2.1).
 from __future__ import annotations
 
 import enum
+import struct
 
 import numpy as np
 
@@ -46,10 +47,15 @@ class NotRepresentable(ValueError):
 _VAX_EXPONENT_SHIFT = np.uint32(2 << 23)  # IEEE exponent = VAX exponent - 2
 
 
-def _as_u8(raw: Buffer) -> np.ndarray:
+def _as(raw: Buffer, dtype: np.dtype | type = np.uint8) -> np.ndarray:
+    """A flat view of ``raw``'s bytes as ``dtype``: one numpy call for a plain buffer."""
     if isinstance(raw, np.ndarray):
-        return raw.view(np.uint8).reshape(-1)
-    return np.frombuffer(raw, dtype=np.uint8)
+        return raw.view(np.uint8).reshape(-1).view(dtype)
+    return np.frombuffer(raw, dtype=dtype)
+
+
+def _as_u8(raw: Buffer) -> np.ndarray:
+    return _as(raw)
 
 
 def _vax_words(raw: Buffer) -> np.ndarray:
@@ -68,7 +74,24 @@ def vax_to_float32(raw: Buffer) -> np.ndarray:
 
 
 def _vax_words_to_float64(words: np.ndarray) -> np.ndarray:
-    """``words[..., 0]`` is the sign/exponent word, ``words[..., 1]`` the low fraction word."""
+    """``words[..., 0]`` is the sign/exponent word, ``words[..., 1]`` the low fraction word.
+
+    The words as one IEEE binary32 are four times the VAX value wherever IEEE reads the
+    exponent field as a normal number (1..254), so those take one view and one exact
+    scaling; exponents 0 and 255 are decoded field by field (:func:`_vax_fields_to_float64`)."""
+    bits = (words[..., 0].astype(np.uint32) << 16) | words[..., 1]
+    exponent = bits >> 23 & 0xFF
+    special = (exponent == 0) | (exponent == 0xFF)
+    # zeroed first: exponent 255 would be an IEEE NaN, whose cast raises the invalid flag
+    out = np.where(special, 0, bits).astype(np.uint32, copy=False).view(np.float32).astype(np.float64)
+    out *= 0.25
+    if special.any():
+        out[special] = _vax_fields_to_float64(words[special])
+    return out
+
+
+def _vax_fields_to_float64(words: np.ndarray) -> np.ndarray:
+    """The VAX F_floating definition, field by field, for any exponent."""
     hi, lo = words[..., 0].astype(np.uint32), words[..., 1].astype(np.uint32)
     exponent = (hi >> 7) & 0xFF
     negative = (hi & 0x8000) != 0
@@ -89,7 +112,7 @@ def _vax_words_to_float32(words: np.ndarray) -> np.ndarray:
     out = np.where(normal, bits - _VAX_EXPONENT_SHIFT, 0).astype(np.uint32).view(np.float32)
     if not normal.all():
         special = ~normal
-        out[special] = _vax_words_to_float64(words[special]).astype(np.float32)
+        out[special] = _vax_fields_to_float64(words[special]).astype(np.float32)
     return out
 
 
@@ -127,6 +150,14 @@ class Codec:
         self._u16 = np.dtype(">u2" if big else "<u2")
         self._f32 = None if self.processor is Processor.DEC else np.dtype(">f4" if big else "<f4")
         self._u32 = np.dtype(">u4" if big else "<u4")  # the bits of an IEEE real, for exact transcoding
+        # one value at a time (record fields, header words) is the per-file hot path, where a
+        # numpy call per value costs ten times a precompiled struct
+        order = ">" if big else "<"
+        self._uint16_from = struct.Struct(order + "H").unpack_from
+        self._uint16_pack = struct.Struct(order + "H").pack
+        self._int16_from = struct.Struct(order + "h").unpack_from
+        self._float_from = struct.Struct(order + "f").unpack_from
+        self._float_pack = struct.Struct(order + "f").pack
 
     def __repr__(self) -> str:
         return f"Codec({self.processor.label})"
@@ -146,21 +177,21 @@ class Codec:
 
     # decoding -----------------------------------------------------------------
     def int16(self, raw: Buffer) -> np.ndarray:
-        return _as_u8(raw).view(self._i16).astype(np.int16)
+        return _as(raw, self._i16).astype(np.int16)
 
     def uint16(self, raw: Buffer) -> np.ndarray:
-        return _as_u8(raw).view(self._u16).astype(np.uint16)
+        return _as(raw, self._u16).astype(np.uint16)
 
     def float32(self, raw: Buffer) -> np.ndarray:
         if self._f32 is None:
             return vax_to_float32(raw)
-        return _as_u8(raw).view(self._f32).astype(np.float32)
+        return _as(raw, self._f32).astype(np.float32)
 
     def float64(self, raw: Buffer) -> np.ndarray:
         """Reals widened without loss (exact for every VAX value, subnormal range included)."""
         if self._f32 is None:
             return vax_to_float64(raw)
-        return _as_u8(raw).view(self._f32).astype(np.float64)
+        return _as(raw, self._f32).astype(np.float64)
 
     def strided(self, buffer: Buffer, offset: int, rows: int, row_stride: int, columns: int, kind: str) -> np.ndarray:
         """Decode ``rows`` x ``columns`` values of ``kind`` (int16, uint16 or float32) laid out
@@ -181,32 +212,49 @@ class Codec:
             )
             return _vax_words_to_float32(words)
         dtype = {"int16": self._i16, "uint16": self._u16, "float32": self._f32}[kind]
+        assert dtype is not None  # DEC reals were decoded above
         view = np.ndarray(
             (rows, columns), dtype=dtype, buffer=buffer, offset=offset, strides=(row_stride, dtype.itemsize)
         )
         return view.astype(dtype.newbyteorder("="))
 
+    # one value from any contiguous buffer: numpy arrays expose the buffer protocol, which
+    # the type stubs do not say (hence the ignores)
     def uint16_at(self, raw: Buffer, offset: int) -> int:
-        return int(self.uint16(_as_u8(raw)[offset : offset + 2])[0])
+        return self._uint16_from(raw, offset)[0]  # type: ignore[arg-type]
 
     def int16_at(self, raw: Buffer, offset: int) -> int:
-        return int(self.int16(_as_u8(raw)[offset : offset + 2])[0])
+        return self._int16_from(raw, offset)[0]  # type: ignore[arg-type]
 
     def float_at(self, raw: Buffer, offset: int) -> float:
-        return float(self.float64(_as_u8(raw)[offset : offset + 4])[0])
+        """A real widened exactly to a Python float (DEC through :func:`vax_to_float64`)."""
+        if self._f32 is None:
+            return float(vax_to_float64(_as_u8(raw)[offset : offset + 4])[0])
+        return self._float_from(raw, offset)[0]  # type: ignore[arg-type]
 
     # encoding -----------------------------------------------------------------
     def encode_int16(self, values) -> bytes:
-        """Encode integers in -32768..65535 (the unsigned reading keeps its bits)."""
+        """Encode integers in -32768..65535 (the unsigned reading keeps its bits).  One
+        integer (a next-offset, a header word) takes a precompiled struct, not numpy."""
+        if isinstance(values, (int, np.integer)):
+            if not -32768 <= values <= 65535:
+                raise NotRepresentable("16-bit integer out of range -32768..65535")
+            return self._uint16_pack(int(values) & 0xFFFF)
         v = np.atleast_1d(np.asarray(values, dtype=np.int64)).reshape(-1)
         if ((v < -32768) | (v > 65535)).any():
             raise NotRepresentable("16-bit integer out of range -32768..65535")
         return (v & 0xFFFF).astype(self._u16).tobytes()
 
     def encode_float32(self, values) -> bytes:
-        """Encode reals; a finite value too large for binary32 raises instead of becoming Inf."""
+        """Encode reals; a finite value too large for binary32 raises instead of becoming Inf.
+        One IEEE value takes a precompiled struct, which rounds and overflows as numpy does."""
         if self._f32 is None:
             return float_to_vax(values)
+        if isinstance(values, (float, int, np.floating, np.integer)):
+            try:
+                return self._float_pack(values)
+            except OverflowError:
+                raise NotRepresentable("a finite value is too large for a 32-bit real") from None
         wide = np.atleast_1d(np.asarray(values, dtype=np.float64)).reshape(-1)
         with np.errstate(over="ignore"):
             narrow = wide.astype(np.float32)
