@@ -34,6 +34,7 @@ from tqdm import tqdm  # type: ignore[import-untyped]
 from .codecs import Processor
 from .describe import overview
 from .errors import C3DError
+from .findings import plural
 from .model import C3DFile
 from .reader import read
 from .repair import repair
@@ -376,11 +377,6 @@ def plan(source: Path, destination: Path, report: Path | None, options: Options,
         if relative not in done:
             tasks.append(Task(str(path), str(destination / relative), relative, options))
     return Plan(source, destination, report, tasks, done)
-
-
-def plural(number: int, noun: str) -> str:
-    """``1 file``, ``2 files``: every count c3dfix prints."""
-    return f"{number} {noun}" if number == 1 else f"{number} {noun}s"
 
 
 @contextlib.contextmanager

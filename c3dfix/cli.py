@@ -41,7 +41,6 @@ from .batch import (
     OutputError,
     file_line,
     find_inputs,
-    plural,
     read_report_lines,
     run_batch,
 )
@@ -52,7 +51,7 @@ from .describe import describe, render_parameter, render_text
 from .diff import diff
 from .errors import C3DError, StrictModeError
 from .export import to_csv, to_npz
-from .findings import Severity
+from .findings import Severity, plural
 from .model import C3DFile
 from .reader import read
 from .repair import repair

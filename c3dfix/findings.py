@@ -6,7 +6,7 @@ can test, count and compare between runs (the corpus runner keys regressions on 
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 
 from .enums import Word
@@ -38,6 +38,17 @@ class Severity(Word):
 
 
 _RANK = {Severity.INFO: 0, Severity.WARNING: 1, Severity.ERROR: 2}
+
+
+def plural(number: int, noun: str) -> str:
+    """``1 file``, ``2 files``: every count c3dfix prints."""
+    return f"{number} {noun}" if number == 1 else f"{number} {noun}s"
+
+
+def listing(items: Sequence[str], limit: int = 5) -> str:
+    """``A, B, C and 3 more``: a finding names what it counts without a line of a thousand names."""
+    shown = ", ".join(items[:limit])
+    return f"{shown} and {len(items) - limit} more" if len(items) > limit else shown
 
 
 def needs_attention(findings: Iterable[Finding]) -> bool:

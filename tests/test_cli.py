@@ -160,7 +160,7 @@ def test_exit_codes_are_named_once_and_documented():
     import c3dfix.cli as cli
 
     codes = {name: value for name, value in vars(cli).items() if name.startswith("EXIT_") and isinstance(value, int)}
-    assert set(codes.values()) == {0, 1, 2, 3, 5, 130}
+    assert set(codes.values()) == {0, 1, 2, 3, 4, 5, 130}
     for value in codes.values():
         assert re.search(rf"^\s+{value}\s", cli.__doc__, re.M), value
 

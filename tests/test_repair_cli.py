@@ -621,3 +621,30 @@ def test_repair_every_file(tmp_path, capsys, source):
     assert new <= {"TRAILING_BYTES"}, new
     if new:
         assert before & {"DATA_TRUNCATED", "NO_DATA_SECTION"}, before
+
+
+def cli(capsys, *argv) -> tuple[int, str, str]:
+    code = main([str(a) for a in argv])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_an_incomplete_source_is_written_with_exit_4_and_what_is_missing(tmp_path, capsys):
+    """Issue 11: repair of a cut file is never exit 0; check of the output is never clean; the
+    diff verdict says INCOMPLETE SOURCE; batch counts it salvaged and exits 1."""
+    source = tmp_path / "src" / "cut.c3d"
+    source.parent.mkdir()
+    data = (REPO / "corpus" / "clean_intel_float.c3d").read_bytes()
+    start = c3dfix.read(data).geometry.start
+    source.write_bytes(data[: start + 100])
+    out = tmp_path / "out.c3d"
+    code, stdout, _ = cli(capsys, "repair", source, "-o", out)
+    assert code == 4 and ": salvaged (" in stdout and "  missing: data for " in stdout
+    code, stdout, _ = cli(capsys, "check", out)
+    assert code == 1 and "would be salvaged" in stdout and "SOURCE_WAS_INCOMPLETE" in stdout
+    code, stdout, _ = cli(capsys, "diff", source, out)
+    assert code == 0 and stdout.startswith("INCOMPLETE SOURCE:")
+    code, stdout, _ = cli(capsys, "batch", source.parent, tmp_path / "dst", "-j", "1")
+    assert code == 1 and "SALVAGED cut.c3d: data for " in stdout
+    line = json.loads((tmp_path / "dst" / "c3dfix-report.jsonl").read_text().splitlines()[0])
+    assert line["status"] == "salvaged" and line["missing"] and line["output_sha256"]

@@ -184,11 +184,11 @@ def bridge_natural_end(walk: Walk, record: AnyRecord, target: int) -> tuple[AnyR
     swapped = ((record.next_offset & 0xFF) << 8) | (record.next_offset >> 8)
     is_swapped = record.next_field_offset + swapped == record.end
     if is_swapped or plausible_record_at(walk.buffer, record.end, walk.bound, walk.codec):
-        how = "byte-swapped" if is_swapped else "unusable"
+        how = "a byte-swapped" if is_swapped else "an unusable"
         walk.findings.append(
             NEXT_OFFSET_BAD.finding(
                 record.next_field_offset,
-                f"{_name(record)} has a {how} next-offset {record.next_offset} "
+                f"{_name(record)} has {how} next-offset {record.next_offset} "
                 f"(points to {target}, the record ends at {record.end})",
             )
         )

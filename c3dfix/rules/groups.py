@@ -9,7 +9,7 @@ from __future__ import annotations
 import itertools
 from collections import Counter
 
-from ..findings import Severity
+from ..findings import Severity, listing, plural
 from ..parameters import Group, GroupTable, Parameter
 from .base import ReadContext, Rule
 
@@ -32,7 +32,7 @@ ORPHAN_PARAMETERS = Rule(
     Severity.WARNING,
     "parameters whose group record is missing (N-07)",
     "no group record carries the parameters' ID",
-    "kept in a synthetic group named '<orphans of group id N>'",
+    "kept in a synthetic group of their own (written as ORPHANS_ID<group id> by the canonical writer)",
 )
 DUPLICATE_GROUP_ID = Rule(
     "DUPLICATE_GROUP_ID",
@@ -105,8 +105,9 @@ def check_groups(ctx: ReadContext, groups: GroupTable, parameters: list[Paramete
             ctx.report(
                 ORPHAN_PARAMETERS,
                 first,
-                f"{len(group.params)} parameters with id {group.id} and no group "
-                f"record: {', '.join(group.params.names()[:6])}",
+                f"{plural(len(group.params), 'parameter')} with id {group.id} and no group "
+                f"record: {listing(group.params.names())}",
+                f"kept in a synthetic group named {group.name!r}",
             )
             continue
         keys = [p.key for p in group.params]
@@ -117,7 +118,8 @@ def check_groups(ctx: ReadContext, groups: GroupTable, parameters: list[Paramete
             ctx.report(
                 DUPLICATE_PARAMETER,
                 later[-1].record.offset,
-                f"group {group.name} repeats {len(repeats)} names ({', '.join(repeats[:5])}) in {len(later)} records",
+                f"group {group.name} repeats {plural(len(repeats), 'name')} ({listing(repeats)}) "
+                f"in {plural(len(later), 'record')}",
             )
     early = [
         (p, owner)

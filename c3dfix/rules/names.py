@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import functools
 
-from ..findings import Severity
+from ..findings import Severity, listing
 from ..parameters import GroupTable
 from ..records import Record
 from .base import ReadContext, Rule
@@ -83,9 +83,8 @@ def check_names(ctx: ReadContext, groups: GroupTable) -> None:
         for rule in RULES:
             found = by_rule.get(rule.code)
             if found:
-                names = ", ".join(repr(r.name.decode("latin-1")) for r in found[:5])
-                more = f" and {len(found) - 5} more" if len(found) > 5 else ""
-                ctx.report(rule, found[0].offset + 2, f"group {group.name}: {names}{more}")
+                names = listing([repr(r.name.decode("latin-1")) for r in found])
+                ctx.report(rule, found[0].offset + 2, f"group {group.name}: {names}")
         _check_six_characters(ctx, group)
 
 
@@ -107,5 +106,5 @@ def _check_six_characters(ctx: ReadContext, group) -> None:
         if other is not name and other.upper() != name.upper() and not _is_overflow_sibling(name, other):
             pairs.append((parameter, other))
     if pairs:
-        shown = ", ".join(f"{p.name}/{other}" for p, other in pairs[:5])
+        shown = listing([f"{p.name}/{other}" for p, other in pairs])
         ctx.report(NAME_SIX_CHARACTER_COLLISION, pairs[0][0].record.offset + 2, f"group {group.name}: {shown}")

@@ -6,7 +6,7 @@ FORCE_PLATFORM:USED; these rules say which parameters a type-trusting reader wou
 
 from __future__ import annotations
 
-from ..findings import Severity
+from ..findings import Severity, listing, plural
 from ..parameters import GroupTable
 from ..records import Record
 from .base import ReadContext, Rule
@@ -108,12 +108,11 @@ def check_values(ctx: ReadContext, groups: GroupTable, analog_channels: int) -> 
             if not record.description:
                 empty.append(record)
         if empty:
-            shown = ", ".join(r.name.decode("latin-1") for r in empty[:5])
+            shown = listing([r.name.decode("latin-1") for r in empty])
             ctx.report(
                 DESCRIPTION_EMPTY,
                 empty[0].offset,
-                f"group {group.name}: {len(empty)} records without a description ({shown}"
-                f"{', ...' if len(empty) > 5 else ''})",
+                f"group {group.name}: {plural(len(empty), 'record')} without a description ({shown})",
             )
     for group_name, names in REQUIRED.items():
         required = groups.get(group_name)
