@@ -29,6 +29,7 @@ SEVERITY_COLOURS = {Severity.INFO: "#8c8c8c", Severity.WARNING: "#e0a000", Sever
 STATUS_COLOURS = {
     Status.CLEAN: "#2ca02c",
     Status.REPAIRED: "#1f77b4",
+    Status.SALVAGED: "#9467bd",
     Status.REFUSED: "#e0a000",
     Status.UNREADABLE: "#d62728",
 }

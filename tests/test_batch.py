@@ -69,13 +69,18 @@ SMALL_TREE = {
     "a/clean_dec_float.c3d": "clean_dec_float.c3d",
     "a/HEADER_FIRST_FRAME_ZERO.C3D": "header_first_frame_zero.c3d",
     "a/b/frames_off_by_one.c3D": "frames_off_by_one.c3d",
-    "a/b/c/combo_mips_swapped_truncated.C3d": "combo_mips_swapped_truncated.c3d",
-    "a/b/c/truncated.c3d": "truncated.c3d",
+    "a/b/c/duplicate_group_name_out_of_order.C3d": "duplicate_group_name_out_of_order.c3d",
+    "a/b/c/trailing_bytes.c3d": "trailing_bytes.c3d",
     "nan/nan_coordinates.c3d": "nan_coordinates.c3d",
     "nan/point_count_mismatch.c3d": "point_count_mismatch.c3d",
     "z/groups_out_of_order.c3d": "groups_out_of_order.c3d",
     "z/clean_mips_float.c3d": "clean_mips_float.c3d",
     "sujet é/essai 01 (gauche).c3d": "analog_format_unsigned.c3d",
+}
+# the real files that hold less than they declare (SOURCE_TRUNCATED): batch calls them salvaged
+INCOMPLETE_REAL = {
+    "pyomeca__ezc3d-testFiles/Optotrak.c3d",
+    "ggustin93__emg-c3d-analyzer/Ghostly_Emg_20240304_10-05-56-0883.c3d",
 }
 NOT_C3D = {
     "notes.txt": b"not a c3d",
@@ -186,9 +191,9 @@ def cli_subprocess(*argv, timeout: float = 120, **kwargs) -> subprocess.Complete
 
 
 def summary_counts(stdout: str) -> dict[str, int]:
-    match = re.search(r"clean (\d+)\s+repaired (\d+)\s+refused (\d+)\s+unreadable (\d+)", stdout)
+    match = re.search(r"clean (\d+)\s+repaired (\d+)\s+salvaged (\d+)\s+refused (\d+)\s+unreadable (\d+)", stdout)
     assert match, stdout
-    return dict(zip(("clean", "repaired", "refused", "unreadable"), map(int, match.groups())))
+    return dict(zip(("clean", "repaired", "salvaged", "refused", "unreadable"), map(int, match.groups())))
 
 
 def processed_skipped(stdout: str) -> tuple[int, int]:
@@ -270,7 +275,9 @@ def test_summary_table(small_src, tmp_path, capsys):
     assert code == 1  # unreadable inputs make the batch fail ...
     lines = report_lines(tmp_path / "out" / REPORT)
     statuses = Counter(line["status"] for line in lines)
-    assert summary_counts(out) == {s: statuses.get(s, 0) for s in ("clean", "repaired", "refused", "unreadable")}
+    assert summary_counts(out) == {
+        s: statuses.get(s, 0) for s in ("clean", "repaired", "salvaged", "refused", "unreadable")
+    }
     assert statuses["unreadable"] == len(bad)
     codes = Counter()
     for line in lines:
@@ -351,7 +358,7 @@ def test_an_internal_error_on_one_file_does_not_stop_the_batch(
     real_read = batch_module.read
 
     def denied_read(path, *args, **kwargs):
-        if str(path).endswith("truncated.c3d"):
+        if str(path).endswith("trailing_bytes.c3d"):
             raise PermissionError(13, "Permission denied", str(path))
         return real_read(path, *args, **kwargs)
 
@@ -362,9 +369,9 @@ def test_an_internal_error_on_one_file_does_not_stop_the_batch(
     lines = comparable(report_lines(tmp_path / "out" / REPORT))
     assert lines["a/b/frames_off_by_one.c3D"]["status"] == "unreadable"
     assert lines["a/b/frames_off_by_one.c3D"]["error"] == "internal error IndexError: simulated bug"
-    assert lines["a/b/c/truncated.c3d"]["status"] == "unreadable"
-    assert lines["a/b/c/truncated.c3d"]["error"].startswith("PermissionError: ")
-    good = set(SMALL_TREE) - {"a/b/frames_off_by_one.c3D", "a/b/c/truncated.c3d"}
+    assert lines["a/b/c/trailing_bytes.c3d"]["status"] == "unreadable"
+    assert lines["a/b/c/trailing_bytes.c3d"]["error"].startswith("PermissionError: ")
+    good = set(SMALL_TREE) - {"a/b/frames_off_by_one.c3D", "a/b/c/trailing_bytes.c3d"}
     assert output_files(tmp_path / "out") == good
     for relative in good:
         assert (tmp_path / "out" / relative).read_bytes() == small_expected[relative]
@@ -731,7 +738,7 @@ def big_archive(tmp_path_factory) -> tuple[Path, Path, dict[str, dict]]:
         for name in names:
             shutil.copyfile(SYNTHETIC / name, src / f"copy{k}" / name)
     ref = root / "ref"
-    assert main(["batch", str(SYNTHETIC), str(ref), "-j", "1"]) == 0
+    assert main(["batch", str(SYNTHETIC), str(ref), "-j", "1"]) == 1  # its truncated files are salvaged
     return src, ref, comparable(report_lines(ref / REPORT))
 
 
@@ -791,7 +798,7 @@ def test_sigkill_mid_run_then_resume_processes_every_file_exactly_once(tmp_path,
     kept = sum(1 for line in done if line["path"] in written or line["output_sha256"] is None)
 
     resumed = cli_subprocess("batch", src, destination, "-j", "2", "--resume")
-    assert resumed.returncode == 0, resumed.stderr
+    assert resumed.returncode == 1, resumed.stderr  # the synthetic corpus's truncated files are salvaged
     assert processed_skipped(resumed.stdout) == (total - kept, kept)
     check_finished_archive(src, destination, ref, ref_lines)
     assert tree_state(src) == before
@@ -822,7 +829,7 @@ def test_sigint_mid_run_exits_130_and_resume_finishes(tmp_path, big_archive):
     for relative in output_files(destination):
         assert (destination / relative).read_bytes() == (ref / relative.split("/", 1)[1]).read_bytes()
     resumed = cli_subprocess("batch", src, destination, "-j", "2", "--resume")
-    assert resumed.returncode == 0, resumed.stderr
+    assert resumed.returncode == 1, resumed.stderr  # the synthetic corpus's truncated files are salvaged
     assert processed_skipped(resumed.stdout)[1] == len(done)
     check_finished_archive(src, destination, ref, ref_lines)
 
@@ -992,7 +999,7 @@ def test_resume_redoes_exactly_the_files_not_done(tmp_path, capsys, small_src, s
     lines = (destination / REPORT).read_text().splitlines()
     by_path = {json.loads(text)["path"]: text for text in lines}
     deleted, corrupted = "a/clean_dec_float.c3d", "z/clean_mips_float.c3d"
-    unreported, cut = "a/b/c/truncated.c3d", "a/b/frames_off_by_one.c3D"
+    unreported, cut = "a/b/c/trailing_bytes.c3d", "a/b/frames_off_by_one.c3D"
     (destination / deleted).unlink()
     damaged = bytearray((destination / corrupted).read_bytes())
     damaged[-1] ^= 0xFF
@@ -1148,16 +1155,19 @@ def test_real_corpus_batch_repairs_every_file(tmp_path):
     before = tree_state(CORPUS_DIR)
     destination = tmp_path / "real"
     result = cli_subprocess("batch", CORPUS_DIR, destination, "-j", "2", timeout=600)
-    assert result.returncode == 0, result.stdout[-3000:] + result.stderr
+    # Optotrak.c3d and one Ghostly recording are incomplete sources: salvaged, so the batch exits 1
+    assert result.returncode == 1, result.stdout[-3000:] + result.stderr
     counts = summary_counts(result.stdout)
-    assert counts["refused"] == 0 and counts["unreadable"] == 0, result.stdout
+    assert counts["refused"] == 0 and counts["unreadable"] == 0 and counts["salvaged"] == len(INCOMPLETE_REAL)
     lines = comparable(report_lines(destination / REPORT))
     inputs = [p.relative_to(CORPUS_DIR).as_posix() for p in corpus_files()]
     assert sorted(lines) == sorted(inputs)
     bad = {
         p: (line["status"], line["error"])
         for p, line in lines.items()
-        if line["status"] not in ("clean", "repaired") or line["verdict"] != "equivalent"
+        if line["status"] not in ("clean", "repaired", "salvaged")
+        or line["verdict"] != "equivalent"
+        or (line["status"] == "salvaged") != (p in INCOMPLETE_REAL)
     }
     assert not bad
     for relative, line in lines.items():

@@ -182,7 +182,7 @@ def test_check_walks_folders_and_prints_a_summary(tmp_path, capsys):
     assert main(["check", str(tmp_path)]) == 1
     out = capsys.readouterr().out
     assert out.count("\n  ") >= 3  # the findings of the files, then the summary
-    assert "summary: 3 files: 2 clean, 1 repaired, 0 unreadable" in out
+    assert "summary: 3 files: 2 clean, 1 repaired, 0 salvaged, 0 unreadable" in out
     assert re.search(r"^  warning POINT_COUNT_MISMATCH\s+1 finding in 1 file$", out, re.M), out
     assert re.search(r"^  info\s+GROUPS_OUT_OF_ORDER\s+1 finding in 1 file$", out, re.M), out
     worst = out[out.index("worst files:") :]
@@ -202,7 +202,12 @@ def test_check_walks_folders_and_prints_a_summary(tmp_path, capsys):
     # the same in JSON
     assert main(["check", "--json", "-q", str(tmp_path)]) == 1
     report = json.loads(capsys.readouterr().out)
-    assert report["files"] == [] and report["summary"]["statuses"] == {"clean": 2, "repaired": 1, "unreadable": 0}
+    assert report["files"] == [] and report["summary"]["statuses"] == {
+        "clean": 2,
+        "repaired": 1,
+        "salvaged": 0,
+        "unreadable": 0,
+    }
     assert report["summary"]["codes"]["POINT_COUNT_MISMATCH"] == {"severity": "warning", "findings": 1, "files": 1}
 
 

@@ -32,6 +32,7 @@ from c3dfix.canonical import canonical
 from c3dfix.cli import main
 from c3dfix.codecs import Processor
 from c3dfix.records import TYPE_FLOAT, TYPE_INT16
+from c3dfix.rules import incomplete
 
 REPO = Path(__file__).resolve().parents[1]
 CORPUS = REPO / "corpus"
@@ -39,7 +40,7 @@ CLEAN = CORPUS / "clean_intel_float.c3d"
 QUIRK = CORPUS / "point_count_mismatch.c3d"
 NAN = CORPUS / "nan_coordinates.c3d"
 DEC_INT = CORPUS / "clean_dec_int.c3d"
-EXIT_OK, EXIT_UNREADABLE, EXIT_REFUSED, EXIT_NOT_WRITTEN = 0, 2, 3, 5
+EXIT_OK, EXIT_UNREADABLE, EXIT_REFUSED, EXIT_INCOMPLETE, EXIT_NOT_WRITTEN = 0, 2, 3, 4, 5
 
 # Warnings `c3dfix check` may still report on a repaired file, because the repair keeps on purpose the content
 # they describe (CANONICAL.md "Nothing dropped", spec C5, C9, C10, D-08, D-11).
@@ -418,7 +419,7 @@ def test_inexact_real_is_refused(tmp_path):
     assert result.stderr.splitlines() == [
         f"c3dfix: {source}: not written: cannot store a value as dec: "
         f"{np.float64(value)!r} cannot be stored exactly as a dec real (parameter FORCE_PLATFORM:TINY); "
-        f"keep intel or mips for this file (--processor intel or --processor mips)"
+        f"keep intel or mips for this file"
     ]
     assert leftovers(tmp_path) == []
 
@@ -533,10 +534,10 @@ def test_a_read_only_folder_names_the_output_and_exits_5(tmp_path, capsys):
 def test_a_refused_conversion_says_where_and_what_to_do(tmp_path, capsys):
     """NaN coordinates cannot be VAX reals: the refusal names the first frame and point and the way out."""
     c3d = c3dfix.read(NAN)
-    frame, point, _axis = np.argwhere(np.isnan(c3d.points[..., :3]))[0]
+    frame, point, axis = np.argwhere(np.isnan(c3d.points[..., :3]))[0]
     code, _, err = run(["convert", NAN, "-o", tmp_path / "out.c3d", "--processor", "dec"], capsys)
     assert code == EXIT_REFUSED and not (tmp_path / "out.c3d").exists()
-    assert f"the first at frame {frame + 1}, point {c3d.point_labels[point]!r}" in err, err
+    assert f"(first at points[frame {frame}, point {point}, {'xyz'[axis]}], byte " in err, err
     assert "keep intel or mips for this file" in err
     # a refusal that is not about storing values has no such hint
     code, _, err = run(["convert", CLEAN, "-o", tmp_path / "out.c3d", "--processor", "dec"], capsys)
@@ -605,14 +606,16 @@ def test_repair_every_file(tmp_path, capsys, source):
     have except TRAILING_BYTES for bytes the source had after (or instead of) its frames."""
     out = tmp_path / "out.c3d"
     code, _stdout, err = run(["repair", source, "-o", out], capsys)
-    assert code == EXIT_OK, err
-    assert leftovers(tmp_path) == []
     f = c3dfix.read(source)
+    cut = bool(incomplete(f.findings))  # an incomplete source: written, exit 4, and the output says so
+    assert code == (EXIT_INCOMPLETE if cut else EXIT_OK), err
+    assert leftovers(tmp_path) == []
     result = canonical(f)
     assert out.read_bytes() == result.data
     report = _check_json(out, capsys)
-    assert report["status"] in ("clean", "repaired")
-    kept = {(x["code"], x["message"]) for x in report["findings"] if x["severity"] != "info"}
+    assert report["status"] == "salvaged" if cut else report["status"] in ("clean", "repaired")
+    said = {"SOURCE_WAS_INCOMPLETE"} if cut else set()
+    kept = {(x["code"], x["message"]) for x in report["findings"] if x["severity"] != "info" and x["code"] not in said}
     warnings = {code for code, _ in kept}
     not_added = not_added_warnings(result.findings)
     assert {w for w in kept if w[0] not in PRESERVED} == not_added, warnings - set(PRESERVED)
@@ -639,7 +642,7 @@ def test_an_incomplete_source_is_written_with_exit_4_and_what_is_missing(tmp_pat
     source.write_bytes(data[: start + 100])
     out = tmp_path / "out.c3d"
     code, stdout, _ = cli(capsys, "repair", source, "-o", out)
-    assert code == 4 and ": salvaged (" in stdout and "  missing: data for " in stdout
+    assert code == EXIT_INCOMPLETE and ": salvaged (" in stdout and "  missing: data for " in stdout
     code, stdout, _ = cli(capsys, "check", out)
     assert code == 1 and "would be salvaged" in stdout and "SOURCE_WAS_INCOMPLETE" in stdout
     code, stdout, _ = cli(capsys, "diff", source, out)

@@ -21,6 +21,7 @@ from ..findings import Finding
 from ..layout import SpanKind
 from ..model import C3DFile
 from ..storage import ConvertedFrames
+from .section import way_out
 from .zeros import negative_zeros
 
 
@@ -57,7 +58,7 @@ def _float_frames(c3d: C3DFile, raw: memoryview, words: int, target: Codec, zero
         raise CanonicalError(
             f"frame data cannot be stored as {target.processor.label}: {error} "
             f"(first at {c3d.word_name(frame, word)}, byte {g.start + frame * g.frame_size + word * 4}); "
-            f"keep {' or '.join(p.label for p in Processor if p is not target.processor)} for this file"
+            f"{way_out(target)}"
         ) from error
     if len(cells):
         # word 4 written as two int16 halves (D-06) is converted as two int16, not as a real
@@ -125,7 +126,7 @@ class Tail:
         except NotRepresentable as error:
             raise CanonicalError(
                 f"ROTATION data at byte {region[0]} cannot be stored as {target.processor.label}: {error}; "
-                "keep intel or mips for this file"
+                f"{way_out(target)}"
             ) from error
         notes.append(PARAMETER_SYNCED.finding(region[0], f"ROTATION block of {length} bytes converted"))
         return tail[:begin] + converted + tail[begin + length :]

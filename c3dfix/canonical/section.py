@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..calibration import overflow_parts
-from ..codecs import Codec, NotRepresentable, transcode_reals
+from ..codecs import Codec, NotRepresentable, Processor, transcode_reals
 from ..datasection import BLOCK
 from ..derivations import (
     ADDED_DESCRIPTION,
@@ -249,12 +249,22 @@ def _out_group(group: Group, target: Codec, notes: list[Finding]) -> OutGroup:
 
 def _out_parameter(parameter: Parameter, target: Codec) -> OutRecord:
     record = parameter.record
+    try:
+        data = convert_values(record.data, record.type_code, parameter.codec, target)
+    except CanonicalError as error:
+        group = parameter.group.name if parameter.group is not None else "?"
+        raise CanonicalError(f"{error} (parameter {group}:{parameter.name}); {way_out(target)}") from error
     return OutRecord(
         record.name,
         record.name_length,
         record.type_code,
         record.dimensions,
-        convert_values(record.data, record.type_code, parameter.codec, target),
+        data,
         record.description,
         record.data_offset,
     )
+
+
+def way_out(target: Codec) -> str:
+    """What a refused conversion can do instead: the processors that hold every real exactly."""
+    return f"keep {' or '.join(p.label for p in Processor if p is not target.processor)} for this file"
