@@ -1,0 +1,182 @@
+"""The group ``C3DFIX_COMPAT``: where a compatibility rewrite keeps what it changed.
+
+A profile may change a record (its type, dimensions, value or description) or move it out of
+its group (an earlier record of a repeated name).  Every such record is kept whole, so that
+``c3dfix restore`` rebuilds the plain canonical bytes exactly.  The group is the last group of
+the file, with the next free group ID, and holds, for ``n`` changed records:
+
+* ``PROFILES`` char ``[w, k]``: the profiles that were applied (``ezc3d``, ``py-c3d``, ``btk``);
+* ``RULES`` char ``[w, k]``: the distinct sets of rewrite codes made on one record, each joined
+  with ``+`` (e.g. ``COMPAT_REAL_TO_INT+COMPAT_SCALAR_TO_ARRAY``);
+* ``WHERE`` int16 ``[4, 255, c]`` (``[4, n]`` for n <= 255): per changed record, (group
+  position, record position, moved, rules): the group's 1-based position in the plain file's
+  group order, the record's position in that group (0 = the group record, i = its i-th
+  parameter) in the plain file, 1 when the record was moved out of the group and 0 when it was
+  rewritten in place, and the 1-based index of its code set in ``RULES``; the entries past
+  ``n`` are all zero (no group has position 0);
+* ``ORIGINALS``, ``ORIGINALS2``, ... byte ``[255, c]`` (``[m]`` when shorter than 256 bytes): the
+  ``n`` plain records one after the other, in the order of ``WHERE``, each in the C3D record
+  format (spec §4.3, in the file's processor format: name length with the lock sign, group ID 1
+  (or -1 for a group record), name bytes, next-offset 0, type, dimensions, value bytes,
+  description length and bytes), cut into parts of 255 x 255 bytes, the last zero-padded to a
+  whole column.  A record is self-delimiting, so the padding is never read.  One blob rather
+  than a parameter per record: Vicon files repeat thousands of names, and a record of
+  overhead per original would not fit in the 255 blocks of a parameter section.
+
+Only byte, int16 and char arrays with at least one dimension, short names and descriptions:
+nothing any profile's reader rejects.  A compat write adds this group and so may grow the
+parameter section by whole blocks; the data then move by those blocks and ``POINT:DATA_START``,
+``ROTATION:DATA_START`` and header word 9 follow them (restore moves them back).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..canonical.section import OutGroup, OutRecord, ParameterSection, family_part_name
+from ..codecs import Codec
+from ..datasection import BLOCK
+from ..derivations import ARRAY_PART
+from ..header import Header
+from ..parameters import name_key
+from ..records import TYPE_BYTE, TYPE_CHAR, TYPE_INT16, GroupRecord, ParameterRecord
+from .profiles import COMPAT_GROUP
+
+GROUP_DESCRIPTION = b"c3dfix: originals of reader-compatibility rewrites (c3dfix restore)"
+MOVED = 1
+ORIGINALS = "ORIGINALS"
+BLOCK_POINTERS = ("POINT:DATA_START", "ROTATION:DATA_START")  # parameters holding a block number
+
+
+@dataclass
+class Original:
+    """One record of the plain file that a rewrite changed or moved, and where it was."""
+
+    group: int  # 1-based position of its group in the plain file
+    position: int  # 0 = the group record, i = the i-th parameter of the group
+    record: OutRecord  # as it was in the plain file
+    codes: list[str]
+    moved: bool = False
+
+
+def _chars(strings: list[str]) -> OutRecord:
+    width = max(1, *(len(s) for s in strings))
+    data = b"".join(s.encode("ascii").ljust(width) for s in strings)
+    return OutRecord(b"", 0, TYPE_CHAR, (width, len(strings)), data, b"")
+
+
+def _named(record: OutRecord, name: str, description: str) -> OutRecord:
+    raw = name.encode("ascii")
+    return replace(record, name=raw, name_length=len(raw), description=description.encode("ascii"))
+
+
+PART = ARRAY_PART * ARRAY_PART  # bytes of one ORIGINALS part
+
+
+def _byte_parts(blob: bytes) -> list[OutRecord]:
+    parts = []
+    for index, start in enumerate(range(0, len(blob), PART)):
+        chunk = blob[start : start + PART]
+        if len(chunk) <= ARRAY_PART:
+            dimensions: tuple[int, ...] = (len(chunk),)
+        else:
+            dimensions = (ARRAY_PART, -(-len(chunk) // ARRAY_PART))
+            chunk = chunk.ljust(ARRAY_PART * dimensions[1], b"\0")
+        name = family_part_name(ORIGINALS, index).encode()
+        parts.append(OutRecord(name, len(name), TYPE_BYTE, dimensions, chunk, b"plain records (C3D record format)"))
+    return parts
+
+
+def build_group(originals: list[Original], profiles: tuple[str, ...], target: Codec) -> OutGroup:
+    """The C3DFIX_COMPAT group holding ``originals`` (layout in the module docstring)."""
+    combos = list(dict.fromkeys("+".join(o.codes) for o in originals))
+    where = np.array(
+        [(o.group, o.position, MOVED if o.moved else 0, combos.index("+".join(o.codes)) + 1) for o in originals],
+        dtype=np.int64,
+    )
+    dimensions: tuple[int, ...] = (4, len(originals))
+    if len(originals) > ARRAY_PART:
+        dimensions = (4, ARRAY_PART, -(-len(originals) // ARRAY_PART))
+        where = np.vstack([where, np.zeros((ARRAY_PART * dimensions[2] - len(originals), 4), dtype=np.int64)])
+    blob = b"".join(o.record.as_record(1).compile(target, next_offset=0) for o in originals)
+    params = [
+        _named(_chars(list(profiles)), "PROFILES", "compatibility profiles applied"),
+        _named(_chars(combos), "RULES", "sets of rewrite codes"),
+        OutRecord(
+            b"WHERE",
+            5,
+            TYPE_INT16,
+            dimensions,
+            target.encode_int16(where.reshape(-1)),
+            b"group position, record position (0 = group record), moved, rules",
+        ),
+        *_byte_parts(blob),
+    ]
+    head = OutRecord.added(COMPAT_GROUP, None, description=GROUP_DESCRIPTION)
+    return OutGroup(COMPAT_GROUP, head, params)
+
+
+def _strings(record: OutRecord) -> list[str]:
+    width = record.dimensions[0]
+    raw = record.data.decode("ascii")
+    return [raw[i : i + width].rstrip() for i in range(0, len(raw), width)]
+
+
+def _decompile(view: memoryview, at: int, target: Codec) -> tuple[OutRecord, int]:
+    """The record at ``at`` and the offset after it."""
+    if view[at + 1] >= 0x80:  # a negative group ID: a group record
+        group = GroupRecord.decompile(view, at, len(view), target)
+        return OutRecord(group.name, group.name_length, None, (), b"", group.description), at + group.length
+    record = ParameterRecord.decompile(view, at, len(view), target)
+    out = OutRecord(
+        record.name, record.name_length, record.type_code, record.dimensions, bytes(record.data), record.description
+    )
+    return out, at + record.length
+
+
+def parse_group(group: OutGroup, target: Codec) -> tuple[tuple[str, ...], list[Original]]:
+    """The profiles and the originals held by a C3DFIX_COMPAT group (the inverse of build_group)."""
+    profiles = tuple(_strings(group.find("PROFILES")[-1]))
+    combos = _strings(group.find("RULES")[-1])
+    where = target.int16(group.find("WHERE")[-1].data).reshape(-1, 4)
+    view = memoryview(b"".join(part.data for part in group.family(ORIGINALS)))
+    originals, at = [], 0
+    for g, position, moved, rules in where[where[:, 0] > 0]:
+        record, at = _decompile(view, at, target)
+        originals.append(Original(int(g), int(position), record, combos[rules - 1].split("+"), moved == MOVED))
+    return profiles, originals
+
+
+def compat_group_index(section: ParameterSection) -> int | None:
+    return next((i for i, group in enumerate(section.groups) if group.key == COMPAT_GROUP), None)
+
+
+def shift_blocks(section: ParameterSection, delta: int, keep: set[int]) -> None:
+    """Move the block pointers of ``section`` by ``delta`` blocks (records whose id() is in ``keep``
+    already hold their final value)."""
+    for group in section.groups:
+        for record in group.params:
+            if record_key(group, record) in BLOCK_POINTERS and id(record) not in keep and record.type_code:
+                record.set_values(record.values(section.target) + delta, section.target)
+
+
+def emit(
+    section: ParameterSection, ids: list[int], header: Header, data: bytes, old_offset: int, old_blocks: int
+) -> bytes:
+    """Header, the compiled ``section`` and the bytes after the old section, moved by the change
+    in the section's size (whole blocks, so the tail keeps its offset modulo 512)."""
+    delta = section.blocks() - old_blocks
+    words = header.compile(section.target, data_start=header.values["data_start"] + delta)
+    return words + section.compile(ids) + bytes(data[old_offset + old_blocks * BLOCK :])
+
+
+def section_ids(section: ParameterSection) -> list[int]:
+    """The group IDs as the file has them (a canonical file has a record for every group)."""
+    return [group.source_id if group.source_id is not None else 0 for group in section.groups]
+
+
+def record_key(group: OutGroup, record: OutRecord) -> str:
+    """GROUP:NAME of a record, by lookup keys (upper case, trailing blanks and NULs ignored)."""
+    return f"{group.key}:{name_key(record.name)}"

@@ -1,0 +1,91 @@
+"""Undoing compatibility rewrites: the plain canonical bytes back from a compat file.
+
+``restore(apply_profiles(plain, ...).data) == plain`` for every file: the group C3DFIX_COMPAT
+holds each changed record whole and where it stood (:mod:`c3dfix.compat.group`), so restoring
+puts the records back, drops the group and moves the data back by the blocks the group took.
+:func:`split` is what the diff calls when B carries the group: B is then the plain form plus a
+list of declared changes, each with its rewrite codes, so a compat file compares equivalent to
+its source with every change listed as a declared conversion, not a loss.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..canonical.section import ParameterSection
+from ..codecs import codec
+from ..parameters import decode_text
+from ..reader import read
+from .group import Original, compat_group_index, emit, parse_group, section_ids, shift_blocks
+
+
+@dataclass(frozen=True)
+class DeclaredChange:
+    """One record a profile changed (or moved out of its group), with the codes of the rewrites."""
+
+    codes: tuple[str, ...]
+    where: str  # GROUP:NAME in the plain file (GROUP for a group record)
+    moved: bool  # moved out of its group (an earlier record of a repeated name)
+
+    def line(self) -> str:
+        return f"{'+'.join(self.codes)} {self.where}{' (moved to C3DFIX_COMPAT)' if self.moved else ''}"
+
+
+@dataclass
+class Unwrapped:
+    plain: bytes
+    profiles: tuple[str, ...] = ()
+    changes: list[DeclaredChange] = field(default_factory=list)
+
+
+def unwrap(data: bytes | memoryview) -> Unwrapped:
+    """The plain bytes, the profiles applied and the changes; a file without the group is its
+    own plain form (no profiles, no changes)."""
+    c3d = read(data)
+    target = codec(c3d.processor)
+    section = ParameterSection.from_source(c3d, target, [])
+    index = compat_group_index(section)
+    if index is None:
+        return Unwrapped(bytes(data), (), [])
+    profiles, originals = parse_group(section.groups.pop(index), target)
+    restored = _put_back(section, originals)
+    file_blocks = bytes(data)[c3d.parameter_offset + 2]
+    shift_blocks(section, section.blocks() - file_blocks, restored)
+    # emit moves the data by (new - old) blocks: here by minus the blocks the group took
+    plain = emit(section, section_ids(section), c3d.header, bytes(data), c3d.parameter_offset, file_blocks)
+    changes = [_described(section, original) for original in originals]
+    return Unwrapped(plain, profiles, changes)
+
+
+def _put_back(section: ParameterSection, originals: list[Original]) -> set[int]:
+    """Moved records re-inserted (in ascending position, so every index is the plain one), then
+    rewritten ones replaced; returns the id() of every record put back."""
+    restored: set[int] = set()
+    for original in sorted(originals, key=lambda o: (o.group, o.position)):
+        group = section.groups[original.group - 1]
+        if original.moved:
+            group.params.insert(original.position - 1, original.record)
+        elif original.position == 0:
+            group.head = original.record
+        else:
+            group.params[original.position - 1] = original.record
+        restored.add(id(original.record))
+    return restored
+
+
+def _described(section: ParameterSection, original: Original) -> DeclaredChange:
+    group = section.groups[original.group - 1]
+    where = group.name if original.position == 0 else f"{group.name}:{decode_text(original.record.name)}"
+    return DeclaredChange(tuple(original.codes), where, original.moved)
+
+
+def split(data: bytes | memoryview) -> tuple[bytes, list[DeclaredChange]]:
+    """(the plain canonical bytes, the declared changes) of a file written with compat profiles;
+    an ordinary file gives itself and no changes."""
+    unwrapped = unwrap(data)
+    return unwrapped.plain, unwrapped.changes
+
+
+def restore(data: bytes | memoryview) -> bytes:
+    """Exactly the bytes plain ``c3dfix repair`` writes, from a file written with ``--compat``."""
+    return unwrap(data).plain
