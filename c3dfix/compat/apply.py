@@ -27,7 +27,7 @@ from ..errors import CanonicalError
 from ..findings import Finding, Rule
 from ..model import C3DFile
 from ..reader import read
-from ..records import TYPE_FLOAT, TYPE_INT16
+from ..records import TYPE_BYTE, TYPE_FLOAT, TYPE_INT16, TYPE_NAMES
 from . import profiles as p
 from .group import Original, build_group, emit, record_key, section_ids, shift_blocks
 from .restore import unwrap
@@ -148,6 +148,18 @@ def _real_to_int(w: _Rewriter) -> None:
         record.type_code, record.data = TYPE_INT16, w.target.encode_int16(values.astype(np.int64))
 
 
+def _int_to_real(w: _Rewriter) -> None:
+    for group, position, record in w.parameters(p.REAL_PARAMETERS):
+        if record.type_code == TYPE_INT16:
+            values = w.target.int16(record.data)
+        elif record.type_code == TYPE_BYTE:
+            values = np.frombuffer(record.data, dtype=np.int8)
+        else:
+            continue
+        w.change(p.COMPAT_INT_TO_REAL, group, position, record, f"{TYPE_NAMES[record.type_code]} -> real, same values")
+        record.type_code, record.data = TYPE_FLOAT, w.target.encode_float32(values.astype(np.float64))
+
+
 def _scalar_to_array(w: _Rewriter) -> None:
     for group, position, record in w.parameters(p.ARRAY_PARAMETERS):
         if record.dimensions == ():
@@ -221,6 +233,7 @@ def _point_rate(w: _Rewriter) -> None:
 _MAKERS: dict[str, Callable[[_Rewriter], None]] = {
     p.COMPAT_DUPLICATE_RESOLVED.code: _duplicates,
     p.COMPAT_REAL_TO_INT.code: _real_to_int,
+    p.COMPAT_INT_TO_REAL.code: _int_to_real,
     p.COMPAT_SCALAR_TO_ARRAY.code: _scalar_to_array,
     p.COMPAT_TWO_WORDS_FLATTENED.code: _two_words,
     p.COMPAT_DESCRIPTION_SHORTENED.code: _descriptions,

@@ -52,6 +52,9 @@ INTEGER_PARAMETERS = frozenset(
         "ROTATION:RATIO",
     }
 )
+# Parameters py-c3d reads with float_value / float_array, which refuse a 2-byte type
+# ('Parsing parameter bytes to an array with 2 bit floating-point precission is not supported').
+REAL_PARAMETERS = frozenset({"ANALOG:SCALE", "ANALOG:GEN_SCALE", "POINT:SCALE", "POINT:RATE", "ANALOG:RATE"})
 # Parameters py-c3d reads with its *_array getters, which assert at least one dimension.
 ARRAY_PARAMETERS = frozenset({"ANALOG:SCALE", "ANALOG:OFFSET"})
 # Parameters py-c3d reads as two 16-bit words with int(words[0]): a 2-D array makes words[0] a row.
@@ -68,6 +71,14 @@ COMPAT_REAL_TO_INT = Rule(
     "a parameter of INTEGER_PARAMETERS of type real whose every value is integral and within "
     "0..32767 (-32768..32767 for ANALOG:OFFSET, which every reader takes as signed here)",
     f"re-typed to int16 with the same dimensions and values; {_KEPT}",
+)
+COMPAT_INT_TO_REAL = Rule(
+    "COMPAT_INT_TO_REAL",
+    Severity.INFO,
+    "a real parameter stored as int16 or byte (AlbertoINT: ANALOG:SCALE int16): py-c3d 0.6.0's float_array "
+    "raises 'Parsing parameter bytes to an array with 2 bit floating-point precission is not supported'",
+    "a parameter of REAL_PARAMETERS of type int16 or byte (every such value is exact as a real)",
+    f"re-typed to real with the same dimensions and values (signed, as c3dfix reads them); {_KEPT}",
 )
 COMPAT_SCALAR_TO_ARRAY = Rule(
     "COMPAT_SCALAR_TO_ARRAY",
@@ -124,11 +135,12 @@ COMPAT_POINT_RATE_FROM_HEADER = Rule(
 )
 
 COMPAT_RULES = (
+    COMPAT_DUPLICATE_RESOLVED,  # first: the records it moves out are not rewritten
     COMPAT_REAL_TO_INT,
+    COMPAT_INT_TO_REAL,
     COMPAT_SCALAR_TO_ARRAY,
     COMPAT_TWO_WORDS_FLATTENED,
     COMPAT_DESCRIPTION_SHORTENED,
-    COMPAT_DUPLICATE_RESOLVED,
     COMPAT_ANALOG_RATE_SYNCED,
     COMPAT_POINT_RATE_FROM_HEADER,
 )
@@ -156,6 +168,7 @@ PROFILES = {
             READER_VERSIONS[Reader.PYC3D],
             (
                 COMPAT_REAL_TO_INT,
+                COMPAT_INT_TO_REAL,
                 COMPAT_SCALAR_TO_ARRAY,
                 COMPAT_TWO_WORDS_FLATTENED,
                 COMPAT_DUPLICATE_RESOLVED,
