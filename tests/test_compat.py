@@ -160,6 +160,15 @@ def test_duplicates_last_wins_and_only_for_pyc3d():
     assert apply_profiles(plain, "ezc3d").data == plain  # ezc3d resolves repeated names itself
 
 
+def test_btk_profile_structurally():
+    """BTK is not installable here: its profile (read from BTK's source) is checked by what it does."""
+    dup = plain_of(source_bytes(duplicate))
+    assert {f.code for f in apply_profiles(dup, "btk").findings} == {"COMPAT_DUPLICATE_RESOLVED"}
+    for code in ("COMPAT_REAL_TO_INT", "COMPAT_DESCRIPTION_SHORTENED", "COMPAT_SCALAR_TO_ARRAY"):
+        plain = plain_of(source_bytes(CASES[code][0]))
+        assert apply_profiles(plain, "btk").data == plain  # BTK reads these as they are
+
+
 def test_descriptions_cut_to_127_bytes():
     plain = plain_of(source_bytes(long_description))
     out = c3dfix.read(apply_profiles(plain, "ezc3d").data)

@@ -8,8 +8,12 @@ on, whose ``evidence`` is the exact condition under which the rewrite is made, a
 ``C3DFIX_COMPAT``, see :mod:`c3dfix.compat.apply`).  The readers were run on the 155 shared real
 files (``tools/compat_survey.py``); ``RESIDUALS`` holds the failures no faithful file can avoid.
 
-BTK (0.3/0.4) cannot be installed here (no wheel for this Python); its profile is taken from
-BTK's public issue tracker and source and is tested structurally only.
+BTK cannot be installed here (``pip index versions btk``: no distribution); its profile is read
+from BTK's source (BTKCore ``Code/IO/btkC3DFileIO.cpp``, commit 0006c1a) and tested structurally
+only.  That reader takes description lengths as unsigned bytes, converts any numeric type on
+access (ToInt / ToDouble) and takes the samples per frame from the header, so of the quirks above
+only repeated names concern it: ``MetaData::AppendChild`` refuses a second child of one label,
+so BTK keeps the *first* record of a repeated name where the C3D rules keep the last.
 """
 
 from __future__ import annotations
@@ -100,8 +104,8 @@ COMPAT_TWO_WORDS_FLATTENED = Rule(
 COMPAT_DESCRIPTION_SHORTENED = Rule(
     "COMPAT_DESCRIPTION_SHORTENED",
     Severity.INFO,
-    "a description of 128..255 bytes: ezc3d 1.7.2 and BTK read the description-length byte as a "
-    "signed int8, and ezc3d then allocates ~4 GiB (std::bad_alloc; 255 segfaults)",
+    "a description of 128..255 bytes: ezc3d 1.7.2 reads the description-length byte as a signed "
+    "int8 and then allocates ~4 GiB (std::bad_alloc; 255 segfaults)",
     "a group or parameter record whose description is longer than 127 bytes",
     f"the description is cut to its first 127 bytes; {_KEPT}",
 )
@@ -109,7 +113,8 @@ COMPAT_DUPLICATE_RESOLVED = Rule(
     "COMPAT_DUPLICATE_RESOLVED",
     Severity.INFO,
     "a parameter name repeated in one group: py-c3d 0.6.0 raises KeyError('Parameter already exists "
-    "with key ...') on the second record",
+    "with key ...') on the second record; BTK 0.3 silently keeps the first (MetaData::AppendChild "
+    "refuses the second), where the C3D rules keep the last",
     "two or more parameter records of one group whose names have the same key (upper case, trailing "
     "blanks and NULs ignored)",
     f"the last record stays, as the C3D rules and c3dfix's lookup resolve the name; every earlier "
@@ -176,13 +181,7 @@ PROFILES = {
                 COMPAT_POINT_RATE_FROM_HEADER,
             ),
         ),
-        # From BTK's issue tracker and source (btkC3DFileIO.cpp reads the description length as int8
-        # and ANALOG:OFFSET through its integer path); not run here, BTK has no wheel for this Python.
-        Profile(
-            Reader.BTK,
-            READER_VERSIONS[Reader.BTK],
-            (COMPAT_REAL_TO_INT, COMPAT_DESCRIPTION_SHORTENED, COMPAT_ANALOG_RATE_SYNCED),
-        ),
+        Profile(Reader.BTK, READER_VERSIONS[Reader.BTK], (COMPAT_DUPLICATE_RESOLVED,)),  # from source, not run
     )
 }
 ALL = "all"

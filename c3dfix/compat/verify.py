@@ -91,7 +91,7 @@ def require(reader: str) -> None:
 
 
 def _ezc3d(path: Path) -> ReaderData:
-    import ezc3d
+    import ezc3d  # type: ignore[import-untyped]
 
     c = ezc3d.c3d(str(path))
     points = np.asarray(c["data"]["points"])
@@ -123,7 +123,7 @@ def _ezc3d(path: Path) -> ReaderData:
 
 
 def _pyc3d(path: Path) -> ReaderData:
-    import c3d
+    import c3d  # type: ignore[import-untyped]
 
     logging.getLogger("c3d").setLevel(logging.CRITICAL)
     with warnings.catch_warnings(), path.open("rb") as handle:
