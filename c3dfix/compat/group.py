@@ -18,10 +18,12 @@ the file, with the next free group ID, and holds, for ``n`` changed records:
   ``n`` plain records one after the other, in the order of ``WHERE``, each in the C3D record
   format (spec §4.3, in the file's processor format: name length with the lock sign, group ID 1
   (or -1 for a group record), name bytes, next-offset 0, type, dimensions, value bytes,
-  description length and bytes), cut into parts of 255 x 255 bytes, the last zero-padded to a
-  whole column.  A record is self-delimiting, so the padding is never read.  One blob rather
-  than a parameter per record: Vicon files repeat thousands of names, and a record of
-  overhead per original would not fit in the 255 blocks of a parameter section.
+  description length and bytes), cut into parts of 255 x 127 bytes (py-c3d reads a
+  next-offset as signed, so no record may span 32768 bytes), the last zero-padded to a whole
+  column.  A record is self-delimiting, so the padding is never read.  One blob rather than a
+  parameter per record: Vicon files repeat thousands of names, and a record of overhead per
+  original would not fit in the 255 blocks of a parameter section.  For the same reason
+  ``WHERE`` holds at most about 4000 entries; more changed records are not made.
 
 Only byte, int16 and char arrays with at least one dimension, short names and descriptions:
 nothing any profile's reader rejects.  A compat write adds this group and so may grow the
@@ -39,6 +41,7 @@ from ..canonical.section import OutGroup, OutRecord, ParameterSection, family_pa
 from ..codecs import Codec
 from ..datasection import BLOCK
 from ..derivations import ARRAY_PART
+from ..errors import CanonicalError
 from ..header import Header
 from ..parameters import name_key
 from ..records import TYPE_BYTE, TYPE_CHAR, TYPE_INT16, GroupRecord, ParameterRecord
@@ -72,7 +75,10 @@ def _named(record: OutRecord, name: str, description: str) -> OutRecord:
     return replace(record, name=raw, name_length=len(raw), description=description.encode("ascii"))
 
 
-PART = ARRAY_PART * ARRAY_PART  # bytes of one ORIGINALS part
+# bytes of one ORIGINALS part: 255 x 127, so that the record's next-offset stays below 32768
+# (py-c3d reads it as a signed int16: 'read length must be non-negative or -1')
+PART = ARRAY_PART * 127
+MAX_RECORD = 32767 - 64  # the largest value record py-c3d can step over, with room for its header
 
 
 def _byte_parts(blob: bytes) -> list[OutRecord]:
@@ -114,6 +120,8 @@ def build_group(originals: list[Original], profiles: tuple[str, ...], target: Co
         ),
         *_byte_parts(blob),
     ]
+    if len(params[2].data) > MAX_RECORD:
+        raise CanonicalError(f"{len(originals)} changed records: WHERE would not fit in one record")
     head = OutRecord.added(COMPAT_GROUP, None, description=GROUP_DESCRIPTION)
     return OutGroup(COMPAT_GROUP, head, params)
 

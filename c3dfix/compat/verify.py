@@ -203,7 +203,7 @@ def _scale_magnitude(c3d: C3DFile) -> float:
     return abs(float(scale.floats().reshape(-1)[0])) if scale is not None and not scale.is_char else 1.0
 
 
-def _points(reader: str, source: C3DFile, data: ReaderData) -> Difference | None:
+def _points(reader: str, source: C3DFile, written: C3DFile, data: ReaderData) -> Difference | None:
     frames, count = source.frame_count, source.point_count
     if data.xyz.shape[:2] != (frames, count):
         return Difference(
@@ -224,11 +224,14 @@ def _points(reader: str, source: C3DFile, data: ReaderData) -> Difference | None
     bad = ~np.isclose(pts[..., :3][both], data.xyz[both], rtol=XYZ_RTOL, atol=XYZ_ATOL).all(-1)
     if bad.any():
         return Difference(reader, "points", f"x, y, z differ in {int(bad.sum())} points")
-    return _residuals(reader, source, data, valid & theirs_valid)
+    return _residuals(reader, source, _scale_magnitude(written), data, valid & theirs_valid)
 
 
-def _residuals(reader: str, source: C3DFile, data: ReaderData, check: np.ndarray) -> Difference | None:
-    decoded, magnitude = source.decoded_points, _scale_magnitude(source)
+def _residuals(
+    reader: str, source: C3DFile, magnitude: float, data: ReaderData, check: np.ndarray
+) -> Difference | None:
+    """``magnitude``: |POINT:SCALE| of the written file (where a missing one was added)."""
+    decoded = source.decoded_points
     halves = decoded.word4_kind == Word4Kind.HALVES
     if reader == Reader.EZC3D:  # bytes swapped: residual = camera byte x |scale|, cameras = low byte
         residual = np.where(halves, 0.0, source.camera_masks.astype(np.float64) * magnitude)
@@ -311,7 +314,7 @@ def compare(reader: str, source: C3DFile, written: C3DFile, data: ReaderData | R
     if isinstance(data, ReaderFailed):
         return Difference(reader, "read", data.error)
     return (
-        _points(reader, source, data)
+        _points(reader, source, written, data)
         or _analog(reader, source, written, data.analog)
         or _parameters(reader, written, data.params)
     )
