@@ -94,7 +94,7 @@ class _Rewriter:
             original = self.originals[id(record)] = Original(index, position, replace(record), [])
             self.where[id(record)] = group.key if position == 0 else record_key(group, record)
         original.codes.append(rule.code)
-        self.notes.append((id(record), rule.finding(0, f"{self.where[id(record)]}: {message}")))
+        self.notes.append((id(record), rule.finding(record.source_offset, f"{self.where[id(record)]}: {message}")))
 
     @property
     def findings(self) -> list[Finding]:
