@@ -28,8 +28,27 @@ from ..findings import Finding, Rule
 from ..model import C3DFile
 from ..reader import read
 from ..records import TYPE_BYTE, TYPE_FLOAT, TYPE_INT16, TYPE_NAMES
-from . import profiles as p
 from .group import Original, build_group, emit, record_key, section_ids, shift_blocks
+from .profiles import (
+    ARRAY_PARAMETERS,
+    COMPAT_ANALOG_RATE_SYNCED,
+    COMPAT_DESCRIPTION_SHORTENED,
+    COMPAT_DUPLICATE_RESOLVED,
+    COMPAT_GROUP,
+    COMPAT_INT_TO_REAL,
+    COMPAT_POINT_RATE_FROM_HEADER,
+    COMPAT_REAL_TO_INT,
+    COMPAT_RULES,
+    COMPAT_SCALAR_TO_ARRAY,
+    COMPAT_TWO_WORDS_FLATTENED,
+    INTEGER_PARAMETERS,
+    MAX_SIGNED_DESCRIPTION,
+    REAL_PARAMETERS,
+    TWO_WORD_PARAMETERS,
+    readers_needing,
+    resolve,
+    rules_of,
+)
 from .restore import unwrap
 
 INT16_MIN, INT16_MAX = -32768, 32767
@@ -106,7 +125,7 @@ class _Rewriter:
             if (item.code, item.reason) == (rule.code, reason):
                 self.not_made[index] = replace(item, where=(*item.where, where))
                 return
-        self.not_made.append(NotMade(rule.code, (where,), tuple(p.readers_needing(rule, self.profiles)), reason))
+        self.not_made.append(NotMade(rule.code, (where,), tuple(readers_needing(rule, self.profiles)), reason))
 
     def single_real(self, key: str) -> tuple[OutGroup, int, OutRecord] | None:
         """The record ``key`` resolves to (the last), when it holds exactly one real."""
@@ -124,7 +143,7 @@ def _duplicates(w: _Rewriter) -> None:
             seen[record.key] += 1
             if seen[record.key] < counts[record.key]:
                 w.change(
-                    p.COMPAT_DUPLICATE_RESOLVED,
+                    COMPAT_DUPLICATE_RESOLVED,
                     group,
                     position,
                     record,
@@ -134,7 +153,7 @@ def _duplicates(w: _Rewriter) -> None:
 
 
 def _real_to_int(w: _Rewriter) -> None:
-    for group, position, record in w.parameters(p.INTEGER_PARAMETERS):
+    for group, position, record in w.parameters(INTEGER_PARAMETERS):
         if record.type_code != TYPE_FLOAT:
             continue
         key = record_key(group, record)
@@ -142,52 +161,52 @@ def _real_to_int(w: _Rewriter) -> None:
         low = INT16_MIN if key in SIGNED_INTEGERS else 0
         bad = ~(np.isfinite(values) & (values == np.round(values)) & (values >= low) & (values <= INT16_MAX))
         if bad.any():
-            w.refuse(p.COMPAT_REAL_TO_INT, key, f"value {values[bad][0]:g} is not an integer in {low}..{INT16_MAX}")
+            w.refuse(COMPAT_REAL_TO_INT, key, f"value {values[bad][0]:g} is not an integer in {low}..{INT16_MAX}")
             continue
-        w.change(p.COMPAT_REAL_TO_INT, group, position, record, "real -> int16, same values")
+        w.change(COMPAT_REAL_TO_INT, group, position, record, "real -> int16, same values")
         record.type_code, record.data = TYPE_INT16, w.target.encode_int16(values.astype(np.int64))
 
 
 def _int_to_real(w: _Rewriter) -> None:
-    for group, position, record in w.parameters(p.REAL_PARAMETERS):
+    for group, position, record in w.parameters(REAL_PARAMETERS):
         if record.type_code == TYPE_INT16:
             values = w.target.int16(record.data)
         elif record.type_code == TYPE_BYTE:
             values = np.frombuffer(record.data, dtype=np.int8)
         else:
             continue
-        w.change(p.COMPAT_INT_TO_REAL, group, position, record, f"{TYPE_NAMES[record.type_code]} -> real, same values")
+        w.change(COMPAT_INT_TO_REAL, group, position, record, f"{TYPE_NAMES[record.type_code]} -> real, same values")
         record.type_code, record.data = TYPE_FLOAT, w.target.encode_float32(values.astype(np.float64))
 
 
 def _scalar_to_array(w: _Rewriter) -> None:
-    for group, position, record in w.parameters(p.ARRAY_PARAMETERS):
+    for group, position, record in w.parameters(ARRAY_PARAMETERS):
         if record.dimensions == ():
-            w.change(p.COMPAT_SCALAR_TO_ARRAY, group, position, record, "dimensions [] -> [1]")
+            w.change(COMPAT_SCALAR_TO_ARRAY, group, position, record, "dimensions [] -> [1]")
             record.dimensions = (1,)
 
 
 def _two_words(w: _Rewriter) -> None:
-    for group, position, record in w.parameters(p.TWO_WORD_PARAMETERS):
+    for group, position, record in w.parameters(TWO_WORD_PARAMETERS):
         if len(record.dimensions) > 1 and int(np.prod(record.dimensions)) == 2:
             w.change(
-                p.COMPAT_TWO_WORDS_FLATTENED, group, position, record, f"dimensions {list(record.dimensions)} -> [2]"
+                COMPAT_TWO_WORDS_FLATTENED, group, position, record, f"dimensions {list(record.dimensions)} -> [2]"
             )
             record.dimensions = (2,)
 
 
 def _descriptions(w: _Rewriter) -> None:
     for group, position, record in list(w.records()):
-        if len(record.description) > p.MAX_SIGNED_DESCRIPTION:
+        if len(record.description) > MAX_SIGNED_DESCRIPTION:
             where = group.key if position == 0 else record_key(group, record)
             w.change(
-                p.COMPAT_DESCRIPTION_SHORTENED,
+                COMPAT_DESCRIPTION_SHORTENED,
                 group,
                 position,
                 record,
-                f"description of {len(record.description)} bytes cut to {p.MAX_SIGNED_DESCRIPTION} ({where})",
+                f"description of {len(record.description)} bytes cut to {MAX_SIGNED_DESCRIPTION} ({where})",
             )
-            record.description = record.description[: p.MAX_SIGNED_DESCRIPTION]
+            record.description = record.description[:MAX_SIGNED_DESCRIPTION]
 
 
 def _analog_rate(w: _Rewriter) -> None:
@@ -203,13 +222,13 @@ def _analog_rate(w: _Rewriter) -> None:
         return
     if wanted / point_rate != samples or float(wanted) / float(point_rate) != samples:
         w.refuse(
-            p.COMPAT_ANALOG_RATE_SYNCED,
+            COMPAT_ANALOG_RATE_SYNCED,
             "ANALOG:RATE",
             f"POINT:RATE {point_rate:g} x {samples} stored as a real does not divide back to {samples}",
         )
         return
     w.change(
-        p.COMPAT_ANALOG_RATE_SYNCED, group, position, record, f"{stored:g} -> {wanted:g} (= {point_rate:g} x {samples})"
+        COMPAT_ANALOG_RATE_SYNCED, group, position, record, f"{stored:g} -> {wanted:g} (= {point_rate:g} x {samples})"
     )
     record.data = w.target.encode_float32([wanted])
 
@@ -221,24 +240,24 @@ def _point_rate(w: _Rewriter) -> None:
     header_rate = float(w.c3d.header.values["frame_rate"])
     if not header_rate > 0:
         w.refuse(
-            p.COMPAT_POINT_RATE_FROM_HEADER,
+            COMPAT_POINT_RATE_FROM_HEADER,
             "POINT:RATE",
             "POINT:RATE and the header frame rate are both 0: only an invented rate would do",
         )
         return
-    w.change(p.COMPAT_POINT_RATE_FROM_HEADER, *found, f"0 -> {header_rate:g} (the header frame rate)")
+    w.change(COMPAT_POINT_RATE_FROM_HEADER, *found, f"0 -> {header_rate:g} (the header frame rate)")
     found[2].data = w.target.encode_float32([header_rate])
 
 
 _MAKERS: dict[str, Callable[[_Rewriter], None]] = {
-    p.COMPAT_DUPLICATE_RESOLVED.code: _duplicates,
-    p.COMPAT_REAL_TO_INT.code: _real_to_int,
-    p.COMPAT_INT_TO_REAL.code: _int_to_real,
-    p.COMPAT_SCALAR_TO_ARRAY.code: _scalar_to_array,
-    p.COMPAT_TWO_WORDS_FLATTENED.code: _two_words,
-    p.COMPAT_DESCRIPTION_SHORTENED.code: _descriptions,
-    p.COMPAT_ANALOG_RATE_SYNCED.code: _analog_rate,
-    p.COMPAT_POINT_RATE_FROM_HEADER.code: _point_rate,
+    COMPAT_DUPLICATE_RESOLVED.code: _duplicates,
+    COMPAT_REAL_TO_INT.code: _real_to_int,
+    COMPAT_INT_TO_REAL.code: _int_to_real,
+    COMPAT_SCALAR_TO_ARRAY.code: _scalar_to_array,
+    COMPAT_TWO_WORDS_FLATTENED.code: _two_words,
+    COMPAT_DESCRIPTION_SHORTENED.code: _descriptions,
+    COMPAT_ANALOG_RATE_SYNCED.code: _analog_rate,
+    COMPAT_POINT_RATE_FROM_HEADER.code: _point_rate,
 }
 
 
@@ -247,13 +266,13 @@ def apply_profiles(plain: bytes, profiles: str | Iterable[str]) -> CompatResult:
     ``profiles`` (names, a comma-separated string, or ``"all"``) whose conditions hold; the
     originals are kept in the group C3DFIX_COMPAT.  Raises CanonicalError when the result would
     decode to other points or analog samples (it never does by construction; this is the guard)."""
-    chosen = p.resolve(profiles)
+    chosen = resolve(profiles)
     earlier = unwrap(plain)
     base = earlier.plain
     chosen = tuple(sorted({*chosen, *earlier.profiles}))
     c3d = read(base)
     w = _Rewriter(c3d, chosen)
-    for rule in p.rules_of(chosen):
+    for rule in rules_of(chosen):
         _MAKERS[rule.code](w)
     try:
         data = _write(w, base)
@@ -275,7 +294,7 @@ def _give_up(w: _Rewriter, which: Callable[[Original], bool], reason: str) -> No
         if which(original):
             del w.originals[key]
             for code in original.codes:
-                rule = next(rule for rule in p.COMPAT_RULES if rule.code == code)
+                rule = next(rule for rule in COMPAT_RULES if rule.code == code)
                 w.refuse(rule, w.where[key], reason)
 
 
@@ -286,7 +305,7 @@ def _write(w: _Rewriter, base: bytes) -> bytes:
     section, c3d = w.section, w.c3d
     ids = section_ids(section)
     if max(ids) >= MAX_GROUPS:
-        raise CanonicalError(f"no group ID left for {p.COMPAT_GROUP} (the file has {len(ids)} groups)")
+        raise CanonicalError(f"no group ID left for {COMPAT_GROUP} (the file has {len(ids)} groups)")
     originals = sorted(w.originals.values(), key=lambda o: (o.group, o.position))
     moved = {key for key, original in w.originals.items() if original.moved}
     groups = section.groups
