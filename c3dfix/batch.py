@@ -53,11 +53,12 @@ class Options:
     ids: str = "sequential"
     storage: str | None = None  # keep the input's
     dry_run: bool = False
+    compat: str | None = None  # reader-compatibility profiles (c3dfix.compat), comma-separated
 
     def recorded(self) -> dict:
         """The options that decide the output bytes, as stored in every report line (a resume
         reprocesses a file whose line was made with other ones)."""
-        return {"processor": self.processor, "ids": self.ids, "storage": self.storage}
+        return {"processor": self.processor, "ids": self.ids, "storage": self.storage, "compat": self.compat}
 
 
 @dataclass(frozen=True)
@@ -148,7 +149,7 @@ def _judge(line: dict, source: C3DFile, options: Options) -> bytes | None:
     line["findings"] = dict(sorted(Counter(f.code for f in source.findings).items()))
     line["detail"] = overview(source)
     processor = Processor.from_name(options.processor) if options.processor else None
-    outcome = repair(source, processor, ids=options.ids, storage=options.storage)
+    outcome = repair(source, processor, ids=options.ids, storage=options.storage, compat=options.compat)
     line["status"] = outcome.status
     line["missing"] = outcome.missing
     if outcome.report is not None:

@@ -25,6 +25,7 @@ import json
 import os
 import shutil
 import sys
+import tempfile
 import textwrap
 from collections import Counter
 from collections.abc import Callable, Sequence
@@ -45,10 +46,12 @@ from .batch import (
     run_batch,
 )
 from .codecs import Processor
+from .compat import COMPAT_GROUP, PROFILES, diff_with_profiles, holds_profiles, resolve, restore
+from .compat.profiles import Reader
+from .compat.verify import ReaderMissing, require, verify
 from .corpus import BASELINE_NAME, run_corpus
 from .derivations import IdMode, StorageMode
 from .describe import describe, render_parameter, render_text
-from .diff import diff
 from .errors import C3DError, StrictModeError
 from .export import to_csv, to_npz
 from .findings import Severity, plural
@@ -325,13 +328,14 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_diff(args: argparse.Namespace) -> int:
-    """prove that B (a rewrite of A) lost nothing of A
+    """prove that B (a rewrite of A) lost nothing of A (a B written with --compat through its
+    plain form, each profile change listed as a declared conversion)
 
     exit codes: 0 equivalent, 1 not equivalent, 2 unreadable
 
     example: c3dfix diff walk.c3d fixed/walk.c3d --bytes
     """
-    report = diff(_read(args.a), _read(args.b), tolerance=args.tolerance)
+    report = diff_with_profiles(_read(args.a), _read(args.b), tolerance=args.tolerance)
     if args.json:
         print(json.dumps(report.to_dict(), indent=1))
     else:
@@ -355,9 +359,14 @@ def _rewrite(args: argparse.Namespace, storage: str | None) -> int:
         raise _Usage(f"refusing to overwrite {args.input} (use --in-place, which keeps a .bak copy)")
     processor = Processor.from_name(args.processor) if args.processor else None
     source = _read(args.input)
-    outcome = repair(source, processor, ids=args.ids, storage=storage)
+    _require_readers(args.verify_with or [])
+    outcome = repair(source, processor, ids=args.ids, storage=storage, compat=args.compat)
     if outcome.output is None:
         print(f"c3dfix: {args.input}: not written: {outcome.reason}", file=sys.stderr)
+        return EXIT_REFUSED
+    mismatch = _verify_readers(args, source, outcome.output)
+    if mismatch:
+        print(f"c3dfix: {args.input}: not written: {mismatch}", file=sys.stderr)
         return EXIT_REFUSED
     if args.in_place and _same_file(args.input, args.output):
         if outcome.output == bytes(source.buffer):
@@ -386,10 +395,63 @@ def _rewrite(args: argparse.Namespace, storage: str | None) -> int:
     )
     for missing in outcome.missing:
         print(f"  missing: {missing}")
+    for line in outcome.not_made:
+        print(f"  compat: {line}")
     if args.verbose:
         for finding in [*findings, *rewrites]:
             print(f"  {finding.line()}")
     return EXIT_INCOMPLETE if outcome.status == Status.SALVAGED else EXIT_OK
+
+
+VERIFIABLE = (Reader.EZC3D, Reader.PYC3D)  # the readers --verify-with can run here (BTK: not installable)
+
+
+def _require_readers(readers: Sequence[str]) -> None:
+    """A reader asked for and not installed is bad usage: one line, exit 2, nothing written."""
+    for reader in readers:
+        try:
+            require(reader)
+        except ReaderMissing as error:
+            raise _Usage(str(error)) from error
+
+
+def _verify_readers(args: argparse.Namespace, source: C3DFile, output: bytes) -> str:
+    """Open the output with each --verify-with reader and compare it with c3dfix's reading of
+    the source: the first difference, or "" when every reader agrees."""
+    readers = args.verify_with or []
+    if not readers:
+        return ""  # (each was found installed before the repair: _require_readers)
+    with tempfile.TemporaryDirectory(prefix="c3dfix-verify-") as folder:
+        path = Path(folder) / "output.c3d"
+        path.write_bytes(output)
+        for reader in readers:
+            difference = verify(path, source, reader, isolated=True)
+            if difference is not None:
+                return f"{reader} reads the output differently: {difference.line()}"
+    return ""
+
+
+def cmd_restore(args: argparse.Namespace) -> int:
+    """rebuild the plain canonical file from one written with --compat
+
+    exit codes: 0 written (the plain canonical bytes `c3dfix repair` writes without --compat),
+    2 unreadable or OUT is IN, 5 OUT cannot be written
+
+    example: c3dfix restore for-ezc3d.c3d -o plain.c3d
+    """
+    if _same_file(args.input, args.output):
+        raise _Usage(f"refusing to overwrite {args.input}")
+    c3d = _read(args.input)
+    if not holds_profiles(c3d):
+        print(f"{args.input}: holds no {COMPAT_GROUP} group; written unchanged")
+    _write(args.output, restore(c3d.buffer))
+    print(f"{args.input} -> {args.output}: restored")
+    return EXIT_OK
+
+
+def _restore_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("input", metavar="IN", help="a file written with --compat")
+    sub.add_argument("-o", "--output", metavar="OUT", required=True, help="where to write the plain canonical file")
 
 
 def _backup_name(path: str) -> str:
@@ -434,7 +496,9 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
     example: c3dfix batch /archive/1998 /repaired/1998 -j 8 --html 1998.html
     """
-    options = Options(processor=args.processor, ids=args.ids, storage=args.storage, dry_run=args.dry_run)
+    options = Options(
+        processor=args.processor, ids=args.ids, storage=args.storage, dry_run=args.dry_run, compat=args.compat
+    )
     try:
         summary = run_batch(
             Path(args.source),
@@ -558,6 +622,20 @@ def _output_options(sub: argparse.ArgumentParser, default_processor: str | None)
         default=IdMode.SEQUENTIAL.value,
         help="group IDs: sequential numbers 1..N in file order, or standard fixed IDs for the common groups",
     )
+    sub.add_argument(
+        "--compat",
+        metavar="PROFILE[,PROFILE...]",
+        type=_profiles,
+        help=f"declared, reversible rewrites so that a reader opens the output: {', '.join(PROFILES)} or all "
+        "(README: Reader compatibility; c3dfix restore undoes them)",
+    )
+
+
+def _profiles(text: str) -> str:
+    try:
+        return ",".join(resolve(text))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from error
 
 
 def _one_file(sub: argparse.ArgumentParser) -> None:
@@ -625,6 +703,14 @@ def _rewrite_arguments(sub: argparse.ArgumentParser, default_processor: str | No
         "--in-place", action="store_true", help="allow OUT = IN; the input is first copied to IN.bak (IN.bak1 ...)"
     )
     sub.add_argument("-v", "--verbose", action="store_true", help="list every finding and rewrite")
+    sub.add_argument(
+        "--verify-with",
+        action="append",
+        choices=[reader.value for reader in VERIFIABLE],
+        metavar="READER",
+        help="open the output with this reader (ezc3d or py-c3d, repeatable) and compare it with the source; "
+        "a difference is exit 3, a reader that is not installed exit 2",
+    )
 
 
 def _convert_arguments(sub: argparse.ArgumentParser) -> None:
@@ -686,6 +772,7 @@ COMMANDS: tuple[tuple[str, Callable[[argparse.Namespace], int], Callable[[argpar
     ("repair", cmd_repair, lambda sub: _rewrite_arguments(sub, "intel")),
     ("convert", cmd_convert, _convert_arguments),
     ("batch", cmd_batch, _batch_arguments),
+    ("restore", cmd_restore, _restore_arguments),
     ("report", cmd_report, _report_arguments),
     ("export", cmd_export, _export_arguments),
     ("corpus", cmd_corpus, _corpus_arguments),

@@ -6,10 +6,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 from .canonical import CanonicalResult, canonical
 from .codecs import Processor
+from .compat import CompatResult, apply_profiles, restore
 from .derivations import IdMode, StorageMode
 from .diff import DiffReport, diff
 from .errors import CanonicalError
@@ -29,6 +31,12 @@ class Outcome:
     result: CanonicalResult | None = None
     report: DiffReport | None = None
     reason: str = ""  # why a REFUSED file was not written
+    compat: CompatResult | None = None  # the compatibility layer, when profiles were asked for
+
+    @property
+    def not_made(self) -> list[str]:
+        """Rewrites a profile needs that could not be made exactly, with who will still fail."""
+        return [item.line() for item in self.compat.not_made] if self.compat else []
 
     @property
     def missing(self) -> list[str]:
@@ -45,10 +53,14 @@ def repair(
     processor: Processor | None = Processor.INTEL,
     ids: IdMode | str = IdMode.SEQUENTIAL,
     storage: StorageMode | str | None = None,
+    compat: str | Iterable[str] | None = None,
 ) -> Outcome:
     """The canonical form of ``source`` (``processor=None`` keeps the source's), written only
     if the diff harness proves it lost nothing (within the quantisation bound of a storage
-    conversion)."""
+    conversion).  ``compat`` (profile names, see :mod:`c3dfix.compat`) adds the declared,
+    reversible rewrites those readers need; the result is verified too: its plain form must be
+    exactly the canonical bytes, and a rewrite that cannot be made exactly is listed in
+    ``Outcome.not_made``."""
     try:
         result = canonical(source, processor, ids=ids, storage=storage)
     except CanonicalError as error:
@@ -67,4 +79,13 @@ def repair(
         status = Status.SALVAGED
     else:
         status = Status.REPAIRED if needs_attention(source.findings) else Status.CLEAN
-    return Outcome(source, status, result.data, result, report)
+    if not compat:
+        return Outcome(source, status, result.data, result, report)
+    try:
+        layered = apply_profiles(result.data, compat)
+    except CanonicalError as error:
+        return Outcome(source, Status.REFUSED, result=result, report=report, reason=str(error))
+    if restore(layered.data) != result.data:  # reversible, or not written
+        return Outcome(source, Status.REFUSED, result=result, report=report, reason="compat layer not reversible")
+    report.rewrites += [f"{finding.code} {finding.message}" for finding in layered.findings]
+    return Outcome(source, status, layered.data, result, report, compat=layered)

@@ -651,3 +651,24 @@ def test_an_incomplete_source_is_written_with_exit_4_and_what_is_missing(tmp_pat
     assert code == 1 and "SALVAGED cut.c3d: data for " in stdout
     line = json.loads((tmp_path / "dst" / "c3dfix-report.jsonl").read_text().splitlines()[0])
     assert line["status"] == "salvaged" and line["missing"] and line["output_sha256"]
+
+
+def test_compat_is_verified_reversible_and_checked_by_the_real_readers(tmp_path, capsys):
+    """Issue 12 from the command line: --compat writes the profile's rewrites, --verify-with opens
+    the output in the reader, restore gives back the plain canonical bytes, diff lists the changes
+    as declared conversions; an unknown profile or reader is bad usage."""
+    pytest.importorskip("ezc3d")
+    pytest.importorskip("c3d")
+    source = CORPUS / "offset_as_float.c3d"  # a real ANALOG:OFFSET: ezc3d 1.7.2 refuses the plain form
+    out, plain, restored = tmp_path / "out.c3d", tmp_path / "plain.c3d", tmp_path / "restored.c3d"
+    code, _, err = cli(capsys, "repair", source, "-o", plain, "--verify-with", "ezc3d")
+    assert code == EXIT_REFUSED and "ezc3d" in err and not plain.exists()
+    args = ["repair", source, "-o", out, "--compat", "all", "--verify-with", "ezc3d", "--verify-with", "py-c3d"]
+    code, _stdout, err = cli(capsys, *args)
+    assert code == EXIT_OK, err
+    assert cli(capsys, "repair", source, "-o", plain)[0] == EXIT_OK
+    assert cli(capsys, "restore", out, "-o", restored)[0] == EXIT_OK
+    assert restored.read_bytes() == plain.read_bytes()
+    code, stdout, _ = cli(capsys, "diff", source, out)
+    assert code == EXIT_OK and stdout.startswith("EQUIVALENT")
+    assert cli(capsys, "repair", source, "-o", tmp_path / "x.c3d", "--compat", "nope")[0] == EXIT_UNREADABLE

@@ -10,6 +10,7 @@ import pytest
 
 import c3dfix
 from c3dfix import builder
+from c3dfix.compat import COMPAT_RULES
 from c3dfix.derivations import REWRITES
 from c3dfix.errors import StrictModeError
 from c3dfix.findings import Severity
@@ -30,6 +31,8 @@ def test_codes_are_unique_and_documented():
     """Reader and canonical writer share one code space: no code twice, none undocumented."""
     all_rules = [*(rule for family in FAMILIES for rule in family.RULES), *REWRITES]
     assert len(all_rules) == len(RULES)
+    everything = [*all_rules, *COMPAT_RULES]  # the compatibility layer's codes share the one code space
+    assert len({rule.code for rule in everything}) == len(everything)
     for rule in all_rules:
         assert rule.code.isupper() and rule.severity in tuple(Severity)
         assert rule.meaning and rule.evidence and rule.recovery

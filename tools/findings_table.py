@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from c3dfix import derivations
+from c3dfix.compat import COMPAT_RULES, profiles
 from c3dfix.rules import FAMILIES
 
 TARGET = Path(__file__).resolve().parents[1] / "FINDINGS.md"
@@ -34,6 +35,7 @@ def render() -> str:
     ]
     sections = [(family.__name__.rsplit(".", 1)[-1], family.__doc__, family.RULES) for family in FAMILIES]
     sections.append(("canonical writer", derivations.__doc__, derivations.REWRITES))
+    sections.append(("reader compatibility (--compat)", profiles.__doc__, COMPAT_RULES))
     for title, doc, rules in sections:
         summary = (doc or "").strip().splitlines()[0]
         lines += [

@@ -8,6 +8,7 @@ source.  The profiles, their rules and the residual reader bugs are in :mod:`.pr
 """
 
 from .apply import CompatResult, NotMade, apply_profiles
+from .check import diff_with_profiles, holds_profiles
 from .profiles import COMPAT_GROUP, COMPAT_RULES, PROFILES, resolve
 from .restore import DeclaredChange, restore, split
 
@@ -19,6 +20,8 @@ __all__ = [
     "DeclaredChange",
     "NotMade",
     "apply_profiles",
+    "diff_with_profiles",
+    "holds_profiles",
     "resolve",
     "restore",
     "split",

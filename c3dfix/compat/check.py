@@ -1,0 +1,32 @@
+"""The byte-diff harness for a file written with compatibility profiles.
+
+The plain diff compares a rewrite with its source by meaning; a profile changes types,
+dimensions and descriptions on purpose and keeps every original in C3DFIX_COMPAT.  So a file
+that holds that group is checked in two steps: its plain canonical form is rebuilt from the
+originals (``split``), and that is what the diff compares with the source; each profile change
+is then listed as a declared conversion under its rule code, never as a loss.
+"""
+
+from __future__ import annotations
+
+from ..diff import DiffReport, diff
+from ..model import C3DFile
+from ..reader import Source, read
+from .profiles import COMPAT_GROUP
+from .restore import split
+
+
+def holds_profiles(c3d: C3DFile) -> bool:
+    return COMPAT_GROUP in c3d.groups
+
+
+def diff_with_profiles(a: Source | C3DFile, b: Source | C3DFile, tolerance: float | None = None) -> DiffReport:
+    """:func:`c3dfix.diff`, seeing through the compatibility layer of B when it has one."""
+    file_b = b if isinstance(b, C3DFile) else read(b)
+    if not holds_profiles(file_b):
+        return diff(a, file_b, tolerance)
+    plain, changes = split(file_b.buffer)
+    report = diff(a, plain, tolerance)
+    report.b_size = file_b.size
+    report.rewrites += [f"{change.line()} (declared conversion, original in {COMPAT_GROUP})" for change in changes]
+    return report
