@@ -950,7 +950,7 @@ def test_resume_redoes_a_file_whose_input_or_options_changed(tmp_path, capsys):
     destination = tmp_path / "out"
     assert cli(capsys, "batch", src, destination, "-j", "1")[0] == 0
     lines = comparable(report_lines(destination / REPORT))
-    assert lines["a.c3d"]["options"] == {"processor": "intel", "ids": "sequential", "storage": None}
+    assert lines["a.c3d"]["options"] == {"processor": "intel", "ids": "sequential", "storage": None, "compat": None}
     # the same input and options: nothing to do
     assert processed_skipped(cli(capsys, "batch", src, destination, "-j", "1", "--resume")[1]) == (0, 2)
     # a changed input is processed again (its output is still the one recorded)

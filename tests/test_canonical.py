@@ -1109,7 +1109,9 @@ def test_every_dec_real_converts_exactly(bits, small):
     f = c3dfix.read(_with_real_parameter(raw, Processor.DEC))
     for target in (Processor.INTEL, Processor.MIPS):
         if not exact:
-            with pytest.raises(CanonicalError, match=f"cannot be stored exactly as a {target.label} real$"):
+            with pytest.raises(
+                CanonicalError, match=f"cannot be stored exactly as a {target.label} real \\(parameter "
+            ):
                 canonical(f, target)
             continue
         there = canonical(f, target).data
@@ -1303,9 +1305,10 @@ def test_inexact_real_conversion_is_refused(raw, processor, target):
     value = f["X:V"].floats()[0]
     with pytest.raises(CanonicalError) as error:
         canonical(f, target)
+    others = " or ".join(p.label for p in Processor if p is not target)
     assert str(error.value) == (
         f"cannot store a value as {target.label}: {np.float64(value)!r} cannot be stored "
-        f"exactly as a {target.label} real"
+        f"exactly as a {target.label} real (parameter X:V); keep {others} for this file"
     )
 
 

@@ -89,7 +89,10 @@ def test_committed_baseline_is_complete_and_agrees_with_the_manifest():
     assert sorted(baseline) == sorted(p.name for p in SYNTHETIC.glob("*.c3d")) == sorted(MANIFEST)
     for name, entry in baseline.items():
         assert set(entry) == FIELDS, name
-        assert entry["status"] in ("clean", "repaired"), (name, entry)
+        assert entry["status"] in ("clean", "repaired", "salvaged"), (name, entry)
+        assert (entry["status"] == "salvaged") == (
+            "SOURCE_TRUNCATED" in entry["findings"] or "SOURCE_WAS_INCOMPLETE" in entry["findings"]
+        ), name
         assert sorted(entry["findings"]) == MANIFEST[name]["findings"], name
         assert entry["data_digest"] == MANIFEST[name]["data_digest"], name
         assert entry["verdict"] is True and entry["error"] is None
@@ -163,7 +166,8 @@ def test_real_baseline_is_well_formed():
     for name, entry in baseline.items():
         assert name.lower().endswith(".c3d") and not name.startswith("/")
         assert set(entry) == FIELDS, name
-        assert entry["status"] in ("clean", "repaired"), (name, entry["status"], entry["error"])
+        assert entry["status"] in ("clean", "repaired", "salvaged"), (name, entry["status"], entry["error"])
+        assert (entry["status"] == "salvaged") == ("SOURCE_TRUNCATED" in entry["findings"]), name
 
 
 # --- what a snapshot holds -----------------------------------------------------------------
@@ -188,7 +192,7 @@ def test_snapshot_fields_match_repair_and_reader(tmp_path, capsys, name):
     assert entry["findings"] == dict(Counter(f.code for f in c3d.findings))
     assert entry["data_digest"] == c3d.data_digest()
     out = tmp_path / "repaired.c3d"
-    assert cli(capsys, "repair", path, "-o", out)[0] == 0
+    assert cli(capsys, "repair", path, "-o", out)[0] == (4 if entry["status"] == "salvaged" else 0)
     assert entry["canonical_sha256"] == sha256(out.read_bytes())
     assert entry["verdict"] is True
     # c3dfix's data digest does not depend on the layout: the canonical output has the same data
@@ -196,7 +200,7 @@ def test_snapshot_fields_match_repair_and_reader(tmp_path, capsys, name):
 
 
 def test_snapshot_agrees_with_the_batch_report(tmp_path, capsys):
-    assert main(["batch", str(SYNTHETIC), str(tmp_path / "out"), "-j", "1"]) == 0
+    assert main(["batch", str(SYNTHETIC), str(tmp_path / "out"), "-j", "1"]) == 1  # salvaged files
     baseline = json.loads(BASELINE.read_text())
     lines = [json.loads(t) for t in (tmp_path / "out" / "c3dfix-report.jsonl").read_text().splitlines()]
     assert len(lines) == len(baseline)

@@ -773,8 +773,10 @@ def test_cli_tolerance(tmp_path, capsys):
     assert bound > 0
     other = tmp_path / "int.c3d"
     other.write_bytes(result.data)
-    assert cli_main(["diff", str(path), str(other)]) == 1
+    assert cli_main(["diff", "--tolerance", "0", str(path), str(other)]) == 1  # bit-exact when asked
     assert cli_main(["diff", "--tolerance", repr(bound * (1 + 1e-9)), str(path), str(other)]) == 0
+    assert cli_main(["diff", str(path), str(other)]) == 0  # no tolerance: the storage change's own bound
+    assert "half a scale step" in capsys.readouterr().out
     capsys.readouterr()
 
 

@@ -394,12 +394,16 @@ def check_repair(case: QuirkCase, target) -> None:
     assert same_bits(repaired.analog_raw, case.model.expected_analog_raw(case.frames_left))
     # every parameter by name, except the structural ones the repair must rewrite
     before, after = param_table(original), param_table(repaired)
+    if damaged.incomplete:  # what c3dfix adds for an incomplete source (CANONICAL.md), and only then
+        assert outcome.status == Status.SALVAGED and ("C3DFIX", "INCOMPLETE") in after
+        after = {k: v for k, v in after.items() if k[0] not in ("C3DFIX", "C3DFIX_SALVAGE") or k in before}
     exempt = set(REWRITTEN_BY_REPAIR)
     if case.frames_left != case.model.frames:
         exempt.add(("POINT", "FRAMES"))
         assert repaired["POINT:FRAMES"].int_value(unsigned=True) == min(case.frames_left, 65535)
     assert {k: v for k, v in after.items() if k not in exempt} == {k: v for k, v in before.items() if k not in exempt}
-    assert group_table(repaired) == group_table(original)
+    added = ("C3DFIX", "C3DFIX_SALVAGE") if damaged.incomplete else ()
+    assert {k: v for k, v in group_table(repaired).items() if k not in added} == group_table(original)
     assert header_events(repaired) == header_events(original)
     assert repaired["POINT:DATA_START"].int_value(unsigned=True) == repaired.geometry.start // 512 + 1
     # the harness agrees, recomputed from the bytes

@@ -9,6 +9,7 @@ from __future__ import annotations
 import itertools
 from collections import Counter
 
+from ..derivations import ORPHANS_PREFIX
 from ..findings import Severity, listing, plural
 from ..parameters import Group, GroupTable, Parameter
 from .base import ReadContext, Rule
@@ -32,7 +33,7 @@ ORPHAN_PARAMETERS = Rule(
     Severity.WARNING,
     "parameters whose group record is missing (N-07)",
     "no group record carries the parameters' ID",
-    "kept in a synthetic group of their own (written as ORPHANS_ID<group id> by the canonical writer)",
+    f"kept in a synthetic group of their own (written as {ORPHANS_PREFIX}<group id> by the canonical writer)",
 )
 DUPLICATE_GROUP_ID = Rule(
     "DUPLICATE_GROUP_ID",
