@@ -11,11 +11,11 @@ hold (a hostile frame count costs nothing).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
 
 import numpy as np
 
 from .codecs import Buffer, Codec
+from .enums import Word
 
 BLOCK = 512
 
@@ -94,7 +94,7 @@ def rotation_block(block: float | None, used: float | None, ratio: float | None,
     return block_offset(int(block)), int(frames * (ratio or 1) * used * ROTATION_VALUES * 4)
 
 
-class Cut(str, Enum):
+class Cut(Word):
     """Where an incomplete source ends (``SourceExtent.cut``)."""
 
     NONE = "none"  # complete: every declared frame is in the file
@@ -102,9 +102,6 @@ class Cut(str, Enum):
     BEFORE_DATA = "before_data"  # the chain is whole, the file ends before the declared data start
     DATA = "data"  # the file ends inside a frame, or at a frame boundary before the declared count
     ROTATION = "rotation"  # the frames are whole, the ROTATION block after them is not (spec §5.9)
-
-    def __str__(self) -> str:
-        return self.value
 
 
 @dataclass(frozen=True)

@@ -26,9 +26,9 @@ from .datasection import (
     PointData,
     SourceExtent,
     Word4Kind,
-    block_offset,
     decode_analog_raw,
     decode_points,
+    rotation_block,
     scale_analog,
 )
 from .errors import StrictModeError
@@ -150,12 +150,13 @@ class C3DFile:
         """(offset, length) of the ROTATION extension block (spec §5.9: per frame, RATIO
         sub-frames of USED 4x4 transforms plus a reliability value, all reals), if the file has
         one that lies inside it."""
-        block, used = self.first_value("ROTATION:DATA_START"), self.first_value("ROTATION:USED")
-        if not block or not used or block < 1 or used < 0:
-            return None
-        ratio = self.first_value("ROTATION:RATIO") or 1
-        start, length = block_offset(int(block)), int(self.frame_count * ratio * used * 17 * 4)
-        return (start, length) if length > 0 and start + length <= self.size else None
+        region = rotation_block(
+            self.first_value("ROTATION:DATA_START"),
+            self.first_value("ROTATION:USED"),
+            self.first_value("ROTATION:RATIO"),
+            self.frame_count,
+        )
+        return region if region is not None and region[1] > 0 and sum(region) <= self.size else None
 
     @property
     def point_rate(self) -> float:

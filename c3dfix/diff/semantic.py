@@ -12,6 +12,7 @@ so the byte accounting can class the bytes as rewritten under it.
 from __future__ import annotations
 
 from collections import Counter
+from functools import cached_property
 
 import numpy as np
 
@@ -34,6 +35,7 @@ from ..derivations import (
     PROVENANCE_GROUP,
     SALVAGE_GROUP,
     STORAGE_CONVERTED,
+    StructuralValue,
     declared_counts,
     groups_in_canonical_order,
     orphans_group_name,
@@ -104,6 +106,11 @@ class SemanticComparison:
         # with data_lost: the frames cannot be matched at all
         self.lost_words: np.ndarray | None = None
         self.cleared: Counter[str] = Counter()  # -0.0 read as +0.0 across DEC, by where
+
+    @cached_property
+    def structural(self) -> dict[str, StructuralValue]:
+        """What the canonical form derives for A's structural parameters, by GROUP:NAME."""
+        return {v.key: v for v in structural_values(self.a, self.a.frame_count, reconciled_scale(self.a))}
 
     def run(self) -> SemanticComparison:
         self.structure()
@@ -234,7 +241,7 @@ class SemanticComparison:
                 and block_offset(int(first_b)) == b.geometry.start
             )
             return PARAMETER_SYNCED if ok else None
-        synced = {v.key: v for v in structural_values(a, a.frame_count, reconciled_scale(a)) if v.synced}
+        synced = {key: v for key, v in self.structural.items() if v.synced}
         if key in synced and key != "POINT:SCALE":
             widened = ra.type_code == TYPE_BYTE and rb.type_code == TYPE_INT16 and ra.dimensions == rb.dimensions
             ok = (same_shape or widened) and rest_same and first_b == synced[key].value
@@ -318,7 +325,7 @@ class SemanticComparison:
         return None
 
     def _addable(self, key: str) -> bool:
-        if key in {v.key for v in structural_values(self.a, self.a.frame_count, reconciled_scale(self.a))}:
+        if key in self.structural:
             return True
         group, _, name = key.partition(":")
         return group in ("POINT", "ANALOG") and any(name.rstrip("0123456789") == base for base in ADDED_FAMILIES)
