@@ -235,7 +235,10 @@ def _check_paths(paths: list[str]) -> list[str]:
 
 def _severity_counts(findings: list[dict]) -> str:
     counts = Counter(f["severity"] for f in findings)
-    return ", ".join(plural(counts[s], str(s)) for s in reversed(Severity) if counts[s])
+    # "2 warnings", but "15 info": info is not counted in the plural
+    return ", ".join(
+        f"{counts[s]} {s}" if s is Severity.INFO else plural(counts[s], str(s)) for s in reversed(Severity) if counts[s]
+    )
 
 
 def check_summary(results: list[dict]) -> dict:
