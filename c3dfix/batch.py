@@ -3,12 +3,13 @@
 Each file goes through :func:`c3dfix.repair.repair` in a worker (a local process pool, or a
 dask.distributed cluster), sources are only ever opened for reading.  A worker stages its
 output under a hidden temporary name beside the target (fsynced); only the main process makes
-it visible, and only after the file's report line is written and fsynced.  So whatever stops
-a batch (Ctrl-C, ``--fail-fast``, a kill), every output on disk has its report line, and no
-partial output exists.  A resumed batch keeps the lines of files that are done, whose input
-still has the recorded sha256, whose options are the same and whose output still has the
-recorded hash; it processes the rest again, so the final report holds exactly one line per
-file.  A dry run stages nothing and writes no report unless one is named outside DST.
+it visible, and only after the file's report line is written and fsynced (the lines of files
+that finished together share one fsync).  So whatever stops a batch (Ctrl-C, ``--fail-fast``,
+a kill), every output on disk has its report line, and no partial output exists.  A resumed
+batch keeps the lines of files that are done, whose input still has the recorded sha256, whose
+options are the same and whose output still has the recorded hash; it processes the rest
+again, so the final report holds exactly one line per file.  A dry run stages nothing and
+writes no report unless one is named outside DST.
 """
 
 from __future__ import annotations
@@ -241,10 +242,13 @@ def still_done(line: dict, source: Path, destination: Path, options: Options) ->
 # --- executors -----------------------------------------------------------------------------
 
 
-def run_local(tasks: list[Task], jobs: int) -> Generator[dict, None, None]:
+def run_local(tasks: list[Task], jobs: int) -> Generator[list[dict], None, None]:
+    """Report lines in groups of files that finished together (one file at a time with one job):
+    the main process records a group with one fsync of the report, so that fsyncing the report
+    per file does not cap a batch of tiny files at one file per fsync."""
     if jobs <= 1:
         for task in tasks:
-            yield process(task)
+            yield [process(task)]
         return
     with ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_interrupts_and_die_with_parent) as pool:
         pending = set()
@@ -254,16 +258,16 @@ def run_local(tasks: list[Task], jobs: int) -> Generator[dict, None, None]:
                 pending.add(pool.submit(process, task))
                 if len(pending) >= 4 * jobs:
                     done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    yield from (future.result() for future in done)
+                    yield [future.result() for future in done]
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                yield from (future.result() for future in done)
+                yield [future.result() for future in done]
         except BaseException:
             pool.shutdown(wait=True, cancel_futures=True)
             raise
 
 
-def run_dask(tasks: list[Task], scheduler: str) -> Generator[dict, None, None]:
+def run_dask(tasks: list[Task], scheduler: str) -> Generator[list[dict], None, None]:
     """Spread the files over a dask.distributed cluster (``pip install c3dfix[dask]``); every
     worker must see SRC and DST at the same paths (a shared file system)."""
     try:
@@ -272,8 +276,8 @@ def run_dask(tasks: list[Task], scheduler: str) -> Generator[dict, None, None]:
         raise RuntimeError("the dask executor needs dask.distributed: pip install 'c3dfix[dask]'") from error
     with Client(scheduler) as client:
         futures = client.map(process, tasks, pure=False)
-        for future in as_completed(futures):
-            yield future.result()
+        for finished in as_completed(futures).batches():
+            yield [future.result() for future in finished]
 
 
 # --- the batch -----------------------------------------------------------------------------
@@ -397,21 +401,23 @@ def _uninterrupted() -> Iterator[None]:
         raise KeyboardInterrupt
 
 
-def _commit(out: TextIO | None, line: dict, task: Task) -> None:
-    """Record the line durably, then make the staged output visible, as one step for Ctrl-C: an output
-    on disk always has its line (a kill between the two leaves a line whose output is missing, which a
-    resume redoes)."""
+def _commit(out: TextIO | None, lines: list[dict], tasks: dict[str, Task]) -> None:
+    """Record the lines durably, then make their staged outputs visible, as one step for Ctrl-C: an
+    output on disk always has its line (a kill between the two leaves lines whose outputs are
+    missing, which a resume redoes)."""
     with _uninterrupted():
-        _record(out, line, task)
+        _record(out, lines, tasks)
 
 
-def _record(out: TextIO | None, line: dict, task: Task) -> None:
+def _record(out: TextIO | None, lines: list[dict], tasks: dict[str, Task]) -> None:
     if out is not None:  # a dry run without --report records nothing
-        out.write(json.dumps(line) + "\n")
+        out.write("".join(json.dumps(line) + "\n" for line in lines))
         out.flush()
         os.fsync(out.fileno())
-    if line["output_sha256"] is not None:
-        os.replace(task.staged, task.target)
+    for line in lines:
+        if line["output_sha256"] is not None:
+            task = tasks[line["path"]]
+            os.replace(task.staged, task.target)
 
 
 def _discard_staged(tasks: Iterable[Task]) -> None:
@@ -455,7 +461,7 @@ def run_batch(
     tasks = {task.relative: task for task in work.tasks}
     total = sum(_size(task.source) for task in work.tasks)
     jobs = jobs or os.cpu_count() or 1
-    results: Generator[dict, None, None] = (
+    groups: Generator[list[dict], None, None] = (
         run_dask(work.tasks, scheduler) if executor == "dask" and scheduler else run_local(work.tasks, jobs)
     )
     started = time.perf_counter()
@@ -469,16 +475,17 @@ def run_batch(
     )
     report_file = open(work.report, "a", encoding="utf-8") if writes_report else None  # noqa: SIM115
     try:
-        with report_file or contextlib.nullcontext() as out, bar, contextlib.closing(results):
-            for line in results:
-                _commit(out, line, tasks[line["path"]])
-                del tasks[line["path"]]  # recorded: its output (if any) is visible and stays
-                summary.lines.append(line)
-                bar.update(line["size"] or 0)
+        with report_file or contextlib.nullcontext() as out, bar, contextlib.closing(groups):
+            for lines in groups:
+                _commit(out, lines, tasks)
+                for line in lines:
+                    del tasks[line["path"]]  # recorded: its output (if any) is visible and stays
+                    summary.lines.append(line)
+                    bar.update(line["size"] or 0)
+                    if on_line is not None:
+                        on_line(line)
                 bar.set_postfix(files=f"{len(summary.lines)}/{len(work.tasks)}", refresh=False)
-                if on_line is not None:
-                    on_line(line)
-                if fail_fast and Status(line["status"]).failed:
+                if fail_fast and any(Status(line["status"]).failed for line in lines):
                     break
     finally:
         _discard_staged(tasks.values())  # staged by a worker but never recorded: not an output

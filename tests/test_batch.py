@@ -628,6 +628,38 @@ def test_outputs_go_through_an_fsynced_temporary_in_dst(tmp_path, capsys, small_
             assert any(i < index for i in report_syncs), f"{relative}: visible before its report line"
 
 
+def test_files_that_finish_together_share_one_fsync_of_the_report(tmp_path, capsys, small_src, monkeypatch):
+    """With two workers, the lines of the files a wait() returns are written and fsynced as one
+    group (a report fsync per file capped batches of tiny files at about 800 files/s), and still
+    no output becomes visible before the report holding its line was fsynced."""
+    destination = (tmp_path / "out").resolve()
+    synced: list[set[str]] = []  # the paths in the report at each of its fsyncs
+    real_fsync, real_replace = os.fsync, os.replace
+
+    def spy_fsync(fd):
+        real_fsync(fd)
+        if Path(os.readlink(f"/proc/self/fd/{fd}")).name == REPORT:
+            synced.append({json.loads(text)["path"] for text in (destination / REPORT).read_text().splitlines()})
+
+    def spy_replace(src, dst):
+        relative = Path(dst).relative_to(destination).as_posix() if destination in Path(dst).parents else ""
+        if relative in SMALL_TREE:
+            assert synced and relative in synced[-1], f"{relative} visible before its line was fsynced"
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "fsync", spy_fsync)
+    monkeypatch.setattr(os, "replace", spy_replace)
+    tasks = [batch_module.Task(str(small_src / r), str(destination / r), r, batch_module.Options()) for r in SMALL_TREE]
+    groups = list(batch_module.run_local(tasks, 2))
+    assert sorted(line["path"] for group in groups for line in group) == sorted(SMALL_TREE)
+    with open(destination / REPORT, "w", encoding="utf-8") as out:
+        batch_module._commit(out, [line for group in groups for line in group], {t.relative: t for t in tasks})
+    monkeypatch.undo()
+    assert len(synced) == 1, "one fsync for the whole group"
+    written = {line["path"] for group in groups for line in group if line["output_sha256"]}
+    assert written and output_files(destination) == written
+
+
 def test_outputs_get_the_usual_permissions(tmp_path, capsys, small_src):
     old = os.umask(0o022)
     try:
