@@ -143,12 +143,13 @@ def walk_chain(
             pos = rescued[1]
             continue
         result.records.append(record)
-        target = record.next_target
-        if target is None:
-            pos = record.end
+        end = record.offset + len(record.raw)  # record.end and next_target, spelt out: once per record
+        if record.next_offset == 0:
+            pos = end
             result.ended_by = ChainEnd.NEXT_ZERO
             break
-        if target == record.end:
+        target = record.next_field_offset + record.next_offset
+        if target == end:
             pos = target
             continue
         for bridge in bridges:

@@ -45,6 +45,9 @@ class NotRepresentable(ValueError):
 
 
 _VAX_EXPONENT_SHIFT = np.uint32(2 << 23)  # IEEE exponent = VAX exponent - 2
+_VAX_WORDS = struct.Struct("<HH")  # sign/exponent word, then the low fraction word
+_IEEE_BITS = struct.Struct("<I").pack
+_IEEE_FROM_BITS = struct.Struct("<f").unpack
 
 
 def _as(raw: Buffer, dtype: np.dtype | type = np.uint8) -> np.ndarray:
@@ -152,12 +155,13 @@ class Codec:
         self._u32 = np.dtype(">u4" if big else "<u4")  # the bits of an IEEE real, for exact transcoding
         # one value at a time (record fields, header words) is the per-file hot path, where a
         # numpy call per value costs ten times a precompiled struct
-        order = ">" if big else "<"
+        order = self.byte_order = ">" if big else "<"
         self._uint16_from = struct.Struct(order + "H").unpack_from
         self._uint16_pack = struct.Struct(order + "H").pack
         self._int16_from = struct.Struct(order + "h").unpack_from
         self._float_from = struct.Struct(order + "f").unpack_from
         self._float_pack = struct.Struct(order + "f").pack
+        self._words_from = _VAX_WORDS.unpack_from
 
     def __repr__(self) -> str:
         return f"Codec({self.processor.label})"
@@ -227,9 +231,15 @@ class Codec:
         return self._int16_from(raw, offset)[0]  # type: ignore[arg-type]
 
     def float_at(self, raw: Buffer, offset: int) -> float:
-        """A real widened exactly to a Python float (DEC through :func:`vax_to_float64`)."""
+        """A real widened exactly to a Python float.  A DEC real takes the same shortcut as
+        :func:`_vax_words_to_float64` (its swapped words as IEEE, times 0.25) where IEEE reads
+        the exponent as a normal number, and the numpy definition for exponents 0 and 255."""
         if self._f32 is None:
-            return float(vax_to_float64(_as_u8(raw)[offset : offset + 4])[0])
+            high, low = self._words_from(raw, offset)  # type: ignore[arg-type]
+            exponent = high >> 7 & 0xFF
+            if exponent in (0, 0xFF):
+                return float(vax_to_float64(_as_u8(raw)[offset : offset + 4])[0])
+            return _IEEE_FROM_BITS(_IEEE_BITS(high << 16 | low))[0] * 0.25
         return self._float_from(raw, offset)[0]  # type: ignore[arg-type]
 
     # encoding -----------------------------------------------------------------

@@ -62,15 +62,17 @@ def field_slice(name: str) -> slice:
 
 
 def _decode(spec: FieldSpec, raw: memoryview, codec: Codec) -> Any:
-    chunk = raw[spec.offset : spec.offset + spec.size]
+    """One field's value; single words go through the codec's precompiled structs (every
+    file decodes its header at least once, and numpy costs ten times more per word)."""
     if spec.kind == "u8":
-        return chunk[0]
+        return raw[spec.offset]
     if spec.kind == "u16":
-        return int(codec.uint16(chunk)[0])
+        return codec.uint16_at(raw, spec.offset)
     if spec.kind == "i16":
-        return int(codec.int16(chunk)[0])
+        return codec.int16_at(raw, spec.offset)
     if spec.kind == "f32":
-        return float(codec.float64(chunk)[0])
+        return codec.float_at(raw, spec.offset)
+    chunk = raw[spec.offset : spec.offset + spec.size]
     if spec.kind == "f32[18]":
         return codec.float64(chunk)
     if spec.kind == "u8[18]":

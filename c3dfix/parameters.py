@@ -24,7 +24,7 @@ import numpy as np
 
 from .codecs import Codec
 from .errors import ParameterTypeError
-from .records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, TYPE_NAMES, GroupRecord, ParameterRecord
+from .records import INT8, TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, TYPE_NAMES, GroupRecord, ParameterRecord
 
 
 @functools.lru_cache(maxsize=8192)
@@ -162,6 +162,19 @@ class Parameter:
 
     def int_value(self, unsigned: bool = False) -> int:
         return int(self._single(self.ints(unsigned)))
+
+    def first(self, unsigned: bool = False) -> int | float | None:
+        """The first element as a Python number (reals exact), None for characters or no
+        elements.  The structure rules read one count or rate from each of a dozen parameters
+        per file: one struct read instead of decoding the whole array with numpy."""
+        data = self.record.data
+        if self.is_char or not data:
+            return None
+        if self.type_code == TYPE_BYTE:
+            return data[0] if unsigned else INT8[data[0]]
+        if self.type_code == TYPE_INT16:
+            return self.codec.uint16_at(data, 0) if unsigned else self.codec.int16_at(data, 0)
+        return self.codec.float_at(data, 0)
 
     def _single(self, values: np.ndarray):
         if values.size < 1:

@@ -17,6 +17,7 @@ Records are never changed after they are made; the writers build new ones
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 from math import prod
 from typing import NamedTuple
@@ -50,8 +51,8 @@ class Prefix(NamedTuple):
     next_offset: int  # unsigned distance from the field itself to the next record; 0 = last
 
 
-def _prefix(buf: memoryview, pos: int, bound: int, codec: Codec) -> tuple[int, int, bytes, int, int]:
-    """The fields of :class:`Prefix` as a plain tuple (the hot path builds no object for it)."""
+def _name_end(buf: memoryview, pos: int, bound: int) -> tuple[int, int, int]:
+    """Name length, id and the offset of the next-offset field of the record at ``pos``."""
     if pos + 2 > bound:
         raise RecordError("record header runs past the end of the section", pos)
     name_length, group_id = INT8[buf[pos]], INT8[buf[pos + 1]]
@@ -60,6 +61,12 @@ def _prefix(buf: memoryview, pos: int, bound: int, codec: Codec) -> tuple[int, i
     field = pos + 2 + (name_length if name_length > 0 else -name_length)
     if field + 2 > bound:
         raise RecordError("name runs past the end of the section", pos)
+    return name_length, group_id, field
+
+
+def _prefix(buf: memoryview, pos: int, bound: int, codec: Codec) -> tuple[int, int, bytes, int, int]:
+    """The fields of :class:`Prefix` as a plain tuple (the hot path builds no object for it)."""
+    name_length, group_id, field = _name_end(buf, pos, bound)
     return name_length, group_id, bytes(buf[pos + 2 : field]), field, codec.uint16_at(buf, field)
 
 
@@ -67,9 +74,16 @@ def decompile_prefix(buf: memoryview, pos: int, bound: int, codec: Codec) -> Pre
     return Prefix(*_prefix(buf, pos, bound, codec))
 
 
-def _description_end(buf: memoryview, body: int, bound: int, description_end: int | None) -> tuple[int, int | None]:
-    """End of the record and its description length byte (None when it was written without
-    one, quirk P-09: the description is then the bytes from ``body`` to ``description_end``)."""
+# next-offset, type and dimension count of a parameter record, one struct per byte order:
+# a parameter's fixed fields after its name cost one call instead of three
+_AFTER_NAME = {order: struct.Struct(order + "HbB").unpack_from for order in "<>"}
+_DIMENSIONS = tuple(struct.Struct(f"{count}B").unpack_from for count in range(MAX_DIMENSIONS + 1))  # as a tuple
+
+
+def _description(buf: memoryview, body: int, bound: int, description_end: int | None) -> tuple[int, int | None, bytes]:
+    """End of the record, its description length byte (None when it was written without one,
+    quirk P-09: the description is then the bytes from ``body`` to ``description_end``) and
+    the description."""
     if description_end is None:
         if body + 1 > bound:
             raise RecordError("description length byte past the end of the section", body)
@@ -77,10 +91,10 @@ def _description_end(buf: memoryview, body: int, bound: int, description_end: in
         end = body + 1 + length
         if end > bound:
             raise RecordError("description runs past the end of the section", body)
-        return end, length
+        return end, length, bytes(buf[body + 1 : end])
     if not body <= description_end <= bound:
         raise RecordError("description end outside the record", body)
-    return description_end, None
+    return description_end, None, bytes(buf[body:description_end])
 
 
 @dataclass(eq=False, slots=True)
@@ -149,9 +163,7 @@ class GroupRecord(Record):
         name_length, group_id, name, field, next_offset = _prefix(buf, pos, bound, codec)
         if group_id > 0:
             raise RecordError("not a group record", pos)
-        body = field + 2
-        end, length = _description_end(buf, body, bound, description_end)
-        description = bytes(buf[body if length is None else body + 1 : end])
+        end, length, description = _description(buf, field + 2, bound, description_end)
         return cls(pos, buf[pos:end], name_length, group_id, name, field, next_offset, length, description)
 
     def compiled_length(self) -> int:
@@ -183,13 +195,13 @@ class ParameterRecord(Record):
     def decompile(
         cls, buf: memoryview, pos: int, bound: int, codec: Codec, description_end: int | None = None
     ) -> ParameterRecord:
-        name_length, group_id, name, field, next_offset = _prefix(buf, pos, bound, codec)
+        name_length, group_id, field = _name_end(buf, pos, bound)
         if group_id < 0:
             raise RecordError("not a parameter record", pos)
         at = field + 2
         if at + 2 > bound:
             raise RecordError("type and dimension count past the end of the section", at)
-        type_code, ndim = INT8[buf[at]], buf[at + 1]
+        next_offset, type_code, ndim = _AFTER_NAME[codec.byte_order](buf, field)
         if type_code not in VALID_TYPES:
             raise RecordError(f"invalid parameter type {type_code}", at)
         if ndim > MAX_DIMENSIONS:
@@ -197,19 +209,18 @@ class ParameterRecord(Record):
         at += 2
         if at + ndim > bound:
             raise RecordError("dimensions past the end of the section", at)
-        dimensions = tuple(buf[at : at + ndim])
+        dimensions = _DIMENSIONS[ndim](buf, at)
         at += ndim
         data_end = at + (-type_code if type_code < 0 else type_code) * prod(dimensions)
         if data_end > bound:
             raise RecordError("parameter data runs past the end of the section", at)
-        end, length = _description_end(buf, data_end, bound, description_end)
-        description = bytes(buf[data_end if length is None else data_end + 1 : end])
+        end, length, description = _description(buf, data_end, bound, description_end)
         return cls(
             pos,
             buf[pos:end],
             name_length,
             group_id,
-            name,
+            bytes(buf[pos + 2 : field]),
             field,
             next_offset,
             length,

@@ -24,7 +24,6 @@ from ..codecs import codec
 from ..datasection import BLOCK, block_offset
 from ..findings import Finding, Rule
 from ..header import HEADER_SIZE, Header
-from ..parameters import build_groups
 from . import analog, chain, data, groups, header, names, processor, provenance, structure, values
 from .base import PARAMETER_HEADER_SIZE, ReadContext
 
@@ -52,8 +51,9 @@ def _header(ctx: ReadContext) -> None:
 
 
 def _chain(ctx: ReadContext) -> None:
+    """The records, and the groups and parameters they make (built by the chain family,
+    which needs them to look past the end of the chain)."""
     ctx.chain = chain.read_chain(ctx)
-    ctx.groups, ctx.parameters = build_groups(ctx.chain.records, ctx.require_codec())
 
 
 def _groups(ctx: ReadContext) -> None:

@@ -13,7 +13,7 @@ from ..codecs import Codec
 from ..datasection import BLOCK, block_offset
 from ..findings import Severity
 from ..layout import GapReason, gap
-from ..parameters import build_groups, name_key
+from ..parameters import GroupTable, build_groups, name_key
 from ..records import GroupRecord, ParameterRecord, RecordError, decompile_prefix
 from .base import ReadContext, Rule
 from .structure import count_value, parameter
@@ -287,14 +287,15 @@ def _bound_behind_the_records(ctx: ReadContext, start: int) -> int | None:
     trial = walk_chain(ctx.buffer, start, ctx.size, _codec(ctx), BRIDGES, RESCUES)
     if trial.broken or trial.cut or trial.end <= ctx.bound:
         return None
-    data_start = _data_start_named(ctx, trial)
+    data_start = _data_start_named(ctx, trial, build_groups(trial.records, _codec(ctx))[0])
     return data_start if data_start is not None and data_start > ctx.bound else None
 
 
-def _data_start_named(ctx: ReadContext, chain: ChainResult) -> int | None:
-    """The byte offset POINT:DATA_START of the records read so far names, when it lies in the
-    file behind the last of them (where the data of a well-formed file start), else None."""
-    block = count_value(parameter(build_groups(chain.records, _codec(ctx))[0], "POINT:DATA_START"))
+def _data_start_named(ctx: ReadContext, chain: ChainResult, groups: GroupTable) -> int | None:
+    """The byte offset POINT:DATA_START of ``groups`` (those of ``chain``'s records) names, when
+    it lies in the file behind the last record (where the data of a well-formed file start),
+    else None."""
+    block = count_value(parameter(groups, "POINT:DATA_START"))
     if block is None or block < 2:
         return None
     data_start = block_offset(block)
@@ -302,7 +303,12 @@ def _data_start_named(ctx: ReadContext, chain: ChainResult) -> int | None:
 
 
 def read_chain(ctx: ReadContext) -> ChainResult:
-    """Walk the chain with the bridges, resynchronise after breaks, look past an early end."""
+    """Walk the chain with the bridges, resynchronise after breaks, look past an early end.
+
+    The groups of the records (``ctx.groups``, ``ctx.parameters``) are built here, once for
+    the chain as walked: looking past its end and the framing checks need POINT:DATA_START,
+    and building them again after the walk would double the cost of a file's records.  Only
+    hidden records joining the chain make a second build necessary."""
     start = ctx.parameter_offset + 4
     chain = walk_chain(ctx.buffer, start, ctx.bound, _codec(ctx), BRIDGES, RESCUES)
     if chain.ended_by in (ChainEnd.BOUND, ChainEnd.UNPARSEABLE, ChainEnd.BROKEN):  # the bound may have cut it
@@ -319,8 +325,9 @@ def read_chain(ctx: ReadContext) -> ChainResult:
             walk_chain(ctx.buffer, resume, ctx.bound, _codec(ctx), BRIDGES, RESCUES),
             gap(ctx.buffer, chain.end, resume, GapReason.UNPARSED),
         )
-    if not chain.broken:
-        _look_past_end(ctx, chain)
+    ctx.groups, ctx.parameters = build_groups(chain.records, _codec(ctx))
+    if not chain.broken and _look_past_end(ctx, chain, ctx.groups):
+        ctx.groups, ctx.parameters = build_groups(chain.records, _codec(ctx))
     ctx.findings.extend(chain.findings)
     _report_framing(ctx, chain)
     ctx.chain = chain
@@ -346,7 +353,8 @@ def _decodes_beyond(ctx: ReadContext, pos: int) -> bool:
     return record.end > ctx.bound and printable(record.name)
 
 
-def _look_past_end(ctx: ReadContext, chain: ChainResult) -> None:
+def _look_past_end(ctx: ReadContext, chain: ChainResult, groups: GroupTable) -> bool:
+    """Report what follows an early end of the chain; True when hidden records joined it."""
     buf = ctx.buffer
     end = chain.end
     junk_from = end if chain.ended_by == ChainEnd.NEXT_ZERO else end + 1
@@ -360,9 +368,9 @@ def _look_past_end(ctx: ReadContext, chain: ChainResult) -> None:
         junk_from = end + 2
     section_end = min(ctx.bound, max(ctx.parameter_offset + ctx.declared_blocks * BLOCK, end))
     # the declared blocks may reach into the frames (P-02) when header word 9 gives no bound
-    section_end = min(section_end, _data_start_named(ctx, chain) or section_end)
+    section_end = min(section_end, _data_start_named(ctx, chain, groups) or section_end)
     if junk_from >= section_end or not any(buf[junk_from:section_end]):
-        return
+        return False
     resume = _scan(ctx, junk_from, section_end)
     if resume is None:
         chain.findings.append(
@@ -372,7 +380,7 @@ def _look_past_end(ctx: ReadContext, chain: ChainResult) -> None:
                 f"chain and byte {section_end}",
             )
         )
-        return
+        return False
     hidden = walk_chain(buf, resume, section_end, _codec(ctx), BRIDGES, RESCUES)
     known = {(r.group_id, name_key(r.name)) for r in chain.records}
     repeats = [r for r in hidden.records if (r.group_id, name_key(r.name)) in known]
@@ -385,7 +393,7 @@ def _look_past_end(ctx: ReadContext, chain: ChainResult) -> None:
                 else f"record remnants at {resume}",
             )
         )
-        return
+        return False
     chain.findings.append(
         HIDDEN_RECORDS.finding(
             resume,
@@ -394,6 +402,7 @@ def _look_past_end(ctx: ReadContext, chain: ChainResult) -> None:
         )
     )
     chain.extend(hidden, gap(buf, end, resume, GapReason.TERMINATOR))
+    return True
 
 
 def _report_framing(ctx: ReadContext, chain: ChainResult) -> None:
@@ -401,8 +410,9 @@ def _report_framing(ctx: ReadContext, chain: ChainResult) -> None:
     if bytes(buf[start : start + 2]) != b"\x01\x50":
         ctx.report(PARAMETER_HEADER_LEGACY, start, f"parameter header starts {bytes(buf[start : start + 2]).hex(' ')}")
     declared_end = start + ctx.declared_blocks * BLOCK
-    records_end = max((r.end for r in chain.records), default=start + 4)
-    data_start = ctx.bound if ctx.bound < ctx.size else _data_start_named(ctx, chain) or ctx.size
+    # the walk only moves forward, so every record ends after the one before it
+    records_end = chain.records[-1].end if chain.records else start + 4
+    data_start = ctx.bound if ctx.bound < ctx.size else _data_start_named(ctx, chain, ctx.require_groups()) or ctx.size
     if records_end > declared_end:
         ctx.report(
             BLOCK_COUNT_TOO_SMALL,

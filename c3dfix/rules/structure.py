@@ -13,6 +13,7 @@ the source is reported incomplete (SOURCE_TRUNCATED) with what it declared and w
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -20,7 +21,6 @@ import numpy as np
 
 from ..calibration import trial_frame
 from ..datasection import BLOCK, Cut, DataGeometry, SourceExtent, block_offset, rotation_block, round_up_to_block
-from ..errors import ParameterTypeError
 from ..findings import Severity
 from ..parameters import GroupTable, Parameter
 from .base import ReadContext, Rule
@@ -181,18 +181,14 @@ class Candidate:
 
 def parameter(groups: GroupTable, key: str) -> Parameter | None:
     """``GROUP:NAME`` looked up in ``groups``, or None."""
-    group, name = key.split(":")
+    group, _, name = key.partition(":")
     found = groups.get(group)
     return found.get(name) if found is not None else None
 
 
 def _first_number(p: Parameter | None, unsigned: bool = True) -> float | None:
-    if p is None or p.is_char:
-        return None
-    values = p.floats() if p.type_name == "float" else p.ints(unsigned=unsigned)
-    if not values.size or not np.isfinite(values.reshape(-1)[0]):
-        return None
-    return float(values.reshape(-1)[0])
+    value = p.first(unsigned) if p is not None else None
+    return float(value) if value is not None and math.isfinite(value) else None
 
 
 def count_value(p: Parameter | None) -> int | None:
@@ -543,17 +539,12 @@ def _report_unsigned(ctx: ReadContext, structure: Structure, fit: int) -> None:
         p = parameter(groups, key)
         if p is None or p.type_name not in ("int16", "byte"):
             continue
-        try:
-            signed = p.ints()
-        except ParameterTypeError:
-            continue
-        if signed.size and signed.reshape(-1)[0] < 0:
-            unsigned = int(p.ints(unsigned=True).reshape(-1)[0])
+        signed = p.first()
+        if signed is not None and signed < 0:
             ctx.report(
                 UNSIGNED_INTEGERS,
                 p.record.data_offset,
-                f"{key} reads {int(signed.reshape(-1)[0])} as signed; unsigned {unsigned} and the data "
-                f"{FIT_NAMES[fit]}",
+                f"{key} reads {signed} as signed; unsigned {p.first(unsigned=True)} and the data {FIT_NAMES[fit]}",
                 "read unsigned",
             )
     for name, offset in (
@@ -574,11 +565,17 @@ def _report_unsigned(ctx: ReadContext, structure: Structure, fit: int) -> None:
             )
 
 
+def _close(value: float, reference: float) -> bool:
+    """``numpy.isclose(value, reference, rtol=1e-6)`` for a finite ``value``, without the cost
+    of numpy on two scalars: a non-finite reference is close to no finite value."""
+    return math.isfinite(reference) and abs(value - reference) <= 1e-8 + 1e-6 * abs(reference)
+
+
 def _report_rates(ctx: ReadContext, structure: Structure) -> None:
     groups, header = structure.groups, structure.header
     rate = _first_number(parameter(groups, "POINT:RATE"))
     header_rate = header.frame_rate
-    if rate is not None and not np.isclose(rate, header_rate, rtol=1e-6):
+    if rate is not None and not _close(rate, header_rate):
         ctx.report(
             RATE_MISMATCH,
             20,
