@@ -10,6 +10,7 @@ hold (a hostile frame count costs nothing).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -217,7 +218,37 @@ def _word4_halves(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> np.nd
     return words.reshape(geometry.frames, geometry.point_count, 8)[..., 6:8]
 
 
+POINTS_PER_BLOCK = 1 << 16  # points decoded per step: a block's temporaries stay in the CPU cache
+
+
 def decode_points(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> PointData:
+    """Every point of ``geometry``'s frames, decoded a block of frames at a time into the
+    result arrays.  The decode takes a dozen passes over per-point temporaries: over a block
+    they stay in the CPU cache, and the peak memory is the result plus one block's, where
+    whole-section temporaries cost a third more than the result (and the allocator keeps
+    them)."""
+    frames, count = geometry.frames, geometry.point_count
+    step = max(1, POINTS_PER_BLOCK // count) if count else max(1, frames)
+    if frames <= step:
+        return _decode_point_block(buffer, geometry, codec)
+    out = PointData(
+        np.empty((frames, count, 4), np.float32),
+        np.empty((frames, count), np.uint8),
+        np.empty((frames, count), np.int16),
+        np.empty((frames, count), np.int8),
+    )
+    for first in range(0, frames, step):
+        rows = min(step, frames - first)
+        block = dataclasses.replace(geometry, start=geometry.start + first * geometry.frame_size, declared_frames=rows)
+        decoded = _decode_point_block(buffer, block, codec)
+        out.points[first : first + rows] = decoded.points
+        out.camera_masks[first : first + rows] = decoded.camera_masks
+        out.word4[first : first + rows] = decoded.word4
+        out.word4_kind[first : first + rows] = decoded.word4_kind
+    return out
+
+
+def _decode_point_block(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> PointData:
     frames, count = geometry.frames, geometry.point_count
     kind = "float32" if geometry.float_storage else "int16"
     words = codec.strided(buffer, geometry.start, frames, geometry.frame_size, geometry.point_words, kind)
@@ -278,13 +309,36 @@ def decode_analog_raw(buffer: Buffer, geometry: DataGeometry, codec: Codec, unsi
 
 
 def scale_analog(raw: np.ndarray, calibration: AnalogCalibration) -> np.ndarray:
-    """(raw - OFFSET) x SCALE x GEN_SCALE per channel, in float64 (spec §5.3), in place on
-    one new array."""
+    """(raw - OFFSET) x SCALE x GEN_SCALE per channel, in float64 (spec §5.3), into one new
+    array a block of rows at a time: the subtraction widens the samples as it reads them,
+    and the multiplication finds the block still in the CPU cache.
+
+    numpy's inner loop runs along a row, and a row of a dozen channels costs more in loop
+    overhead than in arithmetic, so a block's rows are taken ``tile`` samples at a time
+    against the per-channel values repeated ``tile`` times (the same numbers, the same
+    operations)."""
+    out = np.empty(raw.shape, dtype=np.float64)
+    rows, channels = raw.shape
+    if not out.size:
+        return out
+    factors = calibration.scales * calibration.gen_scale
+    tile = max(1, ROW_VALUES // channels)
+    tiled = np.tile(calibration.offsets, tile), np.tile(factors, tile)
+    step = tile * max(1, BLOCK_VALUES // (tile * channels))
     with np.errstate(over="ignore", invalid="ignore"):  # garbage calibration gives inf/nan, as stored
-        out = raw.astype(np.float64)
-        out -= calibration.offsets
-        out *= calibration.scales * calibration.gen_scale
+        for first in range(0, rows, step):
+            block, target = raw[first : first + step], out[first : first + step]
+            offsets, scales = calibration.offsets, factors
+            if len(block) % tile == 0:  # every block but perhaps the last
+                long_rows = (len(block) // tile, tile * channels)
+                block, target, (offsets, scales) = block.reshape(long_rows), target.reshape(long_rows), tiled
+            np.subtract(block, offsets, out=target)
+            np.multiply(target, scales, out=target)
     return out
+
+
+ROW_VALUES = 1024  # values per row of a per-channel operation
+BLOCK_VALUES = 1 << 15  # values per block of analog scaling
 
 
 def pad(values: np.ndarray | None, count: int, fill: float) -> np.ndarray:

@@ -186,14 +186,18 @@ def parameter(groups: GroupTable, key: str) -> Parameter | None:
     return found.get(name) if found is not None else None
 
 
-def _first_number(p: Parameter | None, unsigned: bool = True) -> float | None:
-    value = p.first(unsigned) if p is not None else None
+def _first_number(p: Parameter | None) -> float | None:
+    """The first value as a float when it is a finite number (integers read unsigned)."""
+    value = p.first(unsigned=True) if p is not None else None
     return float(value) if value is not None and math.isfinite(value) else None
 
 
 def count_value(p: Parameter | None) -> int | None:
     """The first value of a count parameter, or None unless it is a whole number >= 0."""
-    value = _first_number(p)
+    return _as_count(_first_number(p))
+
+
+def _as_count(value: float | None) -> int | None:
     return int(value) if value is not None and value >= 0 and value == int(value) else None
 
 
@@ -219,6 +223,8 @@ class Structure:
 
     def __init__(self, ctx: ReadContext, groups: GroupTable, chain_end: int):
         self.ctx, self.groups, self.chain_end = ctx, groups, chain_end
+        self._parameters: dict[str, Parameter | None] = {}
+        self._numbers: dict[str, float | None] = {}
         assert ctx.header is not None and ctx.codec is not None, "the header is decoded before the structure"
         header = self.header = ctx.header
         self.codec = ctx.codec
@@ -226,7 +232,7 @@ class Structure:
             [
                 c
                 for c in (
-                    Candidate(count_value(parameter(groups, "POINT:DATA_START")), "POINT:DATA_START"),
+                    Candidate(self.count("POINT:DATA_START"), "POINT:DATA_START"),
                     Candidate(header.data_start, "header word 9"),
                 )
                 if c.value is not None and c.value > 1 and chain_end <= block_offset(c.value) <= ctx.size
@@ -234,7 +240,7 @@ class Structure:
         )
         self.point_counts = _dedupe(
             [
-                Candidate(count_value(parameter(groups, "POINT:USED")), "POINT:USED"),
+                Candidate(self.count("POINT:USED"), "POINT:USED"),
                 Candidate(header.point_count, "header word 2"),
             ]
         )
@@ -242,9 +248,27 @@ class Structure:
         self.analog_layouts = self._analog_candidates()
         self.frame_counts = self._frame_candidates()
 
+    # the parameters, looked up once: the candidates, the reports and the extent ask for the
+    # same dozen, and a lookup by name costs more than the rest of a file's structure rules
+    def parameter(self, key: str) -> Parameter | None:
+        """``GROUP:NAME`` in the file's groups, or None."""
+        if key not in self._parameters:
+            self._parameters[key] = parameter(self.groups, key)
+        return self._parameters[key]
+
+    def number(self, key: str) -> float | None:
+        """The first value of ``GROUP:NAME`` when it is a finite number (counts unsigned)."""
+        if key not in self._numbers:
+            self._numbers[key] = _first_number(self.parameter(key))
+        return self._numbers[key]
+
+    def count(self, key: str) -> int | None:
+        """The first value of a count parameter, or None unless it is a whole number >= 0."""
+        return _as_count(self.number(key))
+
     # candidates ---------------------------------------------------------------
     def _scale_candidates(self) -> list[Candidate]:
-        scale = _first_number(parameter(self.groups, "POINT:SCALE"))
+        scale = self.number("POINT:SCALE")
         candidates = [Candidate(scale, "POINT:SCALE"), Candidate(self.header.scale, "header scale")]
         if scale is not None and self.header.scale * scale < 0:
             candidates[1] = Candidate(-scale, "header scale sign")  # magnitude from the parameter
@@ -252,10 +276,10 @@ class Structure:
 
     def _analog_candidates(self) -> list[Candidate]:
         header = self.header
-        channels = count_value(parameter(self.groups, "ANALOG:USED"))
+        channels = self.count("ANALOG:USED")
         word10 = header.analog_samples_per_frame
-        analog_rate = _first_number(parameter(self.groups, "ANALOG:RATE"))
-        point_rate = _first_number(parameter(self.groups, "POINT:RATE")) or header.frame_rate
+        analog_rate = self.number("ANALOG:RATE")
+        point_rate = self.number("POINT:RATE") or header.frame_rate
         ratio = _samples_per_frame(analog_rate, point_rate)
         layouts = []
         if channels == 0:
@@ -280,12 +304,11 @@ class Structure:
         return _dedupe(layouts)
 
     def _frame_candidates(self) -> list[Candidate]:
-        frames_param = parameter(self.groups, "POINT:FRAMES")
-        frames = _first_number(frames_param)
+        frames = self.number("POINT:FRAMES")
         candidates = []
-        long_frames = _first_number(parameter(self.groups, "POINT:LONG_FRAMES"))
-        start = trial_frame(parameter(self.groups, "TRIAL:ACTUAL_START_FIELD"))
-        end = trial_frame(parameter(self.groups, "TRIAL:ACTUAL_END_FIELD"))
+        long_frames = self.number("POINT:LONG_FRAMES")
+        start = trial_frame(self.parameter("TRIAL:ACTUAL_START_FIELD"))
+        end = trial_frame(self.parameter("TRIAL:ACTUAL_END_FIELD"))
         trial = end - start + 1 if start is not None and end is not None and end >= start else None
         if frames is not None and frames >= 0:
             frames_value = int(frames)
@@ -485,8 +508,8 @@ def _report_choice(ctx: ReadContext, structure: Structure, chosen: dict[str, Can
             f"header word 3 = {word3}, ANALOG:USED x samples = {channels} x {samples}",
             f"used {channels} channels x {samples} samples: the data {how}",
         )
-    analog_rate = _first_number(parameter(structure.groups, "ANALOG:RATE"))
-    point_rate = _first_number(parameter(structure.groups, "POINT:RATE")) or structure.header.frame_rate
+    analog_rate = structure.number("ANALOG:RATE")
+    point_rate = structure.number("POINT:RATE") or structure.header.frame_rate
     ratio = analog_rate / point_rate if analog_rate and _samples_per_frame(analog_rate, point_rate) else None
     if channels and ratio is not None and abs(ratio - round(ratio)) > 1e-5 * ratio:  # not float32 rounding
         ctx.report(
@@ -509,7 +532,7 @@ def _report_choice(ctx: ReadContext, structure: Structure, chosen: dict[str, Can
 def _invalid_data_starts(ctx: ReadContext, structure: Structure) -> list[Candidate]:
     """Data start values that could not even be candidates (0, 1, inside the parameters)."""
     found = [
-        Candidate(count_value(parameter(structure.groups, "POINT:DATA_START")), "POINT:DATA_START"),
+        Candidate(structure.count("POINT:DATA_START"), "POINT:DATA_START"),
         Candidate(structure.header.data_start, "header word 9"),
     ]
     valid = {c.value for c in structure.data_starts}
@@ -534,9 +557,8 @@ COUNT_PARAMETERS = (
 
 
 def _report_unsigned(ctx: ReadContext, structure: Structure, fit: int) -> None:
-    groups = structure.groups
     for key in dict.fromkeys(COUNT_PARAMETERS):
-        p = parameter(groups, key)
+        p = structure.parameter(key)
         if p is None or p.type_name not in ("int16", "byte"):
             continue
         signed = p.first()
@@ -572,8 +594,8 @@ def _close(value: float, reference: float) -> bool:
 
 
 def _report_rates(ctx: ReadContext, structure: Structure) -> None:
-    groups, header = structure.groups, structure.header
-    rate = _first_number(parameter(groups, "POINT:RATE"))
+    header = structure.header
+    rate = structure.number("POINT:RATE")
     header_rate = header.frame_rate
     if rate is not None and not _close(rate, header_rate):
         ctx.report(
@@ -585,7 +607,7 @@ def _report_rates(ctx: ReadContext, structure: Structure) -> None:
     elif rate is None and not header_rate > 0:
         ctx.report(RATE_MISMATCH, 20, f"header rate {header_rate:g} and no POINT:RATE", "rate unknown")
     for which in ("START", "END"):
-        p = parameter(groups, f"TRIAL:ACTUAL_{which}_FIELD")
+        p = structure.parameter(f"TRIAL:ACTUAL_{which}_FIELD")
         frame = trial_frame(p)
         if p is not None and frame is not None and frame >> 16:
             ctx.report(TRIAL_HIGH_WORD, p.record.data_offset, f"TRIAL:{p.name} high word {frame >> 16}")
@@ -617,7 +639,7 @@ def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | Non
     declared = 0 if counted else geometry.declared_frames if geometry is not None else structure.frame_counts[0].value
     starts = [
         block_offset(block)
-        for block in (count_value(parameter(structure.groups, "POINT:DATA_START")), header.data_start)
+        for block in (structure.count("POINT:DATA_START"), header.data_start)
         if block is not None and block > 1
     ]
     past_the_end = [start for start in starts if start > size]
@@ -631,7 +653,7 @@ def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | Non
     else:
         cut, offset = Cut.NONE, size
     whole_end = geometry.end if geometry is not None else size
-    block, used, ratio = (_first_number(parameter(structure.groups, f"ROTATION:{name}")) for name in ROTATION_KEYS)
+    block, used, ratio = (structure.number(f"ROTATION:{name}") for name in ROTATION_KEYS)
     rotation = rotation_block(block, used, ratio, geometry.frames if geometry is not None else 0)
     if cut is Cut.NONE and rotation is not None and sum(rotation) > size:
         cut, offset = Cut.ROTATION, size
@@ -647,8 +669,8 @@ def _extent(ctx: ReadContext, structure: Structure, geometry: DataGeometry | Non
         header_points=header.point_count,
         header_analog_values=header.analog_per_frame,
         header_samples_per_frame=header.analog_samples_per_frame,
-        used_points=count_value(parameter(structure.groups, "POINT:USED")),
-        used_analog=count_value(parameter(structure.groups, "ANALOG:USED")),
+        used_points=structure.count("POINT:USED"),
+        used_analog=structure.count("ANALOG:USED"),
         rotation=rotation,
     )
 
