@@ -335,3 +335,18 @@ def test_strided_frame_layout(processor):
     assert analog.tolist() == [[1, 2, 3], [4, -5, 6]]
     fdata = b"".join(c.encode_float32(f) for f in frames)
     assert c.strided(fdata, 8, 2, 20, 3, "float32").tolist() == [[1, 2, 3], [4, -5, 6]]
+
+
+@SETTINGS
+@given(st.binary(min_size=4, max_size=4))
+@example(h("80 7F 00 00"))  # exponent 255: IEEE would read NaN or Inf
+@example(h("FF FF FF FF"))
+@example(h("00 80 12 34"))  # exponent 0 with the sign set: a reserved operand
+@example(h("7F 00 FF FF"))  # exponent 0, sign clear: zero whatever the fraction
+def test_dec_float_at_is_the_array_decode(raw):
+    """float_at's scalar shortcut for DEC gives exactly what the array decode gives."""
+    one = codec(Processor.DEC).float_at(b"\x01" + raw, 1)
+    exact = float(vax_to_float64(raw)[0])
+    assert (math.isnan(one) and math.isnan(exact)) or (
+        one == exact and math.copysign(1, one) == math.copysign(1, exact)
+    )

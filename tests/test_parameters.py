@@ -499,3 +499,38 @@ def test_values_are_the_same_in_every_processor(processor):
     groups, _ = groups_of(records, processor)
     assert groups["G"]["F"].floats().tolist() == [float(np.float32(-0.0833333)), float(np.float32(2.72))]
     assert groups["G"]["I"].ints().tolist() == [-32768, 0, 32767]
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.sampled_from(PROCESSORS),
+    st.sampled_from([1, 2, 4]),
+    st.lists(st.integers(0, 3), max_size=2),
+    st.data(),
+)
+def test_first_is_the_first_element_of_the_decoded_array(processor, type_code, dims, data):
+    """Parameter.first (one struct read) agrees with the array getters on any stored bytes."""
+    count = int(np.prod(dims)) if dims else 1
+    raw = data.draw(st.binary(min_size=count * type_code, max_size=count * type_code))
+    groups, _ = groups_of(
+        [
+            group_bytes(b"G", 1, processor=processor),
+            param_bytes(b"P", 1, type_code, dims, raw, processor=processor),
+        ],
+        processor,
+    )
+    p = groups["G"]["P"]
+    for unsigned in (False, True):
+        array = p.floats() if type_code == 4 else p.ints(unsigned=unsigned)
+        first = p.first(unsigned)
+        if not array.size:
+            assert first is None
+        elif np.isnan(array.reshape(-1)[0]):
+            assert np.isnan(first)
+        else:
+            assert first == array.reshape(-1)[0] and type(first) is (float if type_code == 4 else int)
+
+
+def test_first_of_text_is_none():
+    groups, _ = groups_of([group_bytes(b"G", 1), param_bytes(b"T", 1, -1, (2,), b"AB")])
+    assert groups["G"]["T"].first() is None

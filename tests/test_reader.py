@@ -3,8 +3,10 @@ and the "never loses a byte" property on random input (spec §1, §3, §5, §7.2
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import warnings
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -13,9 +15,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import c3dfix
-from c3dfix import C3DError, builder
+from c3dfix import C3DError, builder, datasection
 from c3dfix.builder import ParamSpec
 from c3dfix.codecs import Processor, codec
+from c3dfix.datasection import AnalogCalibration, DataGeometry
 from c3dfix.layout import tiling_errors
 from c3dfix.records import TYPE_CHAR, TYPE_FLOAT, TYPE_INT16
 
@@ -675,3 +678,67 @@ def test_mutated_builder_files_read_and_decode(processor, float_storage, mutatio
         f.camera_masks
         f.point_labels
         f.analog_labels
+
+
+# --- the data section decoded a block at a time -------------------------------------------------
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.sampled_from(list(Processor)),
+    st.booleans(),
+    st.integers(0, 30),
+    st.integers(0, 4),
+    st.integers(0, 3),
+    st.integers(1, 3),
+    st.integers(1, 7),
+    st.data(),
+)
+def test_points_decoded_in_blocks_equal_one_block(
+    processor, float_storage, frames, points, channels, samples, block, data
+):
+    """Any bytes (NaNs, non-words, halves, negative words) decode the same block by block."""
+    geometry = DataGeometry(
+        start=3,
+        point_count=points,
+        analog_channels=channels,
+        samples_per_frame=samples,
+        float_storage=float_storage,
+        scale=-0.5 if float_storage else 0.25,
+        declared_frames=frames,
+        file_size=0,
+    )
+    size = 3 + frames * geometry.frame_size + data.draw(st.integers(0, 5))
+    buffer = data.draw(st.binary(min_size=size, max_size=size))
+    geometry = dataclasses.replace(geometry, file_size=size)
+    whole = datasection._decode_point_block(buffer, geometry, codec(processor))
+    with mock.patch.object(datasection, "POINTS_PER_BLOCK", block):
+        blocks = datasection.decode_points(buffer, geometry, codec(processor))
+    for name in ("points", "camera_masks", "word4", "word4_kind"):
+        expected, got = getattr(whole, name), getattr(blocks, name)
+        assert got.dtype == expected.dtype and got.shape == expected.shape
+        assert np.array_equal(got, expected, equal_nan=True), name
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.integers(0, 70),
+    st.integers(0, 40),
+    st.sampled_from([np.int16, np.uint16, np.float32]),
+    st.integers(0, 2**32 - 1),
+    st.booleans(),
+)
+def test_analog_scaled_by_tiled_blocks_equals_the_formula(rows, channels, dtype, seed, strided):
+    """(raw - OFFSET) x (SCALE x GEN_SCALE) per channel, bit for bit, whatever the shape."""
+    rng = np.random.default_rng(seed)
+    raw = rng.integers(-(2**15), 2**15, (rows, 2 * channels if strided else channels)).astype(dtype)
+    raw = raw[:, ::2] if strided else raw
+    calibration = AnalogCalibration(
+        rng.normal(0, 100, channels), rng.normal(0, 1, channels), float(rng.normal()), unsigned=False
+    )
+    expected = raw.astype(np.float64)
+    expected -= calibration.offsets
+    expected *= calibration.scales * calibration.gen_scale
+    with mock.patch.object(datasection, "BLOCK_VALUES", int(rng.integers(1, 200))):
+        got = datasection.scale_analog(raw, calibration)
+    assert got.dtype == np.float64 and np.array_equal(got, expected)

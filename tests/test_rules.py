@@ -3,10 +3,13 @@ which code they raise) on files that have a quirk and on files that do not."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import c3dfix
 from c3dfix import builder
@@ -14,7 +17,7 @@ from c3dfix.compat import COMPAT_RULES
 from c3dfix.derivations import REWRITES
 from c3dfix.errors import StrictModeError
 from c3dfix.findings import Severity
-from c3dfix.rules import FAMILIES, RULES, STAGES
+from c3dfix.rules import FAMILIES, RULES, STAGES, structure
 
 CORPUS = Path(__file__).resolve().parents[1] / "corpus"
 
@@ -276,3 +279,13 @@ def test_hidden_record_scan_stops_at_the_data_start_the_parameters_name():
     assert f.frame_count == 2 and f.analog_raw.tolist() == [[-14335, 856, 0, 0], [5, 6, 7, 8]]
     assert {"HIDDEN_RECORDS", "NO_DATA_SECTION"}.isdisjoint(codes(f))
     assert "BLOCK_COUNT_OVERLAPS_DATA" in codes(f)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.floats(allow_nan=False, allow_infinity=False),
+    st.one_of(st.floats(), st.sampled_from([math.inf, -math.inf, math.nan, 0.0, 100.0])),
+)
+def test_rate_comparison_is_numpy_isclose(rate, header_rate):
+    """The scalar comparison of POINT:RATE and the header rate decides as numpy.isclose did."""
+    assert structure._close(rate, header_rate) == bool(np.isclose(rate, header_rate, rtol=1e-6))
