@@ -268,24 +268,21 @@ def _decode_point_block(buffer: Buffer, geometry: DataGeometry, codec: Codec) ->
             valid |= as_halves
             word4_kind[~valid] = Word4Kind.NOT_A_WORD
         for axis in range(3):  # three passes beat a reduction over a short strided axis
-            valid &= ~np.isnan(points[..., axis])
+            valid &= points[..., axis] == points[..., axis]  # NaN is the one value unequal to itself
     else:
         word4 = np.ascontiguousarray(words[..., 3])
-        points = words.astype(np.float32)
         with np.errstate(over="ignore"):  # a garbage scale gives inf, not a warning
-            points[..., :3] *= np.float32(geometry.scale)
+            # one pass over whole rows (word 4 is scaled too, and overwritten below)
+            points = np.multiply(words, np.float32(geometry.scale), dtype=np.float32)
         valid = np.ones(word4.shape, dtype=bool)
         word4_kind = np.zeros(word4.shape, dtype=np.int8)
     valid &= word4 >= 0
-    invalid = ~valid
-    residual = (word4 & 0xFF).astype(np.float32)
+    residual = points[..., 3]
     with np.errstate(over="ignore"):
-        residual *= np.float32(abs(geometry.scale))
-    residual[invalid] = -1.0
-    points[..., 3] = residual
-    masks = (word4 >> 8).astype(np.uint8)
-    masks &= 0x7F
-    masks[invalid] = 0
+        np.multiply(word4 & 0xFF, np.float32(abs(geometry.scale)), out=residual, dtype=np.float32)
+    np.copyto(residual, -1.0, where=~valid)
+    masks = ((word4 >> 8) & 0x7F).astype(np.uint8)
+    masks *= valid
     return PointData(points, masks, word4, word4_kind)
 
 

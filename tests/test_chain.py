@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from unittest import mock
+
 import pytest
 from conftest import assemble_file, floats, group_bytes, int16s, param_bytes, section_bytes
 from hypothesis import HealthCheck, given, settings
@@ -12,6 +14,8 @@ from c3dfix import builder
 from c3dfix.chain import ChainEnd, plausible_record_at, walk_chain
 from c3dfix.codecs import Processor, codec
 from c3dfix.layout import tiling_errors
+from c3dfix.rules import chain as chain_rules
+from c3dfix.rules.base import ReadContext
 
 try:  # the bridges real files need live in the rules package (spec §7.2 step 5)
     from c3dfix.rules.chain import BRIDGES
@@ -420,3 +424,23 @@ def test_random_chains_are_walked_completely(case):
     assert len(result.slack) == sum(1 for s in slacks if s)
     assert codes(result).count("DESCRIPTION_LENGTH_MISSING") == sum(missing)
     assert_tiles(result)
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.sampled_from(list(Processor)),
+    st.lists(st.tuples(st.integers(4, 200), st.integers(0, 255)), max_size=40),
+    st.integers(0, 60),
+    st.integers(1, 40),
+)
+def test_resynchronisation_scan_finds_what_a_byte_by_byte_scan_finds(processor, mutations, start, window):
+    """The numpy prefilter of the scan only skips positions a decompile would reject: on a
+    section with mutated bytes it returns the first strong record a byte-by-byte scan returns."""
+    buf = bytearray(section(*standard_records(processor), processor=processor, size=256))
+    for at, value in mutations:
+        buf[at] = value
+    ctx = ReadContext(memoryview(bytes(buf)), 0, Processor(processor), codec(processor))
+    bound = len(buf) - start // 2
+    expected = next((p for p in range(start, bound - 4) if chain_rules._strong_record_at(ctx, p, bound)), None)
+    with mock.patch.object(chain_rules, "SCAN_WINDOW", window):
+        assert chain_rules._scan(ctx, start, bound) == expected

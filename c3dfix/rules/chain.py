@@ -8,6 +8,8 @@ stays a gap span.
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..chain import AnyRecord, ChainEnd, ChainResult, Walk, decompile_record, plausible_record_at, printable, walk_chain
 from ..codecs import Codec
 from ..datasection import BLOCK, block_offset
@@ -265,10 +267,24 @@ def _decodes(ctx: ReadContext, pos: int, bound: int) -> bool:
         return False
 
 
+SCAN_WINDOW = 1 << 16  # positions the resynchronisation scan filters with numpy at a time
+
+
 def _scan(ctx: ReadContext, start: int, bound: int) -> int | None:
-    for pos in range(start, bound - 4):
-        if _strong_record_at(ctx, pos, bound):
-            return pos
+    """The first position in ``[start, bound - 4)`` where a strong record starts, or None.
+
+    A strong record has non-zero name length and id bytes and a name that starts with a
+    printable, non-blank ASCII byte: numpy finds the positions whose first three bytes pass
+    a window at a time, and only those are decompiled (a byte-by-byte decompile costs
+    microseconds per position, in a gap of thousands)."""
+    for window_start in range(start, bound - 4, SCAN_WINDOW):
+        window_stop = min(window_start + SCAN_WINDOW, bound - 4)
+        head = np.frombuffer(ctx.buffer, np.uint8, count=window_stop - window_start + 2, offset=window_start)
+        name_start = head[2:]
+        passing = (head[:-2] != 0) & (head[1:-1] != 0) & (name_start >= 0x21) & (name_start < 0x7F)
+        for pos in (np.flatnonzero(passing) + window_start).tolist():
+            if _strong_record_at(ctx, pos, bound):
+                return pos
     return None
 
 
@@ -369,15 +385,16 @@ def _look_past_end(ctx: ReadContext, chain: ChainResult, groups: GroupTable) -> 
     section_end = min(ctx.bound, max(ctx.parameter_offset + ctx.declared_blocks * BLOCK, end))
     # the declared blocks may reach into the frames (P-02) when header word 9 gives no bound
     section_end = min(section_end, _data_start_named(ctx, chain, groups) or section_end)
-    if junk_from >= section_end or not any(buf[junk_from:section_end]):
+    if junk_from >= section_end:
+        return False
+    junk = np.count_nonzero(np.frombuffer(buf, np.uint8, count=section_end - junk_from, offset=junk_from))
+    if not junk:
         return False
     resume = _scan(ctx, junk_from, section_end)
     if resume is None:
         chain.findings.append(
             JUNK_AFTER_TERMINATOR.finding(
-                junk_from,
-                f"{sum(1 for b in buf[junk_from:section_end] if b)} non-zero bytes between the end of the "
-                f"chain and byte {section_end}",
+                junk_from, f"{junk} non-zero bytes between the end of the chain and byte {section_end}"
             )
         )
         return False
