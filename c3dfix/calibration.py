@@ -63,6 +63,11 @@ def family_values(family: list[Parameter], unsigned: bool) -> np.ndarray | None:
     return np.concatenate(parts) if parts else None
 
 
+def family_size(family: list[Parameter]) -> int:
+    """How many values :func:`family_values` returns, counted from the dimensions alone."""
+    return sum(parameter.record.element_count for parameter in family if not parameter.is_char)
+
+
 def analog_format(groups: GroupTable) -> str | None:
     """ANALOG:FORMAT upper-cased and stripped, or None when absent or not text."""
     group = groups.get("ANALOG")

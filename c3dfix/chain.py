@@ -65,7 +65,9 @@ class ChainResult:
     findings: list[Finding] = field(default_factory=list)
 
     def spans(self) -> list:
-        """Records and slack in file order."""
+        """Records and slack in file order (the walk found the records in file order)."""
+        if not self.slack:
+            return list(self.records)
         return sorted([*self.records, *self.slack], key=lambda span: span.offset)
 
     @property

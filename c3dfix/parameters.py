@@ -36,6 +36,14 @@ def name_key(name: str | bytes) -> str:
     return name.rstrip(" \0").upper()
 
 
+@functools.lru_cache(maxsize=8192)
+def _name_and_key(raw: bytes) -> tuple[str, str]:
+    """A stored name as text (Latin-1: every byte is a character) and its lookup key, once
+    per distinct name: every group and parameter of every file needs both."""
+    name = raw.decode("latin-1")
+    return name, name_key(name)
+
+
 def decode_text(raw: bytes) -> str:
     """Text for display: UTF-8 where valid, else Latin-1 (spec V-07); the bytes stay as stored."""
     try:
@@ -55,8 +63,7 @@ class Parameter:
         self._group: weakref.ref[Group] | None = None
         # every lookup and every name rule needs these, so they are decoded once, here;
         # descriptions and values are decoded only when asked for
-        self.name = record.name.decode("latin-1")
-        self.key = name_key(self.name)
+        self.name, self.key = _name_and_key(record.name)
 
     @property
     def group(self) -> Group | None:
@@ -190,8 +197,11 @@ class Group:
         self.id = group_id
         self.codec = codec
         self.params: ParameterTable = ParameterTable()
-        self.name = f"<orphans of group id {group_id}>" if record is None else record.name.decode("latin-1")
-        self.key = name_key(self.name)
+        if record is None:
+            self.name = f"<orphans of group id {group_id}>"
+            self.key = name_key(self.name)
+        else:
+            self.name, self.key = _name_and_key(record.name)
 
     def __repr__(self) -> str:
         where = f"@{self.record.offset}" if self.record else "synthetic"

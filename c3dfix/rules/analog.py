@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..calibration import analog_format, calibration, family_values, overflow_family
+from ..calibration import analog_format, calibration, family_size, family_values, overflow_family
 from ..datasection import AnalogCalibration, DataGeometry, decode_analog_raw
 from ..findings import Severity
 from ..parameters import GroupTable
@@ -130,8 +130,7 @@ def resolve_calibration(ctx: ReadContext, groups: GroupTable, geometry: DataGeom
     result = calibration(groups, channels, geometry.float_storage, offsets_unsigned=unsigned, samples_unsigned=unsigned)
     if channels:
         for base in ("SCALE", "OFFSET"):
-            values = family_values(overflow_family(groups, "ANALOG", base), unsigned=False)
-            present = 0 if values is None else values.size
+            present = family_size(overflow_family(groups, "ANALOG", base))
             if present < channels:
                 ctx.report(
                     ANALOG_CALIBRATION_SHORT,

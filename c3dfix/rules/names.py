@@ -96,6 +96,9 @@ def _is_overflow_sibling(a: str, b: str) -> bool:
 
 
 def _check_six_characters(ctx: ReadContext, group) -> None:
+    stems = [parameter.record.name[:6].upper() for parameter in group.params if len(parameter.record.name) >= 6]
+    if len(set(stems)) == len(stems):  # no stem repeats (most groups): no pair to look at
+        return
     prefixes: dict[bytes, str] = {}
     pairs = []
     for parameter in group.params:
