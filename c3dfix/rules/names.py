@@ -96,17 +96,16 @@ def _is_overflow_sibling(a: str, b: str) -> bool:
 
 
 def _check_six_characters(ctx: ReadContext, group) -> None:
-    stems = [parameter.record.name[:6].upper() for parameter in group.params if len(parameter.record.name) >= 6]
-    if len(set(stems)) == len(stems):  # no stem repeats (most groups): no pair to look at
+    # a shorter name can never share a six-character stem
+    stems = [(p.record.name[:6].upper(), p) for p in group.params if len(p.record.name) >= 6]
+    if len({stem for stem, _ in stems}) == len(stems):  # no stem repeats (most groups): no pair
         return
-    prefixes: dict[bytes, str] = {}
+    first: dict[bytes, str] = {}
     pairs = []
-    for parameter in group.params:
-        if len(parameter.record.name) < 6:  # a shorter stem can never equal a six-character one
-            continue
-        stem, name = parameter.record.name[:6].upper(), parameter.name
-        other = prefixes.setdefault(stem, name)
-        if other is not name and other.upper() != name.upper() and not _is_overflow_sibling(name, other):
+    for stem, parameter in stems:
+        name = parameter.name
+        other = first.setdefault(stem, name)  # the first name of a stem is equal to itself: no pair
+        if other.upper() != name.upper() and not _is_overflow_sibling(name, other):
             pairs.append((parameter, other))
     if pairs:
         shown = listing([f"{p.name}/{other}" for p, other in pairs])
