@@ -73,7 +73,7 @@ def vax_to_float64(raw: Buffer) -> np.ndarray:
 def vax_to_float32(raw: Buffer) -> np.ndarray:
     """VAX F_floating as float32: exact except for exponents 1 and 2, which IEEE can only
     hold as subnormals (those round; they never occur in real files, spec §2.1)."""
-    return _vax_words_to_float32(_vax_words(raw))
+    return _vax_longs_to_float32(_as_u8(raw).view("<u4"))
 
 
 def _vax_words_to_float64(words: np.ndarray) -> np.ndarray:
@@ -108,14 +108,19 @@ def _vax_fields_to_float64(words: np.ndarray) -> np.ndarray:
     return out
 
 
-def _vax_words_to_float32(words: np.ndarray) -> np.ndarray:
-    bits = (words[..., 0].astype(np.uint32) << 16) | words[..., 1]
-    exponent = (bits >> 23) & 0xFF
-    normal = exponent >= 3
-    out = np.where(normal, bits - _VAX_EXPONENT_SHIFT, 0).astype(np.uint32).view(np.float32)
+def _vax_longs_to_float32(longs: np.ndarray) -> np.ndarray:
+    """``longs`` are the reals read as little-endian 32-bit integers, which puts the low
+    fraction word in the high half.  Rotated by 16 bits they are the words in IEEE order,
+    where IEEE's exponent is two more than VAX's: exponents from 3 up take one subtraction,
+    the rest (zero, reserved operands, subnormal range) the field-by-field definition."""
+    bits = longs << 16
+    bits |= longs >> 16
+    normal = (bits & np.uint32(0x7FFF_FFFF)) >= np.uint32(3 << 23)  # exponent >= 3
+    bits -= _VAX_EXPONENT_SHIFT  # wraps where not normal: those are replaced below
+    out = bits.view(np.float32)
     if not normal.all():
-        special = ~normal
-        out[special] = _vax_fields_to_float64(words[special]).astype(np.float32)
+        special = longs[~normal]
+        out[~normal] = _vax_fields_to_float64(np.stack([special & 0xFFFF, special >> 16], axis=-1)).astype(np.float32)
     return out
 
 
@@ -211,10 +216,8 @@ class Codec:
                 else self._u16.newbyteorder("="),
             )
         if kind == "float32" and self._f32 is None:
-            words = np.ndarray(
-                (rows, columns, 2), dtype="<u2", buffer=buffer, offset=offset, strides=(row_stride, 4, 2)
-            )
-            return _vax_words_to_float32(words)
+            longs = np.ndarray((rows, columns), dtype="<u4", buffer=buffer, offset=offset, strides=(row_stride, 4))
+            return _vax_longs_to_float32(longs)
         dtype = {"int16": self._i16, "uint16": self._u16, "float32": self._f32}[kind]
         assert dtype is not None  # DEC reals were decoded above
         view = np.ndarray(

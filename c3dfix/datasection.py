@@ -268,7 +268,7 @@ def _decode_point_block(buffer: Buffer, geometry: DataGeometry, codec: Codec) ->
             valid |= as_halves
             word4_kind[~valid] = Word4Kind.NOT_A_WORD
         for axis in range(3):  # three passes beat a reduction over a short strided axis
-            valid &= points[..., axis] == points[..., axis]  # NaN is the one value unequal to itself
+            valid &= ~np.isnan(points[..., axis])
     else:
         word4 = np.ascontiguousarray(words[..., 3])
         with np.errstate(over="ignore"):  # a garbage scale gives inf, not a warning
@@ -277,12 +277,15 @@ def _decode_point_block(buffer: Buffer, geometry: DataGeometry, codec: Codec) ->
         valid = np.ones(word4.shape, dtype=bool)
         word4_kind = np.zeros(word4.shape, dtype=np.int8)
     valid &= word4 >= 0
-    residual = points[..., 3]
+    invalid = ~valid
+    residual = (word4 & 0xFF).astype(np.float32)
     with np.errstate(over="ignore"):
-        np.multiply(word4 & 0xFF, np.float32(abs(geometry.scale)), out=residual, dtype=np.float32)
-    np.copyto(residual, -1.0, where=~valid)
-    masks = ((word4 >> 8) & 0x7F).astype(np.uint8)
-    masks *= valid
+        residual *= np.float32(abs(geometry.scale))
+    residual[invalid] = -1.0
+    points[..., 3] = residual
+    masks = (word4 >> 8).astype(np.uint8)
+    masks &= 0x7F
+    masks[invalid] = 0
     return PointData(points, masks, word4, word4_kind)
 
 
