@@ -81,14 +81,16 @@ def analog_format(groups: GroupTable) -> str | None:
 def calibration(
     groups: GroupTable, channels: int, float_storage: bool, offsets_unsigned: bool, samples_unsigned: bool
 ) -> AnalogCalibration:
+    """OFFSET and SCALE padded to ``channels`` (without channels nothing of them is kept, so
+    nothing is decoded) and GEN_SCALE, 1.0 when it is missing, text or empty."""
     group = groups.get("ANALOG")
     gen_scale = group.get("GEN_SCALE") if group is not None else None
-    gen = gen_scale.floats() if gen_scale is not None and not gen_scale.is_char else np.array([])
-    offsets = family_values(overflow_family(groups, "ANALOG", "OFFSET"), offsets_unsigned)
-    scales = family_values(overflow_family(groups, "ANALOG", "SCALE"), unsigned=False)
+    gen = gen_scale.first() if gen_scale is not None else None
+    offsets = family_values(overflow_family(groups, "ANALOG", "OFFSET"), offsets_unsigned) if channels else None
+    scales = family_values(overflow_family(groups, "ANALOG", "SCALE"), unsigned=False) if channels else None
     return AnalogCalibration(
         offsets=pad(offsets, channels, 0.0),
         scales=pad(scales, channels, 1.0),
-        gen_scale=float(gen.reshape(-1)[0]) if gen.size else 1.0,
+        gen_scale=1.0 if gen is None else float(gen),
         unsigned=samples_unsigned and not float_storage,
     )

@@ -112,11 +112,15 @@ class Header:
         values = {**self.values, **changes}
         return b"".join(_encode(spec, values[spec.name], codec) for spec in FIELDS)
 
+    def __post_init__(self) -> None:
+        # the words are attributes too (``header.scale``): every rule reads some, and a lookup
+        # that fails over to ``__getattr__`` costs ten times a dict lookup.  The values are
+        # never changed after decoding (``compile`` takes changes as arguments).
+        self.__dict__.update(self.values)
+
     def __getattr__(self, name: str) -> Any:
-        try:
-            return self.__dict__["values"][name]
-        except KeyError:
-            raise AttributeError(name) from None
+        """Only reached for a name that is no field (the fields are instance attributes)."""
+        raise AttributeError(name)
 
     @property
     def float_storage(self) -> bool:
