@@ -57,10 +57,10 @@ class Parameter:
 
     __slots__ = ("_group", "codec", "key", "name", "record")
 
-    def __init__(self, record: ParameterRecord, codec: Codec):
+    def __init__(self, record: ParameterRecord, codec: Codec, group: weakref.ref[Group] | None = None):
         self.record = record
         self.codec = codec
-        self._group: weakref.ref[Group] | None = None
+        self._group = group
         # every lookup and every name rule needs these, so they are decoded once, here;
         # descriptions and values are decoded only when asked for
         self.name, self.key = _name_and_key(record.name)
@@ -333,17 +333,20 @@ def build_groups(records: list, codec: Codec) -> tuple[GroupTable, list[Paramete
             groups.append(group)
             by_id.setdefault(record.id, []).append(group)
     parameters = []
+    refs: dict[Group, weakref.ref[Group]] = {}  # one weak reference per group, shared by its parameters
     for record in records:
         if not isinstance(record, ParameterRecord):
             continue
-        parameter = Parameter(record, codec)
         candidates = by_id.get(record.group_id)
         if not candidates:
             synthetic = Group(None, record.group_id, codec)
             groups.append(synthetic)
             candidates = by_id[record.group_id] = [synthetic]
         group = candidates[0] if len(candidates) == 1 else _nearest_preceding(candidates, record.offset)
-        parameter._group = weakref.ref(group)
+        ref = refs.get(group)
+        if ref is None:
+            ref = refs[group] = weakref.ref(group)
+        parameter = Parameter(record, codec, ref)
         group.params._items.append(parameter)  # nothing has been looked up yet: no index to reset
         parameters.append(parameter)
     return groups, parameters
