@@ -521,7 +521,8 @@ def test_first_is_the_first_element_of_the_decoded_array(processor, type_code, d
     )
     p = groups["G"]["P"]
     for unsigned in (False, True):
-        array = p.floats() if type_code == 4 else p.ints(unsigned=unsigned)
+        with np.errstate(invalid="ignore"):  # random bytes hold signalling NaNs
+            array = p.floats() if type_code == 4 else p.ints(unsigned=unsigned)
         first = p.first(unsigned)
         if not array.size:
             assert first is None
