@@ -57,7 +57,7 @@ def _chain(ctx: ReadContext) -> None:
 
 
 def _groups(ctx: ReadContext) -> None:
-    groups.check_groups(ctx, ctx.require_groups(), ctx.parameters)
+    groups.check_groups(ctx, ctx.require_groups())
 
 
 def _names(ctx: ReadContext) -> None:

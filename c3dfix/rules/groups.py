@@ -75,7 +75,7 @@ RULES = (
 )
 
 
-def check_groups(ctx: ReadContext, groups: GroupTable, parameters: list[Parameter]) -> None:
+def check_groups(ctx: ReadContext, groups: GroupTable) -> None:
     real = [g for g in groups if not g.synthetic]
     for before, after in itertools.pairwise(real):
         if after.id < before.id:
@@ -122,18 +122,21 @@ def check_groups(ctx: ReadContext, groups: GroupTable, parameters: list[Paramete
                 f"group {group.name} repeats {plural(len(repeats), 'name')} ({listing(repeats)}) "
                 f"in {plural(len(later), 'record')}",
             )
-    early = [
-        (p, owner)
-        for p in parameters
-        if (owner := p.group) is not None and owner.record is not None and p.record.offset < owner.record.offset
-    ]
+    early = [(p, group) for group in groups if group.record is not None for p in _before_record(group)]
     if early:
-        earliest, owner = early[0]
+        earliest, owner = min(early, key=lambda pair: pair[0].record.offset)
         ctx.report(
             PARAM_BEFORE_GROUP,
             earliest.record.offset,
             f"{len(early)} parameters precede their group record, first {owner.name}:{earliest.name}",
         )
+
+
+def _before_record(group: Group) -> list[Parameter]:
+    """The parameters stored before their group record: a prefix of the group's parameters,
+    which are in file order (so the rest need not be looked at)."""
+    start = _offset(group)
+    return list(itertools.takewhile(lambda p: p.record.offset < start, group.params))
 
 
 def _offset(group: Group) -> int:
