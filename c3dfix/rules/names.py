@@ -6,6 +6,7 @@ Names are kept byte for byte; these rules say where a name will trip a strict re
 from __future__ import annotations
 
 import functools
+from collections import Counter
 
 from ..findings import Severity, listing
 from ..parameters import GroupTable
@@ -98,11 +99,12 @@ def _is_overflow_sibling(a: str, b: str) -> bool:
 def _check_six_characters(ctx: ReadContext, group) -> None:
     # a shorter name can never share a six-character stem
     stems = [(p.record.name[:6].upper(), p) for p in group.params if len(p.record.name) >= 6]
-    if len({stem for stem, _ in stems}) == len(stems):  # no stem repeats (most groups): no pair
+    counts = Counter(stem for stem, _ in stems)
+    if len(counts) == len(stems):  # no stem repeats (most groups): no pair
         return
     first: dict[bytes, str] = {}
     pairs = []
-    for stem, parameter in stems:
+    for stem, parameter in (entry for entry in stems if counts[entry[0]] > 1):  # a unique stem pairs with none
         name = parameter.name
         other = first.setdefault(stem, name)  # the first name of a stem is equal to itself: no pair
         if other.upper() != name.upper() and not _is_overflow_sibling(name, other):
