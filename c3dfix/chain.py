@@ -65,7 +65,9 @@ class ChainResult:
     findings: list[Finding] = field(default_factory=list)
 
     def spans(self) -> list:
-        """Records and slack in file order."""
+        """Records and slack in file order (the walk found the records in file order)."""
+        if not self.slack:
+            return list(self.records)
         return sorted([*self.records, *self.slack], key=lambda span: span.offset)
 
     @property
@@ -143,12 +145,13 @@ def walk_chain(
             pos = rescued[1]
             continue
         result.records.append(record)
-        target = record.next_target
-        if target is None:
-            pos = record.end
+        end = record.offset + len(record.raw)  # record.end and next_target, spelt out: once per record
+        if record.next_offset == 0:
+            pos = end
             result.ended_by = ChainEnd.NEXT_ZERO
             break
-        if target == record.end:
+        target = record.next_field_offset + record.next_offset
+        if target == end:
             pos = target
             continue
         for bridge in bridges:

@@ -62,15 +62,17 @@ def field_slice(name: str) -> slice:
 
 
 def _decode(spec: FieldSpec, raw: memoryview, codec: Codec) -> Any:
-    chunk = raw[spec.offset : spec.offset + spec.size]
+    """One field's value; single words go through the codec's precompiled structs (every
+    file decodes its header at least once, and numpy costs ten times more per word)."""
     if spec.kind == "u8":
-        return chunk[0]
+        return raw[spec.offset]
     if spec.kind == "u16":
-        return int(codec.uint16(chunk)[0])
+        return codec.uint16_at(raw, spec.offset)
     if spec.kind == "i16":
-        return int(codec.int16(chunk)[0])
+        return codec.int16_at(raw, spec.offset)
     if spec.kind == "f32":
-        return float(codec.float64(chunk)[0])
+        return codec.float_at(raw, spec.offset)
+    chunk = raw[spec.offset : spec.offset + spec.size]
     if spec.kind == "f32[18]":
         return codec.float64(chunk)
     if spec.kind == "u8[18]":
@@ -110,11 +112,15 @@ class Header:
         values = {**self.values, **changes}
         return b"".join(_encode(spec, values[spec.name], codec) for spec in FIELDS)
 
+    def __post_init__(self) -> None:
+        # the words are attributes too (``header.scale``): every rule reads some, and a lookup
+        # that fails over to ``__getattr__`` costs ten times a dict lookup.  The values are
+        # never changed after decoding (``compile`` takes changes as arguments).
+        self.__dict__.update(self.values)
+
     def __getattr__(self, name: str) -> Any:
-        try:
-            return self.__dict__["values"][name]
-        except KeyError:
-            raise AttributeError(name) from None
+        """Only reached for a name that is no field (the fields are instance attributes)."""
+        raise AttributeError(name)
 
     @property
     def float_storage(self) -> bool:

@@ -24,7 +24,7 @@ import numpy as np
 
 from .codecs import Codec
 from .errors import ParameterTypeError
-from .records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, TYPE_NAMES, GroupRecord, ParameterRecord
+from .records import INT8, TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, TYPE_NAMES, GroupRecord, ParameterRecord
 
 
 @functools.lru_cache(maxsize=8192)
@@ -34,6 +34,14 @@ def name_key(name: str | bytes) -> str:
     if isinstance(name, bytes):
         name = name.decode("latin-1")
     return name.rstrip(" \0").upper()
+
+
+@functools.lru_cache(maxsize=8192)
+def _name_and_key(raw: bytes) -> tuple[str, str]:
+    """A stored name as text (Latin-1: every byte is a character) and its lookup key, once
+    per distinct name: every group and parameter of every file needs both."""
+    name = raw.decode("latin-1")
+    return name, name_key(name)
 
 
 def decode_text(raw: bytes) -> str:
@@ -49,14 +57,13 @@ class Parameter:
 
     __slots__ = ("_group", "codec", "key", "name", "record")
 
-    def __init__(self, record: ParameterRecord, codec: Codec):
+    def __init__(self, record: ParameterRecord, codec: Codec, group: weakref.ref[Group] | None = None):
         self.record = record
         self.codec = codec
-        self._group: weakref.ref[Group] | None = None
+        self._group = group
         # every lookup and every name rule needs these, so they are decoded once, here;
         # descriptions and values are decoded only when asked for
-        self.name = record.name.decode("latin-1")
-        self.key = name_key(self.name)
+        self.name, self.key = _name_and_key(record.name)
 
     @property
     def group(self) -> Group | None:
@@ -163,6 +170,19 @@ class Parameter:
     def int_value(self, unsigned: bool = False) -> int:
         return int(self._single(self.ints(unsigned)))
 
+    def first(self, unsigned: bool = False) -> int | float | None:
+        """The first element as a Python number (reals exact), None for characters or no
+        elements.  The structure rules read one count or rate from each of a dozen parameters
+        per file: one struct read instead of decoding the whole array with numpy."""
+        data = self.record.data
+        if self.is_char or not data:
+            return None
+        if self.type_code == TYPE_BYTE:
+            return data[0] if unsigned else INT8[data[0]]
+        if self.type_code == TYPE_INT16:
+            return self.codec.uint16_at(data, 0) if unsigned else self.codec.int16_at(data, 0)
+        return self.codec.float_at(data, 0)
+
     def _single(self, values: np.ndarray):
         if values.size < 1:
             raise ParameterTypeError(f"{self} is empty")
@@ -177,8 +197,11 @@ class Group:
         self.id = group_id
         self.codec = codec
         self.params: ParameterTable = ParameterTable()
-        self.name = f"<orphans of group id {group_id}>" if record is None else record.name.decode("latin-1")
-        self.key = name_key(self.name)
+        if record is None:
+            self.name = f"<orphans of group id {group_id}>"
+            self.key = name_key(self.name)
+        else:
+            self.name, self.key = _name_and_key(record.name)
 
     def __repr__(self) -> str:
         where = f"@{self.record.offset}" if self.record else "synthetic"
@@ -310,17 +333,20 @@ def build_groups(records: list, codec: Codec) -> tuple[GroupTable, list[Paramete
             groups.append(group)
             by_id.setdefault(record.id, []).append(group)
     parameters = []
+    refs: dict[Group, weakref.ref[Group]] = {}  # one weak reference per group, shared by its parameters
     for record in records:
         if not isinstance(record, ParameterRecord):
             continue
-        parameter = Parameter(record, codec)
         candidates = by_id.get(record.group_id)
         if not candidates:
             synthetic = Group(None, record.group_id, codec)
             groups.append(synthetic)
             candidates = by_id[record.group_id] = [synthetic]
         group = candidates[0] if len(candidates) == 1 else _nearest_preceding(candidates, record.offset)
-        parameter._group = weakref.ref(group)
+        ref = refs.get(group)
+        if ref is None:
+            ref = refs[group] = weakref.ref(group)
+        parameter = Parameter(record, codec, ref)
         group.params._items.append(parameter)  # nothing has been looked up yet: no index to reset
         parameters.append(parameter)
     return groups, parameters
