@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -32,7 +33,12 @@ def round_up_to_block(offset: int) -> int:
 
 @dataclass(frozen=True)
 class DataGeometry:
-    """Where the frames are and what each holds."""
+    """Where the frames are and what each holds.
+
+    The derived sizes are computed once per geometry (``cached_property`` writes the
+    instance's ``__dict__``, which a frozen dataclass allows): every rule, the writer and the
+    diff ask for ``frame_size`` and ``frames`` again and again, about 170 times per repaired
+    file."""
 
     start: int  # byte offset of frame 0
     point_count: int  # P
@@ -43,42 +49,42 @@ class DataGeometry:
     declared_frames: int  # N from the parameters / header
     file_size: int
 
-    @property
+    @cached_property
     def word_size(self) -> int:
         return 4 if self.float_storage else 2
 
-    @property
+    @cached_property
     def point_words(self) -> int:
         return 4 * self.point_count
 
-    @property
+    @cached_property
     def analog_words(self) -> int:
         return self.analog_channels * self.samples_per_frame
 
-    @property
+    @cached_property
     def frame_size(self) -> int:
         return (self.point_words + self.analog_words) * self.word_size
 
-    @property
+    @cached_property
     def available_frames(self) -> int:
         """Whole frames the file holds after ``start`` (unbounded by the declared count)."""
         if self.frame_size == 0:
             return 0
         return max(0, self.file_size - self.start) // self.frame_size
 
-    @property
+    @cached_property
     def frames(self) -> int:
         """Frames that are both declared and present: the ones that get decoded."""
         if self.frame_size == 0:
             return self.declared_frames
         return min(self.declared_frames, self.available_frames)
 
-    @property
+    @cached_property
     def end(self) -> int:
         """First byte after the last decoded frame."""
         return self.start + self.frames * self.frame_size
 
-    @property
+    @cached_property
     def truncated(self) -> bool:
         return self.frame_size > 0 and self.declared_frames > self.available_frames
 

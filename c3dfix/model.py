@@ -36,7 +36,6 @@ from .findings import Finding, Severity
 from .header import Header
 from .layout import SpanLike, join
 from .parameters import Group, GroupTable, Parameter
-from .records import TYPE_BYTE, TYPE_INT16
 
 
 def digest_arrays(*arrays: np.ndarray) -> str:
@@ -51,13 +50,8 @@ def digest_arrays(*arrays: np.ndarray) -> str:
 def first_number(parameter: Parameter | None, unsigned_counts: bool = False) -> float | None:
     """The first value of a numeric parameter, or None when it is missing, text or empty.
     ``unsigned_counts``: integers and bytes read as unsigned (counts, blocks: seed note 10)."""
-    if parameter is None or parameter.is_char:
-        return None
-    if unsigned_counts and parameter.type_code in (TYPE_BYTE, TYPE_INT16):
-        values = parameter.ints(unsigned=True).reshape(-1)
-    else:
-        values = parameter.floats().reshape(-1)
-    return float(values[0]) if values.size else None
+    value = parameter.first(unsigned=unsigned_counts) if parameter is not None else None
+    return None if value is None else float(value)
 
 
 @dataclass(eq=False)
