@@ -72,15 +72,13 @@ def groups_in_canonical_order(c3d: C3DFile) -> list[Group]:
     """Groups in order of first appearance of their group record or of their first parameter
     (seed note 7: parameters may come first).  Two groups of one name (Vicon's two PROCESSING
     groups) stay two groups: a record belongs to the group record whose ID it carries."""
-    owner = {id(g.record): g for g in c3d.groups if g.record is not None}
-    for parameter in c3d.parameters:
-        assert parameter.group is not None  # the reader attaches every parameter to a group
-        owner[id(parameter.record)] = parameter.group
-    seen: dict[int, Group] = {}
-    for record in c3d.chain.records:
-        group = owner[id(record)]
-        seen.setdefault(id(group), group)
-    return list(seen.values())
+    owner: dict[int, Group] = {}
+    for group in c3d.groups:  # the reader puts every parameter in exactly one group's table
+        if group.record is not None:
+            owner[id(group.record)] = group
+        for parameter in group.params:
+            owner[id(parameter.record)] = group
+    return list(dict.fromkeys(owner[id(record)] for record in c3d.chain.records))
 
 
 # --- options of the canonical form -----------------------------------------------------------------

@@ -36,6 +36,7 @@ from ..records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, GroupRecord,
 from ..rules.base import PARAMETER_HEADER_SIZE
 
 PARAMETER_SECTION_KEY = 0x50  # byte 1 of the parameter section (byte 0 is legacy, written as 1)
+NO_BYTES = memoryview(b"")  # the raw bytes of a record not yet written
 
 
 def convert_values(data: bytes | memoryview, type_code: int, source: Codec, target: Codec) -> bytes:
@@ -105,25 +106,24 @@ class OutRecord:
         self.data = encode_values(numbers, self.type_code, target)
 
     def as_record(self, group_id: int) -> GroupRecord | ParameterRecord:
-        common = {
-            "offset": 0,
-            "raw": memoryview(b""),
-            "name_length": self.name_length,
-            "name": self.name,
-            "next_field_offset": 0,
-            "next_offset": 0,
-            "description_length": None,
-            "description": self.description,
-        }
+        """The record :mod:`c3dfix.records` compiles (one home for the byte layout).  Built
+        positionally: a section compiles thousands of them per file."""
         if self.type_code is None:
-            return GroupRecord(group_id=-group_id, **common)  # type: ignore[arg-type]
+            return GroupRecord(0, NO_BYTES, self.name_length, -group_id, self.name, 0, 0, None, self.description)
         return ParameterRecord(
-            group_id=group_id,
-            type_code=self.type_code,
-            dimensions=self.dimensions,
-            data_offset=0,
-            data=memoryview(self.data),
-            **common,  # type: ignore[arg-type]
+            0,
+            NO_BYTES,
+            self.name_length,
+            group_id,
+            self.name,
+            0,
+            0,
+            None,
+            self.description,
+            self.type_code,
+            self.dimensions,
+            0,
+            memoryview(self.data),
         )
 
 
@@ -212,22 +212,27 @@ class ParameterSection:
 
     def blocks(self) -> int:
         """Blocks the compiled section takes: header bytes, records, the terminating zero."""
-        body = sum(record.as_record(1).compiled_length() for _, record in self.records())
-        blocks = -(-(PARAMETER_HEADER_SIZE + body + 1) // BLOCK)
-        if blocks > MAX_PARAMETER_BLOCKS:
-            raise CanonicalError(f"the parameter section needs {blocks} blocks (at most 255)")
-        return blocks
+        return _blocks_for(sum(record.as_record(1).compiled_length() for _, record in self.records()))
 
     def compile(self, ids: list[int]) -> bytes:
         group_ids = {id(group): gid for group, gid in zip(self.groups, ids)}
         flat = list(self.records())
+        last = len(flat) - 1  # its next-offset is 0: the end of the chain
         body = b"".join(
-            record.as_record(group_ids[id(group)]).compile(self.target, next_offset=0 if i == len(flat) - 1 else None)
+            record.as_record(group_ids[id(group)]).compile(self.target, next_offset=0 if i == last else None)
             for i, (group, record) in enumerate(flat)
         )
-        blocks = self.blocks()
+        blocks = _blocks_for(len(body))
         header = bytes([1, PARAMETER_SECTION_KEY, blocks, self.target.processor.value])
         return (header + body).ljust(blocks * BLOCK, b"\0")
+
+
+def _blocks_for(body: int) -> int:
+    """Blocks a section of ``body`` record bytes takes, with its header and terminating zero."""
+    blocks = -(-(PARAMETER_HEADER_SIZE + body + 1) // BLOCK)
+    if blocks > MAX_PARAMETER_BLOCKS:
+        raise CanonicalError(f"the parameter section needs {blocks} blocks (at most 255)")
+    return blocks
 
 
 def _out_group(group: Group, target: Codec, notes: list[Finding]) -> OutGroup:

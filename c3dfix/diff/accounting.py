@@ -146,6 +146,10 @@ class ByteAccounting:
         rb = counterpart.record
         if rb is None:  # an orphan group got a record in B: nothing of A to account here
             return
+        if record.raw == rb.raw and id(record) not in self.semantic.different:
+            # every field kept: the one range the field-by-field accounting below would merge into
+            self.account(record.offset, record.length, KEPT, label)
+            return
         name_end = record.next_field_offset
         same_prefix = record.name_length == rb.name_length and record.name == rb.name
         self.account(record.offset, 1, KEPT if same_prefix else LOST, label)

@@ -46,7 +46,7 @@ from ..findings import Rule
 from ..header import MAX_EVENTS, field_slice
 from ..layout import GapReason, SpanKind
 from ..model import C3DFile, first_number
-from ..parameters import Group, Parameter, name_key
+from ..parameters import Group, Parameter
 from ..records import TYPE_BYTE, TYPE_INT16, GroupRecord, ParameterRecord
 from .report import MAX_LISTED, Difference
 from .values import cleared_zeros, frame_words, parameter_values, same_numbers, same_values, show
@@ -57,7 +57,7 @@ ADDED_FAMILIES = ("LABELS", *ARRAY_FILLS)  # parameter families the writer adds 
 
 
 def group_key(group: Group) -> str:
-    return orphans_group_name(group.id) if group.synthetic else name_key(group.name)
+    return orphans_group_name(group.id) if group.synthetic else group.key
 
 
 def group_name(parameter: Parameter) -> str:
@@ -69,18 +69,28 @@ def index(c3d: C3DFile) -> tuple[dict[GroupKey, Group], dict[ParameterKey, Param
     occurrence): a lookup that survives renumbered IDs and repeated names."""
     groups: dict[GroupKey, Group] = {}
     params: dict[ParameterKey, Parameter] = {}
-    seen: Counter[str] = Counter()
+    seen: dict[str, int] = {}
     for group in groups_in_canonical_order(c3d):  # the order the writer keeps: occurrences match
         key = group_key(group)
-        occurrence = seen[key]
-        seen[key] += 1
+        occurrence = seen[key] = seen.get(key, -1) + 1
         groups[(key, occurrence)] = group
-        names: Counter[str] = Counter()
+        names: dict[str, int] = {}
         for parameter in group.params:
-            pkey = name_key(parameter.name)
+            pkey = parameter.key
+            names[pkey] = names.get(pkey, -1) + 1
             params[(key, occurrence, pkey, names[pkey])] = parameter
-            names[pkey] += 1
     return groups, params
+
+
+def parameter_where(pkey: ParameterKey, parameter: Parameter) -> str:
+    """How a difference names a parameter: GROUP:NAME, with the occurrence of a repeated one."""
+    return f"{group_name(parameter)}:{parameter.name}" + (f" (#{pkey[3] + 1})" if pkey[3] else "")
+
+
+def same_prefix(ra: GroupRecord | ParameterRecord, rb: GroupRecord | ParameterRecord) -> bool:
+    """Name bytes, lock flag and description all equal (what :meth:`SemanticComparison.compare_prefix`
+    compares), checked without building anything: nearly every record passes."""
+    return ra.name == rb.name and ra.locked == rb.locked and ra.description == rb.description
 
 
 class SemanticComparison:
@@ -176,12 +186,11 @@ class SemanticComparison:
             elif group_a.record is not None and group_b.record is not None:
                 self.compare_prefix(f"group {group_a.name}", group_a.record, group_b.record)
         for pkey, pa in self.a_params.items():
-            where = f"{group_name(pa)}:{pa.name}" + (f" (#{pkey[3] + 1})" if pkey[3] else "")
             pb = self.b_params.get(pkey)
             if pb is None:
-                self.differ(where, "missing in B", parameter_values(pa), "absent")
-                continue
-            self.compare_parameter(where, f"{pkey[0]}:{pkey[2]}", pa, pb)
+                self.differ(parameter_where(pkey, pa), "missing in B", parameter_values(pa), "absent")
+            else:
+                self.compare_parameter(pkey, pa, pb)
         for pkey, pb in self.b_params.items():
             if pkey not in self.a_params:
                 rule = self.addition_rule(pkey, pb)
@@ -191,15 +200,19 @@ class SemanticComparison:
                 else:
                     self.rewrites.append(f"{where} added ({rule.code})")
 
-    def compare_parameter(self, where: str, key: str, pa: Parameter, pb: Parameter) -> None:
+    def compare_parameter(self, pkey: ParameterKey, pa: Parameter, pb: Parameter) -> None:
         ra, rb = pa.record, pb.record
+        same_shape = ra.type_code == rb.type_code and ra.dimensions == rb.dimensions
+        if same_shape and ra.data == rb.data and pa.codec.processor is pb.codec.processor and same_prefix(ra, rb):
+            return  # the same bits in the same format: nothing to decode, no zero changed its sign
+        where = parameter_where(pkey, pa)
         self.compare_prefix(where, ra, rb)
         va, vb = parameter_values(pa), parameter_values(pb)
-        if ra.type_code == rb.type_code and ra.dimensions == rb.dimensions and same_values(va, vb, self.dec):
+        if same_shape and same_values(va, vb, self.dec):
             if isinstance(va, np.ndarray) and isinstance(vb, np.ndarray):
                 self.count_cleared(where, va, vb)
             return
-        rule = self.value_rule(key, pa, pb)
+        rule = self.value_rule(f"{pkey[0]}:{pkey[2]}", pa, pb)
         if rule is not None:
             self.rewritten[id(ra)] = rule.code
             self.rewrites.append(f"{where} by {rule.code}: {show(va)} -> {show(vb)}")
@@ -213,6 +226,8 @@ class SemanticComparison:
             self.differ(where, "value", va, vb)
 
     def compare_prefix(self, where: str, ra: GroupRecord | ParameterRecord, rb: GroupRecord | ParameterRecord) -> None:
+        if same_prefix(ra, rb):
+            return
         for what, va, vb in (
             ("name bytes", ra.name, rb.name),
             ("lock flag", ra.locked, rb.locked),
