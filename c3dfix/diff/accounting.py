@@ -39,6 +39,7 @@ from .semantic import SemanticComparison
 from .values import same_header_value
 
 EVENT_AREA = {"event_label_key", "event_count", "event_times", "event_status", "event_labels"}
+HEADER_LABELS = {spec.name: f"header {spec.name}" for spec in FIELDS}  # one string each, not one per file
 
 
 class ByteAccounting:
@@ -46,21 +47,22 @@ class ByteAccounting:
         self.semantic = semantic
         self.a, self.b = semantic.a, semantic.b
         self.ranges: list[ByteRange] = []
+        self.last_key: tuple[ByteClass, str | SpanLike, str, bool | None] | None = None  # of the last range
 
     def account(
-        self, offset: int, length: int, klass: ByteClass, span: str, rule: str = "", zero: bool | None = None
+        self, offset: int, length: int, klass: ByteClass, span: str | SpanLike, rule: str = "", zero: bool | None = None
     ) -> None:
+        """Add a range, or extend the last one when it continues it with the same class, span,
+        rule and zero flag (spans compare as objects: their labels are built only on demand)."""
         if length <= 0:
             return
+        key = (klass, span, rule, zero)
         last = self.ranges[-1] if self.ranges else None
-        if (
-            last
-            and (last.klass, last.span, last.rule, last.zero) == (klass, span, rule, zero)
-            and last.offset + last.length == offset
-        ):
+        if last is not None and key == self.last_key and last.offset + last.length == offset:
             last.length += length
         else:
             self.ranges.append(ByteRange(offset, length, klass, span, rule, zero))
+            self.last_key = key
 
     def run(self) -> list[ByteRange]:
         semantic = self.semantic
@@ -73,27 +75,26 @@ class ByteAccounting:
         salvaged = b"".join(bytes(p.record.data) for key, p in semantic.b_params.items() if key[0] == SALVAGE_GROUP)
         b_tail = b"".join(bytes(s.raw) for s in self.b.spans if s.kind == SpanKind.TAIL)
         for span in self.a.spans:
-            label = span.describe()
             if span.kind == SpanKind.HEADER:
                 self.header()
             elif span.kind == SpanKind.PARAMETER_HEADER:
                 start = self.b.parameter_offset
                 same = span.raw == self.b.buffer[start : start + PARAMETER_HEADER_SIZE]
                 self.account(
-                    span.offset, span.length, KEPT if same else REWRITTEN, label, _code(same, LAYOUT_RECOMPUTED)
+                    span.offset, span.length, KEPT if same else REWRITTEN, span, _code(same, LAYOUT_RECOMPUTED)
                 )
             elif isinstance(span, (GroupRecord, ParameterRecord)):
-                self.record(span, counterpart.get(id(span)), label)
+                self.record(span, counterpart.get(id(span)))
             elif span.kind == SpanKind.GAP and span.raw == self.b.buffer[span.offset : span.end]:
-                self.account(span.offset, span.length, KEPT, label)  # the same bytes at the same place
+                self.account(span.offset, span.length, KEPT, span)  # the same bytes at the same place
             elif span.kind == SpanKind.GAP and span.reason == GapReason.UNPARSED:
-                self.account(span.offset, span.length, KEPT if span.to_bytes() in salvaged else LOST, label)
+                self.account(span.offset, span.length, KEPT if span.to_bytes() in salvaged else LOST, span)
             elif span.kind == SpanKind.GAP:
-                self.account(span.offset, span.length, DISCARDED, label, zero=not any(span.raw))
+                self.account(span.offset, span.length, DISCARDED, span, zero=not any(span.raw))
             elif span.kind == SpanKind.DATA:
-                self.data(span.offset, span.length, label)
+                self.data(span.offset, span.length, span.describe())
             elif span.kind == SpanKind.TAIL:
-                self.account(span.offset, span.length, self.tail_class(span, b_tail, salvaged), label)
+                self.account(span.offset, span.length, self.tail_class(span, b_tail, salvaged), span)
         return self.ranges
 
     # the header ------------------------------------------------------------------------------------
@@ -101,7 +102,7 @@ class ByteAccounting:
         a, b = self.a.header, self.b.header
         event_difference = any(d.where.startswith("header event") for d in self.semantic.differences)
         for spec in FIELDS:
-            label = f"header {spec.name}"
+            label = HEADER_LABELS[spec.name]
             at = slice(spec.offset, spec.offset + spec.size)
             if a.raw[at] == b.raw[at]:
                 self.account(spec.offset, spec.size, KEPT, label)
@@ -139,34 +140,34 @@ class ByteAccounting:
         return None
 
     # records -----------------------------------------------------------------------------------------
-    def record(self, record: GroupRecord | ParameterRecord, counterpart: Parameter | Group | None, label: str) -> None:
+    def record(self, record: GroupRecord | ParameterRecord, counterpart: Parameter | Group | None) -> None:
         if counterpart is None:
-            self.account(record.offset, record.length, LOST, label)
+            self.account(record.offset, record.length, LOST, record)
             return
         rb = counterpart.record
         if rb is None:  # an orphan group got a record in B: nothing of A to account here
             return
         if record.raw == rb.raw and id(record) not in self.semantic.different:
             # every field kept: the one range the field-by-field accounting below would merge into
-            self.account(record.offset, record.length, KEPT, label)
+            self.account(record.offset, record.length, KEPT, record)
             return
         name_end = record.next_field_offset
         same_prefix = record.name_length == rb.name_length and record.name == rb.name
-        self.account(record.offset, 1, KEPT if same_prefix else LOST, label)
+        self.account(record.offset, 1, KEPT if same_prefix else LOST, record)
         same_id = record.group_id == rb.group_id
-        self.account(record.offset + 1, 1, KEPT if same_id else REWRITTEN, label, _code(same_id, ID_RENUMBERED))
-        self.account(record.offset + 2, name_end - record.offset - 2, KEPT if record.name == rb.name else LOST, label)
+        self.account(record.offset + 1, 1, KEPT if same_id else REWRITTEN, record, _code(same_id, ID_RENUMBERED))
+        self.account(record.offset + 2, name_end - record.offset - 2, KEPT if record.name == rb.name else LOST, record)
         at_a, at_b = name_end - record.offset, rb.next_field_offset - rb.offset
         same_next = record.raw[at_a : at_a + 2] == rb.raw[at_b : at_b + 2]
-        self.account(name_end, 2, KEPT if same_next else REWRITTEN, label, _code(same_next, LAYOUT_RECOMPUTED))
+        self.account(name_end, 2, KEPT if same_next else REWRITTEN, record, _code(same_next, LAYOUT_RECOMPUTED))
         body = name_end + 2
         if isinstance(record, ParameterRecord):
             assert isinstance(rb, ParameterRecord)
-            body = self.parameter_body(record, rb, body, label)
+            body = self.parameter_body(record, rb, body)
         same_description = record.description == rb.description
-        self.account(body, record.end - body, KEPT if same_description else LOST, label)
+        self.account(body, record.end - body, KEPT if same_description else LOST, record)
 
-    def parameter_body(self, record: ParameterRecord, rb: ParameterRecord, body: int, label: str) -> int:
+    def parameter_body(self, record: ParameterRecord, rb: ParameterRecord, body: int) -> int:
         """Type, dimensions and value bytes; returns where the description starts."""
         rule = self.semantic.rewritten.get(id(record), "")
         if id(record) in self.semantic.different:
@@ -174,8 +175,8 @@ class ByteAccounting:
         else:
             head = KEPT if (record.type_code, record.dimensions) == (rb.type_code, rb.dimensions) else REWRITTEN
             data = KEPT if record.data == rb.data else (REWRITTEN if rule else REENCODED)
-        self.account(body, record.data_offset - body, head, label, rule if head == REWRITTEN else "")
-        self.account(record.data_offset, len(record.data), data, label, rule if data == REWRITTEN else "")
+        self.account(body, record.data_offset - body, head, record, rule if head == REWRITTEN else "")
+        self.account(record.data_offset, len(record.data), data, record, rule if data == REWRITTEN else "")
         return record.data_offset + len(record.data)
 
     # frames and what follows them ------------------------------------------------------------------

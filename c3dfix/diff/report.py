@@ -7,6 +7,7 @@ from collections import Counter
 from dataclasses import asdict, dataclass, field
 
 from ..enums import Word
+from ..layout import SpanLike
 
 
 class ByteClass(Word):
@@ -22,16 +23,51 @@ CLASSES = tuple(ByteClass)
 MAX_LISTED = 20
 
 
-@dataclass
 class ByteRange:
-    """A run of A's bytes and what became of them."""
+    """A run of A's bytes and what became of them.
 
-    offset: int
-    length: int
-    klass: ByteClass
-    span: str
-    rule: str = ""  # for rewritten bytes: the code of the declared rewrite (c3dfix.derivations)
-    zero: bool | None = None  # for discarded bytes: were they all zero
+    ``span`` names the span of A the bytes lie in.  The accounting passes the span itself and
+    its label is built on first use: a report is mostly only counted, and building a label
+    for every record of every file was a quarter of the accounting's time."""
+
+    __slots__ = ("_span", "klass", "length", "offset", "rule", "zero")
+
+    def __init__(
+        self,
+        offset: int,
+        length: int,
+        klass: ByteClass,
+        span: str | SpanLike,
+        rule: str = "",  # for rewritten bytes: the code of the declared rewrite (c3dfix.derivations)
+        zero: bool | None = None,  # for discarded bytes: were they all zero
+    ):
+        self.offset, self.length, self.klass, self._span, self.rule, self.zero = offset, length, klass, span, rule, zero
+
+    @property
+    def span(self) -> str:
+        if not isinstance(self._span, str):
+            self._span = self._span.describe()  # and the span itself is no longer held
+        return self._span
+
+    def fields(self) -> tuple[int, int, ByteClass, str, str, bool | None]:
+        return self.offset, self.length, self.klass, self.span, self.rule, self.zero
+
+    def to_dict(self) -> dict[str, object]:
+        return dict(zip(RANGE_FIELDS, self.fields()))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, ByteRange) and self.fields() == other.fields()
+
+    __hash__ = None  # type: ignore[assignment]  # mutable, like the dataclass it replaces
+
+    def __repr__(self) -> str:
+        return "ByteRange(" + ", ".join(f"{name}={value!r}" for name, value in self.to_dict().items()) + ")"
+
+    def __reduce__(self) -> tuple[type[ByteRange], tuple]:
+        return ByteRange, self.fields()  # the label, not the span (its bytes are a view of A)
+
+
+RANGE_FIELDS = ("offset", "length", "klass", "span", "rule", "zero")
 
 
 @dataclass
@@ -80,7 +116,7 @@ class DiffReport:
             "incomplete": self.incomplete,
             "differences": [asdict(d) for d in self.differences],
             "rewrites": self.rewrites,
-            "ranges": [asdict(r) for r in self.ranges],
+            "ranges": [r.to_dict() for r in self.ranges],
         }
 
     def summary(self) -> str:
