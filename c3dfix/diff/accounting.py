@@ -101,10 +101,11 @@ class ByteAccounting:
     def header(self) -> None:
         a, b = self.a.header, self.b.header
         event_difference = any(d.where.startswith("header event") for d in self.semantic.differences)
+        raw_a, raw_b = bytes(a.raw), bytes(b.raw)  # one copy of 512 bytes: slices of bytes compare fastest
         for spec in FIELDS:
             label = HEADER_LABELS[spec.name]
             at = slice(spec.offset, spec.offset + spec.size)
-            if a.raw[at] == b.raw[at]:
+            if raw_a[at] == raw_b[at]:
                 self.account(spec.offset, spec.size, KEPT, label)
             elif spec.name in EVENT_AREA:
                 self.account(spec.offset, spec.size, LOST if event_difference else REENCODED, label)

@@ -154,6 +154,16 @@ class SemanticComparison:
         ):
             if not (va == vb or (np.isnan(va) and np.isnan(vb))):
                 self.differ("structure", what, va, vb)
+        self.events()
+        ha, hb = a.header.values, b.header.values
+        for name in ("event_label_key", "event_count"):
+            if ha[name] != hb[name]:
+                self.differ(f"header {name}", "value", ha[name], hb[name])
+
+    def events(self) -> None:
+        """The 18 event slots of the header: label, time (the stored bits within one processor)
+        and status, slot by slot only when some differ."""
+        a, b = self.a, self.b
         ha, hb = a.header.values, b.header.values
         if a.processor is b.processor:  # the same format: compare the stored bits of every time
             times_at = field_slice("event_times")
@@ -161,6 +171,12 @@ class SemanticComparison:
         else:
             times = same_numbers(ha["event_times"], hb["event_times"], self.dec)
             self.count_cleared("header", ha["event_times"], hb["event_times"])
+        if (
+            times.all()
+            and ha["event_labels"] == hb["event_labels"]
+            and (ha["event_status"] == hb["event_status"]).all()
+        ):
+            return
         for slot in range(MAX_EVENTS):
             if (
                 not times[slot]
@@ -173,9 +189,6 @@ class SemanticComparison:
                     (ha["event_labels"][slot], float(ha["event_times"][slot]), int(ha["event_status"][slot])),
                     (hb["event_labels"][slot], float(hb["event_times"][slot]), int(hb["event_status"][slot])),
                 )
-        for name in ("event_label_key", "event_count"):
-            if ha[name] != hb[name]:
-                self.differ(f"header {name}", "value", ha[name], hb[name])
 
     # parameters -----------------------------------------------------------------------------------
     def parameters(self) -> None:
