@@ -34,6 +34,7 @@ import gc
 import json
 import math
 import os
+import pickle
 import re
 import subprocess
 import sys
@@ -54,8 +55,8 @@ from c3dfix.canonical import canonical
 from c3dfix.cli import main as cli_main
 from c3dfix.codecs import Processor
 from c3dfix.datasection import BLOCK
-from c3dfix.derivations import ADDED_DESCRIPTION, SALVAGE_GROUP
-from c3dfix.diff import CLASSES, KEPT, LOST, REENCODED, diff
+from c3dfix.derivations import ADDED_DESCRIPTION, ID_RENUMBERED, SALVAGE_GROUP
+from c3dfix.diff import CLASSES, KEPT, LOST, REENCODED, REWRITTEN, diff
 from c3dfix.errors import CanonicalError
 from c3dfix.header import MAX_EVENTS
 from c3dfix.model import C3DFile
@@ -1111,6 +1112,94 @@ def test_truncated_long_file_keeps_its_present_frames():
     assert g.frames == 70000
     b = c3dfix.read(bytes(c.buffer)[: g.end - g.frame_size])
     assert b.frame_count == 69999, [f.message for f in b.findings]
+
+
+# --- the fast paths: what they skip must not change what the diff says --------------------------
+
+
+def _ranges_in(report, record) -> list[tuple[int, int, str, str]]:
+    """(offset, length, class, rule) of the ranges of A's bytes inside ``record``."""
+    return [(r.offset, r.length, r.klass, r.rule) for r in report.ranges if record.offset <= r.offset < record.end]
+
+
+def _subject(counts=(258, 3), origin=(1.5, -2.25, 3.0)) -> GroupSpec:
+    """A group with an int16 and a float parameter whose bytes differ between processors."""
+    subject = GroupSpec("SUBJECT", 4, "subject")
+    subject.add("COUNTS", TYPE_INT16, (len(counts),), np.array(counts), "int16 values")
+    subject.add("ORIGIN", TYPE_FLOAT, (len(origin),), np.array(origin), "float values")
+    return subject
+
+
+def test_byte_identical_record_is_one_kept_range():
+    """A record B holds byte for byte is kept whole, as one range under its own label, the
+    range the field-by-field accounting merges into."""
+    _, c = _tiny_pair(extra=(_subject(),))
+    report = diff(c, c.to_bytes())
+    for record in records_of(c):
+        assert _ranges_in(report, record) == [(record.offset, record.length, KEPT, "")], record
+        assert range_at(report, record.offset).span == record.describe()
+
+
+def test_record_with_only_a_new_group_id_keeps_the_bytes_around_it():
+    """Swapping the IDs of POINT and ANALOG changes one byte of every record of theirs: that
+    byte is rewritten under ID_RENUMBERED, the bytes before and after it are kept."""
+    _, c = _tiny_pair()
+    point, analog = c.groups["POINT"].id, c.groups["ANALOG"].id
+    swap = {point: analog, analog: point, -point: -analog, -analog: -point}
+    records = [dataclasses.replace(r, group_id=swap.get(r.group_id, r.group_id)) for r in records_of(c)]
+    report = diff(c, rebuild(c, records))
+    assert report.equivalent, report.summary()
+    moved = [r for r in records_of(c) if r.group_id in swap]
+    assert moved
+    for record in moved:
+        assert _ranges_in(report, record) == [
+            (record.offset, 1, KEPT, ""),
+            (record.offset + 1, 1, REWRITTEN, ID_RENUMBERED.code),
+            (record.offset + 2, record.length - 2, KEPT, ""),
+        ], record
+
+
+@pytest.mark.parametrize("target", [Processor.DEC, Processor.MIPS], ids=lambda p: p.label)
+def test_parameter_bytes_that_differ_with_equal_values_are_reencoded(target):
+    """Another processor's bytes for the same numbers: decoded and compared, re-encoded (DEC
+    stores integers as Intel does: those bytes are kept)."""
+    a = c3dfix.read(tiny(float_storage=False, extra=(_subject(),)))
+    report = diff(a, canonical(a, processor=target).data)
+    assert report.equivalent, report.summary()
+    expected = {"SUBJECT:COUNTS": KEPT if target is Processor.DEC else REENCODED, "SUBJECT:ORIGIN": REENCODED}
+    for key, klass in expected.items():
+        record = a[key].record
+        assert range_at(report, record.data_offset).klass == klass, key
+        assert range_at(report, record.offset + 2).klass == KEPT, key  # the name
+
+
+def test_parameter_bytes_that_are_equal_in_another_processor_are_compared_by_value():
+    """The same bytes read by another processor are other numbers (258 stored by Intel reads
+    513 on MIPS): a difference, not a kept record."""
+    a = c3dfix.read(tiny(float_storage=False, extra=(_subject(),)))
+    b = c3dfix.read(canonical(a, processor=Processor.MIPS).data)
+    source, target = a["SUBJECT:COUNTS"].record, b["SUBJECT:COUNTS"].record
+    patched = bytearray(b.buffer)
+    patched[target.data_offset : target.data_offset + len(target.data)] = source.data
+    report = diff(a, bytes(patched))
+    assert_found(report, "SUBJECT:COUNTS", "value")
+    assert range_at(report, source.data_offset).klass == LOST
+
+
+def test_byte_ranges_build_their_labels_on_demand():
+    """A range holds its span until its label is asked for; equal, printed, saved and pickled
+    it is its label."""
+    a, c = _tiny_pair()
+    report = diff(a, c.to_bytes())
+    copy = pickle.loads(pickle.dumps(report))
+    assert copy.ranges == report.ranges
+    spans = {s.offset: s for s in a.spans}
+    labelled = [r for r in report.ranges if r.offset in spans and not r.span.startswith("header")]
+    assert labelled
+    for r in labelled:
+        assert r.span == spans[r.offset].describe()
+        assert list(r.to_dict()) == ["offset", "length", "klass", "span", "rule", "zero"]
+        assert f"span={r.span!r}" in repr(r)
 
 
 # --- 6. speed -------------------------------------------------------------------------------------
