@@ -73,6 +73,8 @@ class OutRecord:
     data: bytes
     description: bytes
     source_offset: int = 0  # where the value came from in the source (0 for added records)
+    # the last compiled bytes and the fields they came from (see compiled)
+    memo: tuple[tuple, bytes] | None = field(default=None, init=False, repr=False, compare=False)
 
     @classmethod
     def added(
@@ -104,6 +106,17 @@ class OutRecord:
         assert self.type_code is not None
         numbers = values if self.type_code == TYPE_FLOAT else values.astype(np.int64)
         self.data = encode_values(numbers, self.type_code, target)
+
+    def compiled(self, group_id: int, target: Codec, last: bool) -> bytes:
+        """The record's bytes, ``last`` with next-offset 0.  Remembered with every input they
+        come from, and rebuilt when one changed: the writer sizes the section twice and
+        compiles it once, and its rules change a few records in between."""
+        fields = (self.name, self.name_length, self.type_code, self.dimensions, self.data, self.description)
+        state = (*fields, group_id, target.processor, last)
+        if self.memo is None or self.memo[0] != state:
+            compiled = self.as_record(group_id).compile(target, next_offset=0 if last else None)
+            self.memo = (state, compiled)
+        return self.memo[1]
 
     def as_record(self, group_id: int) -> GroupRecord | ParameterRecord:
         """The record :mod:`c3dfix.records` compiles (one home for the byte layout).  Built
@@ -166,6 +179,7 @@ class ParameterSection:
     def __init__(self, target: Codec):
         self.target = target
         self.groups: list[OutGroup] = []
+        self.ids: list[int] = []  # the group IDs last assigned (assign_ids)
 
     @classmethod
     def from_source(cls, c3d: C3DFile, target: Codec, notes: list[Finding]) -> ParameterSection:
@@ -187,14 +201,12 @@ class ParameterSection:
         self.groups.append(OutGroup(name, OutRecord.added(name, None)))
         return self.groups[-1]
 
-    def records(self) -> Iterable[tuple[OutGroup, OutRecord]]:
-        for group in self.groups:
-            yield group, group.head
-            for record in group.params:
-                yield group, record
-
     def assign_ids(self, mode: IdMode) -> list[int]:
         """Group IDs in group order: 1..N, or the fixed IDs of the common groups first."""
+        self.ids = self._ids_for(mode)
+        return self.ids
+
+    def _ids_for(self, mode: IdMode) -> list[int]:
         names = [group.name for group in self.groups]
         if len(names) > MAX_GROUPS:
             raise CanonicalError(f"{len(names)} groups: a C3D file holds at most 127 (the ID is a signed byte)")
@@ -212,19 +224,23 @@ class ParameterSection:
 
     def blocks(self) -> int:
         """Blocks the compiled section takes: header bytes, records, the terminating zero."""
-        return _blocks_for(sum(record.as_record(1).compiled_length() for _, record in self.records()))
+        return _blocks_for(sum(map(len, self._compiled(self.ids))))
 
     def compile(self, ids: list[int]) -> bytes:
-        group_ids = {id(group): gid for group, gid in zip(self.groups, ids)}
-        flat = list(self.records())
-        last = len(flat) - 1  # its next-offset is 0: the end of the chain
-        body = b"".join(
-            record.as_record(group_ids[id(group)]).compile(self.target, next_offset=0 if i == last else None)
-            for i, (group, record) in enumerate(flat)
-        )
+        body = b"".join(self._compiled(ids))
         blocks = _blocks_for(len(body))
         header = bytes([1, PARAMETER_SECTION_KEY, blocks, self.target.processor.value])
         return (header + body).ljust(blocks * BLOCK, b"\0")
+
+    def _compiled(self, ids: list[int]) -> list[bytes]:
+        """Every record's bytes in order, the last one ending the chain.  A record's length
+        does not depend on its group's ID, so any ``ids`` size the section; the ones it will
+        be compiled with let the sizing's bytes be reused."""
+        if len(ids) != len(self.groups):
+            ids = list(range(1, len(self.groups) + 1))
+        flat = [(record, gid) for group, gid in zip(self.groups, ids) for record in (group.head, *group.params)]
+        last = len(flat) - 1
+        return [record.compiled(gid, self.target, i == last) for i, (record, gid) in enumerate(flat)]
 
 
 def _blocks_for(body: int) -> int:

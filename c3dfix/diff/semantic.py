@@ -122,6 +122,11 @@ class SemanticComparison:
         """What the canonical form derives for A's structural parameters, by GROUP:NAME."""
         return {v.key: v for v in structural_values(self.a, self.a.frame_count, reconciled_scale(self.a))}
 
+    @cached_property
+    def synced(self) -> dict[str, StructuralValue]:
+        """The structural values whose first value the canonical form rewrites."""
+        return {key: value for key, value in self.structural.items() if value.synced}
+
     def run(self) -> SemanticComparison:
         self.structure()
         self.parameters()
@@ -269,7 +274,7 @@ class SemanticComparison:
                 and block_offset(int(first_b)) == b.geometry.start
             )
             return PARAMETER_SYNCED if ok else None
-        synced = {key: v for key, v in self.structural.items() if v.synced}
+        synced = self.synced
         if key in synced and key != "POINT:SCALE":
             widened = ra.type_code == TYPE_BYTE and rb.type_code == TYPE_INT16 and ra.dimensions == rb.dimensions
             ok = (same_shape or widened) and rest_same and first_b == synced[key].value
