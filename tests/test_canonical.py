@@ -54,9 +54,10 @@ from hypothesis import strategies as st
 import c3dfix
 from c3dfix import builder
 from c3dfix.canonical import canonical
-from c3dfix.codecs import Processor
-from c3dfix.datasection import Word4Kind
-from c3dfix.derivations import STANDARD_IDS
+from c3dfix.canonical.section import ParameterSection
+from c3dfix.codecs import Processor, codec
+from c3dfix.datasection import BLOCK, Word4Kind
+from c3dfix.derivations import STANDARD_IDS, IdMode
 from c3dfix.diff import diff
 from c3dfix.errors import CanonicalError
 from c3dfix.records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16
@@ -1698,3 +1699,29 @@ def test_storage_int_keeps_new_scales_for_more_than_255_channels():
     out = c3dfix.read(result.data)
     assert out.geometry.float_storage is False
     assert np.nanmax(np.abs(out.analog - f_analog)) <= result.analog_error * (1 + 1e-9)
+
+
+def test_section_compiles_again_a_record_changed_after_sizing():
+    """Each record remembers its compiled bytes; one a rule changes after the section was sized
+    (POINT:DATA_START takes the data block) is compiled again, with its new value and size, and
+    the section is what a section never compiled before gives."""
+    f = c3dfix.read(_minimal(builder.standard_groups(2, 0, 3)))
+    target = codec(Processor.INTEL)
+
+    def section_with(rate: float, count: int, sized: bool) -> tuple[ParameterSection, int]:
+        section = ParameterSection.from_source(f, target, [])
+        section.assign_ids(IdMode.SEQUENTIAL)
+        blocks = section.blocks() if sized else 0
+        record = section.group("POINT").find("RATE")[0]
+        record.dimensions, record.data = (count,), target.encode_float32([rate] * count)
+        return section, blocks
+
+    small, _ = section_with(50.0, 1, sized=True)
+    big, blocks_before = section_with(50.0, 250, sized=True)
+    assert target.encode_float32(50.0) in small.compile(small.ids)
+    assert big.blocks() > blocks_before
+    assert len(big.compile(big.ids)) == big.blocks() * BLOCK
+    for rate, count in ((50.0, 1), (50.0, 250)):
+        changed, _ = section_with(rate, count, sized=True)
+        fresh, _ = section_with(rate, count, sized=False)
+        assert changed.compile(changed.ids) == fresh.compile(fresh.ids)
