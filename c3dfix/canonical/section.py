@@ -224,7 +224,10 @@ class ParameterSection:
 
     def blocks(self) -> int:
         """Blocks the compiled section takes: header bytes, records, the terminating zero."""
-        return _blocks_for(sum(map(len, self._compiled(self.ids))))
+        # a record's length does not depend on its group's ID: any IDs size the section, the
+        # assigned ones let compile reuse the bytes
+        ids = self.ids if len(self.ids) == len(self.groups) else list(range(1, len(self.groups) + 1))
+        return _blocks_for(sum(map(len, self._compiled(ids))))
 
     def compile(self, ids: list[int]) -> bytes:
         body = b"".join(self._compiled(ids))
@@ -233,11 +236,9 @@ class ParameterSection:
         return (header + body).ljust(blocks * BLOCK, b"\0")
 
     def _compiled(self, ids: list[int]) -> list[bytes]:
-        """Every record's bytes in order, the last one ending the chain.  A record's length
-        does not depend on its group's ID, so any ``ids`` size the section; the ones it will
-        be compiled with let the sizing's bytes be reused."""
-        if len(ids) != len(self.groups):
-            ids = list(range(1, len(self.groups) + 1))
+        """Every record's bytes in order (``ids``: one per group), the last one ending the chain."""
+        if len(ids) < len(self.groups):
+            raise ValueError(f"{len(ids)} group IDs for {len(self.groups)} groups")
         flat = [(record, gid) for group, gid in zip(self.groups, ids) for record in (group.head, *group.params)]
         last = len(flat) - 1
         return [record.compiled(gid, self.target, i == last) for i, (record, gid) in enumerate(flat)]
