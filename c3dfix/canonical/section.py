@@ -36,6 +36,7 @@ from ..records import TYPE_BYTE, TYPE_CHAR, TYPE_FLOAT, TYPE_INT16, GroupRecord,
 from ..rules.base import PARAMETER_HEADER_SIZE
 
 PARAMETER_SECTION_KEY = 0x50  # byte 1 of the parameter section (byte 0 is legacy, written as 1)
+NO_BYTES = memoryview(b"")  # the raw bytes of a record not yet written
 
 
 def convert_values(data: bytes | memoryview, type_code: int, source: Codec, target: Codec) -> bytes:
@@ -72,6 +73,8 @@ class OutRecord:
     data: bytes
     description: bytes
     source_offset: int = 0  # where the value came from in the source (0 for added records)
+    # the last compiled bytes and the fields they came from (see compiled)
+    memo: tuple[tuple, bytes] | None = field(default=None, init=False, repr=False, compare=False)
 
     @classmethod
     def added(
@@ -104,26 +107,36 @@ class OutRecord:
         numbers = values if self.type_code == TYPE_FLOAT else values.astype(np.int64)
         self.data = encode_values(numbers, self.type_code, target)
 
+    def compiled(self, group_id: int, target: Codec, last: bool) -> bytes:
+        """The record's bytes, ``last`` with next-offset 0.  Remembered with every input they
+        come from, and rebuilt when one changed: the writer sizes the section twice and
+        compiles it once, and its rules change a few records in between."""
+        fields = (self.name, self.name_length, self.type_code, self.dimensions, self.data, self.description)
+        state = (*fields, group_id, target.processor, last)
+        if self.memo is None or self.memo[0] != state:
+            compiled = self.as_record(group_id).compile(target, next_offset=0 if last else None)
+            self.memo = (state, compiled)
+        return self.memo[1]
+
     def as_record(self, group_id: int) -> GroupRecord | ParameterRecord:
-        common = {
-            "offset": 0,
-            "raw": memoryview(b""),
-            "name_length": self.name_length,
-            "name": self.name,
-            "next_field_offset": 0,
-            "next_offset": 0,
-            "description_length": None,
-            "description": self.description,
-        }
+        """The record :mod:`c3dfix.records` compiles (one home for the byte layout).  Built
+        positionally: a section compiles thousands of them per file."""
         if self.type_code is None:
-            return GroupRecord(group_id=-group_id, **common)  # type: ignore[arg-type]
+            return GroupRecord(0, NO_BYTES, self.name_length, -group_id, self.name, 0, 0, None, self.description)
         return ParameterRecord(
-            group_id=group_id,
-            type_code=self.type_code,
-            dimensions=self.dimensions,
-            data_offset=0,
-            data=memoryview(self.data),
-            **common,  # type: ignore[arg-type]
+            0,
+            NO_BYTES,
+            self.name_length,
+            group_id,
+            self.name,
+            0,
+            0,
+            None,
+            self.description,
+            self.type_code,
+            self.dimensions,
+            0,
+            memoryview(self.data),
         )
 
 
@@ -166,6 +179,7 @@ class ParameterSection:
     def __init__(self, target: Codec):
         self.target = target
         self.groups: list[OutGroup] = []
+        self.ids: list[int] = []  # the group IDs last assigned (assign_ids)
 
     @classmethod
     def from_source(cls, c3d: C3DFile, target: Codec, notes: list[Finding]) -> ParameterSection:
@@ -187,14 +201,12 @@ class ParameterSection:
         self.groups.append(OutGroup(name, OutRecord.added(name, None)))
         return self.groups[-1]
 
-    def records(self) -> Iterable[tuple[OutGroup, OutRecord]]:
-        for group in self.groups:
-            yield group, group.head
-            for record in group.params:
-                yield group, record
-
     def assign_ids(self, mode: IdMode) -> list[int]:
         """Group IDs in group order: 1..N, or the fixed IDs of the common groups first."""
+        self.ids = self._ids_for(mode)
+        return self.ids
+
+    def _ids_for(self, mode: IdMode) -> list[int]:
         names = [group.name for group in self.groups]
         if len(names) > MAX_GROUPS:
             raise CanonicalError(f"{len(names)} groups: a C3D file holds at most 127 (the ID is a signed byte)")
@@ -212,22 +224,32 @@ class ParameterSection:
 
     def blocks(self) -> int:
         """Blocks the compiled section takes: header bytes, records, the terminating zero."""
-        body = sum(record.as_record(1).compiled_length() for _, record in self.records())
-        blocks = -(-(PARAMETER_HEADER_SIZE + body + 1) // BLOCK)
-        if blocks > MAX_PARAMETER_BLOCKS:
-            raise CanonicalError(f"the parameter section needs {blocks} blocks (at most 255)")
-        return blocks
+        # a record's length does not depend on its group's ID: any IDs size the section, the
+        # assigned ones let compile reuse the bytes
+        ids = self.ids if len(self.ids) == len(self.groups) else list(range(1, len(self.groups) + 1))
+        return _blocks_for(sum(map(len, self._compiled(ids))))
 
     def compile(self, ids: list[int]) -> bytes:
-        group_ids = {id(group): gid for group, gid in zip(self.groups, ids)}
-        flat = list(self.records())
-        body = b"".join(
-            record.as_record(group_ids[id(group)]).compile(self.target, next_offset=0 if i == len(flat) - 1 else None)
-            for i, (group, record) in enumerate(flat)
-        )
-        blocks = self.blocks()
+        body = b"".join(self._compiled(ids))
+        blocks = _blocks_for(len(body))
         header = bytes([1, PARAMETER_SECTION_KEY, blocks, self.target.processor.value])
         return (header + body).ljust(blocks * BLOCK, b"\0")
+
+    def _compiled(self, ids: list[int]) -> list[bytes]:
+        """Every record's bytes in order (``ids``: one per group), the last one ending the chain."""
+        if len(ids) < len(self.groups):
+            raise ValueError(f"{len(ids)} group IDs for {len(self.groups)} groups")
+        flat = [(record, gid) for group, gid in zip(self.groups, ids) for record in (group.head, *group.params)]
+        last = len(flat) - 1
+        return [record.compiled(gid, self.target, i == last) for i, (record, gid) in enumerate(flat)]
+
+
+def _blocks_for(body: int) -> int:
+    """Blocks a section of ``body`` record bytes takes, with its header and terminating zero."""
+    blocks = -(-(PARAMETER_HEADER_SIZE + body + 1) // BLOCK)
+    if blocks > MAX_PARAMETER_BLOCKS:
+        raise CanonicalError(f"the parameter section needs {blocks} blocks (at most 255)")
+    return blocks
 
 
 def _out_group(group: Group, target: Codec, notes: list[Finding]) -> OutGroup:
