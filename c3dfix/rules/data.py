@@ -10,8 +10,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..datasection import BLOCK, DataGeometry, Word4Kind, round_up_to_block
+from ..datasection import BLOCK, DataGeometry, PointData, Word4Kind, decode_points, round_up_to_block
 from ..findings import Finding, Severity
+from ..frameblocks import walk
 from .base import ReadContext, Rule
 from .chain import SPARE_BLOCKS
 
@@ -134,27 +135,39 @@ def check_no_data(ctx: ReadContext, parameters_end: int) -> None:
 
 
 def check_frames(c3d: C3DFile) -> list[Finding]:
-    """Content findings, each at the offset of the first point showing the quirk."""
+    """Content findings, each at the offset of the first point showing the quirk.  The frames
+    are decoded a block at a time (:mod:`c3dfix.frameblocks`): counts add up over the blocks,
+    the first offset is the first block's that shows the quirk."""
     geometry = c3d.geometry
     if geometry is None or not geometry.frames or not geometry.point_count:
         return []
-    data = c3d.decoded_points
-    residual, word4, kind = data.points[..., 3], data.word4, data.word4_kind
-
-    def at(mask: np.ndarray) -> int:
-        frame, point = np.argwhere(mask)[0]
-        return geometry.start + int(frame) * geometry.frame_size + int(point) * 4 * geometry.word_size
-
-    nan = np.isnan(data.points[..., :3]).any(axis=-1)
-    checks = (
-        (WORD4_AS_HALVES, kind == Word4Kind.HALVES),
-        (WORD4_NOT_A_WORD, kind == Word4Kind.NOT_A_WORD),
-        (INVALID_MARKER_UNSIGNED, kind == Word4Kind.UNSIGNED),
-        (NAN_COORDINATES, nan & (word4 >= 0) & (kind != Word4Kind.NOT_A_WORD)),
-    )
-    findings = [
-        rule.finding(at(mask), f"{int(mask.sum())} of {mask.size} points") for rule, mask in checks if mask.any()
-    ]
-    if (residual < 0).all():
-        findings.append(ALL_POINTS_INVALID.finding(geometry.start, f"all {residual.size} points are invalid"))
+    rules = (WORD4_AS_HALVES, WORD4_NOT_A_WORD, INVALID_MARKER_UNSIGNED, NAN_COORDINATES)
+    counts = dict.fromkeys(rules, 0)
+    first: dict[Rule, int] = {}
+    all_invalid = True
+    for block in walk(c3d.buffer, geometry):
+        data = decode_points(c3d.buffer, block.geometry, c3d.codec)
+        for rule, mask in zip(rules, _quirk_masks(data)):
+            found = int(np.count_nonzero(mask))
+            if found and rule not in first:
+                frame, point = np.argwhere(mask)[0]
+                first[rule] = block.start + int(frame) * geometry.frame_size + int(point) * 4 * geometry.word_size
+            counts[rule] += found
+        all_invalid = all_invalid and bool((data.points[..., 3] < 0).all())
+    total = geometry.frames * geometry.point_count
+    findings = [rule.finding(first[rule], f"{counts[rule]} of {total} points") for rule in rules if counts[rule]]
+    if all_invalid:
+        findings.append(ALL_POINTS_INVALID.finding(geometry.start, f"all {total} points are invalid"))
     return findings
+
+
+def _quirk_masks(data: PointData) -> tuple[np.ndarray, ...]:
+    """Per point of one block: halves, not a word, unsigned marker, NaN with a valid word."""
+    kind = data.word4_kind
+    nan = np.isnan(data.points[..., :3]).any(axis=-1)
+    return (
+        kind == Word4Kind.HALVES,
+        kind == Word4Kind.NOT_A_WORD,
+        kind == Word4Kind.UNSIGNED,
+        nan & (data.word4 >= 0) & (kind != Word4Kind.NOT_A_WORD),
+    )
