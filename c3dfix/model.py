@@ -60,6 +60,12 @@ def first_number(parameter: Parameter | None, unsigned_counts: bool = False) -> 
     return float(values[0]) if values.size else None
 
 
+def word4_halves(data: PointData) -> np.ndarray:
+    """``(n, 2)`` (frame, point) cells of decoded points (a whole file's or a block's) whose
+    word 4 holds two int16 halves instead of a real (D-06)."""
+    return np.argwhere(data.word4_kind == Word4Kind.HALVES)
+
+
 @dataclass(eq=False)
 class C3DFile:
     buffer: memoryview
@@ -227,7 +233,7 @@ class C3DFile:
         instead of a real (D-06): converting or comparing them as reals would be wrong."""
         if not self.point_count:
             return np.empty((0, 2), dtype=np.intp)
-        return np.argwhere(self.decoded_points.word4_kind == Word4Kind.HALVES)
+        return word4_halves(self.decoded_points)
 
     @property
     def camera_masks(self) -> np.ndarray:

@@ -25,8 +25,10 @@ canonical form of a canonical file gives the same bytes.
 
 from __future__ import annotations
 
+import io
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import BinaryIO
 
 import numpy as np
 
@@ -48,7 +50,7 @@ from ..findings import Finding
 from ..header import FIELD_OFFSETS, HEADER_SIZE
 from ..model import C3DFile
 from ..storage import ConvertedFrames, StorageError, convert_frames
-from .frames import Tail, frame_bytes
+from .frames import Tail, write_frames
 from .section import ParameterSection
 from .sync import Sync
 from .zeros import count_outside_frames as zeros_outside_frames
@@ -59,10 +61,32 @@ __all__ = ["CanonicalError", "CanonicalResult", "canonical"]
 
 @dataclass
 class CanonicalResult:
-    data: bytes
+    """The canonical file, written to ``sink`` (a BytesIO unless the caller gave a file), and
+    the findings that say what was rewritten."""
+
+    sink: BinaryIO
+    size: int  # bytes written
     findings: list[Finding] = field(default_factory=list)
     coordinate_error: float = 0.0  # largest quantisation error of a storage conversion
     analog_error: float = 0.0
+
+    @property
+    def data(self) -> bytes:
+        """The canonical bytes (read back whole from a file sink: for callers that want them)."""
+        if isinstance(self.sink, io.BytesIO):
+            return self.sink.getvalue()
+        self.sink.flush()
+        self.sink.seek(0)
+        return self.sink.read()
+
+    @property
+    def output(self) -> bytes | str:
+        """What a reader opens to check the result: the bytes, or the path of a file sink
+        (memory-mapped by the reader, so a big file is never held in memory)."""
+        if isinstance(self.sink, io.BytesIO):
+            return self.sink.getvalue()
+        self.sink.flush()
+        return str(self.sink.name)
 
 
 def canonical(
@@ -70,45 +94,56 @@ def canonical(
     processor: Processor | None = Processor.INTEL,
     ids: IdMode | str = IdMode.SEQUENTIAL,
     storage: StorageMode | str | None = None,
+    sink: BinaryIO | None = None,
 ) -> CanonicalResult:
-    """The canonical bytes of ``c3d`` and the findings that say what was rewritten.
+    """The canonical bytes of ``c3d``, written to ``sink`` (an empty, seekable binary file;
+    a new BytesIO by default), and the findings that say what was rewritten.
     ``processor=None`` keeps the source processor; ``storage`` converts the frames to float
     or integer storage, otherwise they keep theirs."""
     mode = IdMode(ids)
     target = codec(processor if processor is not None else c3d.processor)
     notes: list[Finding] = []
+    out = io.BytesIO() if sink is None else sink
     try:
-        converted = _convert_storage(c3d, target, None if storage is None else StorageMode(storage), notes)
-        data = _write(c3d, target, mode, converted, notes)
+        converted = _convert_storage(c3d, target, None if storage is None else StorageMode(storage))
+        size = _write(c3d, target, mode, converted, notes, out)
     except NotRepresentable as error:  # a value derived while syncing (e.g. a rate) that cannot be stored
         raise CanonicalError(str(error)) from error
-    result = CanonicalResult(data, notes)
+    result = CanonicalResult(out, size, notes)
     if converted is not None:
         result.coordinate_error, result.analog_error = converted.coordinate_error, converted.analog_error
+        notes.insert(0, _storage_note(c3d, converted))  # the first rewrite, though its errors are known last
     return result
 
 
-def _convert_storage(
-    c3d: C3DFile, target: Codec, storage: StorageMode | None, notes: list[Finding]
-) -> ConvertedFrames | None:
+def _convert_storage(c3d: C3DFile, target: Codec, storage: StorageMode | None) -> ConvertedFrames | None:
     g = c3d.geometry
     if storage is None or g is None or (storage == StorageMode.FLOAT) == g.float_storage:
         return None
     try:
-        converted = convert_frames(c3d, target, storage == StorageMode.FLOAT)
+        return convert_frames(c3d, target, storage == StorageMode.FLOAT)
     except (StorageError, NotRepresentable) as error:
         raise CanonicalError(str(error)) from error
-    notes.append(
-        STORAGE_CONVERTED.finding(
-            g.start,
-            f"{'float' if g.float_storage else 'integer'} -> {storage} storage, scale {converted.scale:g}; "
-            f"largest error: coordinates {converted.coordinate_error:g}, analog {converted.analog_error:g}",
-        )
+
+
+def _storage_note(c3d: C3DFile, converted: ConvertedFrames) -> Finding:
+    g = c3d.geometry
+    assert g is not None  # a conversion needs frames
+    return STORAGE_CONVERTED.finding(
+        g.start,
+        f"{'float' if g.float_storage else 'integer'} -> {'float' if converted.float_storage else 'int'} storage, "
+        f"scale {converted.scale:g}; "
+        f"largest error: coordinates {converted.coordinate_error:g}, analog {converted.analog_error:g}",
     )
-    return converted
 
 
-def _write(c3d: C3DFile, target: Codec, mode: IdMode, converted: ConvertedFrames | None, notes: list[Finding]) -> bytes:
+def _write(
+    c3d: C3DFile, target: Codec, mode: IdMode, converted: ConvertedFrames | None, notes: list[Finding], sink: BinaryIO
+) -> int:
+    """Write the canonical file to ``sink``; returns its size.  The frames go first, a block at
+    a time, to their place after the parameter section (whose size is known before its values
+    are), so nothing holds a whole copy of them; header and parameters follow once the frames
+    and the tail have settled every derived value."""
     frames = c3d.frame_count
     scale = converted.scale if converted is not None else reconciled_scale(c3d)
     section = ParameterSection.from_source(c3d, target, notes)
@@ -126,16 +161,29 @@ def _write(c3d: C3DFile, target: Codec, mode: IdMode, converted: ConvertedFrames
     header = _header(c3d, target, data_block, scale, notes)
     to_dec = target.processor is Processor.DEC and c3d.processor is not Processor.DEC
     zeros = zeros_outside_frames(c3d) if to_dec else Counter()
-    frame_data = frame_bytes(c3d, target, converted, zeros)
-    end = HEADER_SIZE + section.blocks() * BLOCK + len(frame_data)
+    frames_at = HEADER_SIZE + section.blocks() * BLOCK
+    sink.seek(frames_at)
+    end = frames_at + write_frames(c3d, target, converted, zeros, sink)
     tail = Tail(c3d)
     sync.rotation_moved(tail.start, tail.moved_blocks(end))
     tail_bytes = tail.bytes(target, notes, zeros) if tail.spans else b""
     report_zeros(zeros, c3d.processor, target.processor, notes, c3d.parameter_offset)
-    body = header + section.compile(ids) + frame_data
+    sink.seek(0)
+    sink.write(header + section.compile(ids))
+    assert sink.tell() == frames_at, "the parameter section fills the blocks it was laid out in"
+    size = end
     if tail_bytes:
-        body = body.ljust(tail.placed_at(end), b"\0") + tail_bytes
-    return body.ljust(round_up_to_block(len(body)), b"\0")
+        size = _fill(sink, end, tail.placed_at(end))
+        sink.write(tail_bytes)
+        size += len(tail_bytes)
+    return _fill(sink, size, round_up_to_block(size))
+
+
+def _fill(sink: BinaryIO, at: int, upto: int) -> int:
+    """Zeros from ``at`` to ``upto`` (the sink is left there); returns ``upto``."""
+    sink.seek(at)
+    sink.write(bytes(upto - at))
+    return upto
 
 
 def _close(stored: object, derived: object) -> bool:

@@ -1,7 +1,7 @@
 """The frames and the bytes after them, in the target processor's format.
 
-Frames are copied verbatim when the processor stays, converted in bulk (one numpy pass over
-the section) when it changes.  Bytes after the data keep their offset modulo 512, so block
+Frames are copied verbatim when the processor stays, converted in bulk (one numpy pass per
+block of frames, :mod:`c3dfix.frameblocks`) when it changes.  Bytes after the data keep their offset modulo 512, so block
 pointers into them (ROTATION:DATA_START) move by whole blocks; the ROTATION block, the only
 tail with a known structure, is converted, everything else copied as it is.
 """
@@ -10,42 +10,55 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Callable
+from typing import BinaryIO
 
 import numpy as np
 
 from ..codecs import Codec, NotRepresentable, Processor, transcode_reals
-from ..datasection import BLOCK, round_up_to_block
+from ..datasection import BLOCK, decode_points, round_up_to_block
 from ..derivations import PARAMETER_SYNCED, salvaged_tail
 from ..errors import CanonicalError
 from ..findings import Finding
+from ..frameblocks import FrameBlock, walk
 from ..layout import SpanKind
-from ..model import C3DFile
+from ..model import C3DFile, word4_halves
 from ..storage import ConvertedFrames
 from .section import way_out
 from .zeros import negative_zeros
 
 
-def frame_bytes(c3d: C3DFile, target: Codec, converted: ConvertedFrames | None, zeros: Counter[str]) -> bytes:
-    """The frames in ``target``'s format; -0.0 reals that become +0.0 are counted in ``zeros``."""
+def write_frames(
+    c3d: C3DFile, target: Codec, converted: ConvertedFrames | None, zeros: Counter[str], sink: BinaryIO
+) -> int:
+    """Write the frames in ``target``'s format to ``sink``, a block at a time; returns the bytes
+    written.  -0.0 reals that become +0.0 are counted in ``zeros``."""
     if converted is not None:
-        return converted.data
+        return converted.write(sink)
     g = c3d.geometry
     if g is None or g.frames == 0 or g.frame_size == 0:
-        return b""
+        return 0
+    for block in walk(c3d.buffer, g):
+        sink.write(_block_bytes(c3d, block, target, zeros))
+    return g.end - g.start
+
+
+def _block_bytes(c3d: C3DFile, block: FrameBlock, target: Codec, zeros: Counter[str]) -> bytes | memoryview:
+    g = block.geometry
     raw = c3d.buffer[g.start : g.end]
     if c3d.codec.processor is target.processor:
-        return bytes(raw)
+        return raw
     words = g.frame_size // g.word_size
     if not g.float_storage:
         return target.encode_int16(c3d.codec.strided(raw, 0, g.frames, g.frame_size, words, "uint16"))
-    return _float_frames(c3d, raw, words, target, zeros)
+    return _float_frames(c3d, block, raw, words, target, zeros)
 
 
-def _float_frames(c3d: C3DFile, raw: memoryview, words: int, target: Codec, zeros: Counter[str]) -> bytes:
-    g = c3d.geometry
-    assert g is not None
+def _float_frames(
+    c3d: C3DFile, block: FrameBlock, raw: memoryview, words: int, target: Codec, zeros: Counter[str]
+) -> bytes:
+    g = block.geometry
     source = c3d.codec
-    cells = c3d.word4_halves
+    cells = word4_halves(decode_points(c3d.buffer, g, source))
     columns = cells[:, 1] * 4 + 3
     region = np.frombuffer(raw, np.uint8).reshape(g.frames, words, 4).copy()
     region[cells[:, 0], columns] = 0  # not a real: converted below as two int16
@@ -57,7 +70,7 @@ def _float_frames(c3d: C3DFile, raw: memoryview, words: int, target: Codec, zero
         frame, word = _first_unstorable(region, source, target)
         raise CanonicalError(
             f"frame data cannot be stored as {target.processor.label}: {error} "
-            f"(first at {c3d.word_name(frame, word)}, byte {g.start + frame * g.frame_size + word * 4}); "
+            f"(first at {c3d.word_name(block.first + frame, word)}, byte {g.start + frame * g.frame_size + word * 4}); "
             f"{way_out(target)}"
         ) from error
     if len(cells):
