@@ -25,6 +25,8 @@ from .datasection import DataGeometry
 BLOCK_BYTES = 16 * 2**20  # frames per block: as many as fit, at least one (tests shrink it)
 CHUNK_BYTES = 16 * 2**20  # bytes per step of a plain byte walk (hashing, comparing)
 
+Bytes = bytes | bytearray | memoryview
+
 
 @dataclass(frozen=True)
 class FrameBlock:
@@ -89,7 +91,7 @@ def release(buffer: Buffer, start: int, end: int) -> None:
         target.madvise(mmap.MADV_DONTNEED, first, last - first)
 
 
-def chunks(buffer: Buffer, start: int = 0, end: int | None = None) -> Iterator[memoryview]:
+def chunks(buffer: Bytes, start: int = 0, end: int | None = None) -> Iterator[memoryview]:
     """Bytes ``start .. end`` of ``buffer`` in views of at most :data:`CHUNK_BYTES`, each
     released once the caller is done with it."""
     view = memoryview(buffer).cast("B")
@@ -100,7 +102,7 @@ def chunks(buffer: Buffer, start: int = 0, end: int | None = None) -> Iterator[m
         release(buffer, at, upto)
 
 
-def sha256(buffer: Buffer) -> str:
+def sha256(buffer: Bytes) -> str:
     """sha256 of a whole buffer, a chunk at a time."""
     digest = hashlib.sha256()
     for chunk in chunks(buffer):
@@ -108,7 +110,7 @@ def sha256(buffer: Buffer) -> str:
     return digest.hexdigest()
 
 
-def same_bytes(a: Buffer, a_start: int, b: Buffer, b_start: int, length: int) -> bool:
+def same_bytes(a: Bytes, a_start: int, b: Bytes, b_start: int, length: int) -> bool:
     """Bytes ``a[a_start : a_start + length]`` equal to ``b[b_start : b_start + length]``
     (False when either buffer is shorter), compared a chunk at a time."""
     view_a, view_b = memoryview(a).cast("B"), memoryview(b).cast("B")
@@ -122,3 +124,9 @@ def same_bytes(a: Buffer, a_start: int, b: Buffer, b_start: int, length: int) ->
         if not same:
             return False
     return True
+
+
+def same_frames(a: Bytes, geometry_a: DataGeometry, b: Bytes, geometry_b: DataGeometry) -> bool:
+    """The decoded frames of two sections are byte for byte the same."""
+    length = geometry_a.end - geometry_a.start
+    return geometry_b.end - geometry_b.start == length and same_bytes(a, geometry_a.start, b, geometry_b.start, length)

@@ -1,9 +1,10 @@
 """The frames and the bytes after them, in the target processor's format.
 
 Frames are copied verbatim when the processor stays, converted in bulk (one numpy pass per
-block of frames, :mod:`c3dfix.frameblocks`) when it changes.  Bytes after the data keep their offset modulo 512, so block
-pointers into them (ROTATION:DATA_START) move by whole blocks; the ROTATION block, the only
-tail with a known structure, is converted, everything else copied as it is.
+block of frames, :mod:`c3dfix.frameblocks`) when it changes.  Bytes after the data keep
+their offset modulo 512, so block pointers into them (ROTATION:DATA_START) move by whole
+blocks; the ROTATION block, the only tail with a known structure, is converted, everything
+else copied as it is.
 """
 
 from __future__ import annotations

@@ -29,6 +29,7 @@ from ..derivations import (
     same_word,
 )
 from ..findings import Rule
+from ..frameblocks import same_frames
 from ..header import FIELDS
 from ..layout import GapReason, SpanKind, SpanLike
 from ..parameters import Group, Parameter
@@ -184,7 +185,7 @@ class ByteAccounting:
         if self.semantic.data_lost and lost is None:
             self.account(offset, length, LOST, label)
             return
-        same_bytes = gb is not None and self.a.buffer[ga.start : ga.end] == self.b.buffer[gb.start : gb.end]
+        same_bytes = gb is not None and same_frames(self.a.buffer, ga, self.b.buffer, gb)
         if lost is None or not lost.size:
             self.account(offset, length, KEPT if same_bytes else REENCODED, label)
             return

@@ -17,7 +17,7 @@ from functools import cached_property
 import numpy as np
 
 from ..codecs import NotRepresentable, Processor, transcode_reals
-from ..datasection import DataGeometry, block_offset
+from ..datasection import DataGeometry, block_offset, decode_analog_raw, decode_points, scale_analog
 from ..derivations import (
     ADDED_DESCRIPTION,
     ARRAY_FILLS,
@@ -43,6 +43,7 @@ from ..derivations import (
     structural_values,
 )
 from ..findings import Rule
+from ..frameblocks import FrameBlock, walk_pair
 from ..header import MAX_EVENTS, field_slice
 from ..layout import GapReason, SpanKind
 from ..model import C3DFile, first_number
@@ -350,33 +351,48 @@ class SemanticComparison:
             self.converted_storage()
 
     def same_storage(self, ga: DataGeometry, gb: DataGeometry) -> None:
-        """Every stored frame word equal: the bytes (same processor) or the exact values."""
+        """Every stored frame word equal: the bytes (same processor) or the exact values; one
+        comparison per block of frames, words decoded only for the blocks that differ."""
         a, b = self.a, self.b
-        if a.processor is b.processor and ga.frame_size == gb.frame_size:
+        words = ga.frame_size // ga.word_size
+        same_format = a.processor is b.processor and ga.frame_size == gb.frame_size
+        listing = Listing("frames", "stored values", "words differ")
+        lost = []
+        for block_a, block_b in walk_pair(a.buffer, ga, b.buffer, gb):
+            bad, words_a, words_b = self.stored_words(block_a.geometry, block_b.geometry, same_format)
+            if bad is None or not bad.any():
+                continue
+            lost.append(np.flatnonzero(bad) + block_a.first * words)
+            for frame, word in listing.take(bad):
+                listing.add(
+                    a.word_name(block_a.first + int(frame), int(word)),
+                    "stored value",
+                    words_a[frame, word].item(),
+                    words_b[frame, word].item(),
+                )
+        self.report(listing)
+        if lost:
+            self.lose_words(np.concatenate(lost))
+
+    def stored_words(
+        self, ga: DataGeometry, gb: DataGeometry, same_format: bool
+    ) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+        """One block: the (frames, words) mask of words that differ (None: the stored bits are
+        identical) and both sides' decoded words."""
+        a, b = self.a, self.b
+        if same_format:
             # the same format: the stored bits themselves (NaN payloads, DEC dirty zeros) must match
             shape = (ga.frames, ga.frame_size // ga.word_size, ga.word_size)
             stored_a = np.frombuffer(a.buffer[ga.start : ga.end], np.uint8).reshape(shape)
             stored_b = np.frombuffer(b.buffer[gb.start : gb.end], np.uint8).reshape(shape)
             if np.array_equal(stored_a, stored_b):
-                return
-            bad = (stored_a != stored_b).any(axis=2)
-            words_a, words_b = frame_words(a), frame_words(b)
-        else:
-            words_a, words_b = frame_words(a), frame_words(b)
-            bad = ~same_numbers(words_a, words_b, self.dec) if ga.float_storage else words_a != words_b
-            if ga.float_storage:
-                self.count_cleared("frames", words_a, words_b)
-        if bad.any():
-            self.lose_words(np.flatnonzero(bad))
-            for frame, word in np.argwhere(bad)[:MAX_LISTED]:
-                self.differ(
-                    a.word_name(int(frame), int(word)),
-                    "stored value",
-                    words_a[frame, word].item(),
-                    words_b[frame, word].item(),
-                )
-            if bad.sum() > MAX_LISTED:
-                self.differ("frames", "stored values", f"{int(bad.sum())} words differ", "")
+                return None, stored_a, stored_b
+            return (stored_a != stored_b).any(axis=2), frame_words(a, ga), frame_words(b, gb)
+        words_a, words_b = frame_words(a, ga), frame_words(b, gb)
+        if not ga.float_storage:
+            return words_a != words_b, words_a, words_b
+        self.count_cleared("frames", words_a, words_b)
+        return ~same_numbers(words_a, words_b, self.dec), words_a, words_b
 
     def lose_words(self, flat: np.ndarray) -> None:
         self.data_lost = True
@@ -385,57 +401,126 @@ class SemanticComparison:
 
     def converted_storage(self) -> None:
         """Integer <-> float storage: coordinates of valid points and analog values within the
-        tolerance; validity, residual byte and cameras exactly."""
+        tolerance; validity, residual byte and cameras exactly.  One pass over the blocks; the
+        differences are listed as a whole-file comparison lists them."""
         a, b = self.a, self.b
-        valid_a, valid_b = a.points[..., 3] >= 0, b.points[..., 3] >= 0
-        compared = valid_a & valid_b
-        g = a.geometry
-        assert g is not None
+        ga, gb = a.geometry, b.geometry
+        assert ga is not None and gb is not None
+        points = Listing("points", "values", "differ")
+        analog = Listing("analog", "values", "differ")
+        first: dict[str, tuple[str, str, object, object]] = {}  # first residual / camera mismatch
+        lost = []
+        for block_a, block_b in walk_pair(a.buffer, ga, b.buffer, gb):
+            found = self.converted_block(block_a, block_b, points, analog, first)
+            if found.size:
+                lost.append(found)
+        self.report(points)
+        for name in EXACT_POINT_FIELDS:
+            if name in first:
+                self.differ(*first[name])
+        self.report(analog)
+        if lost:
+            self.lose_words(np.concatenate(lost))
+
+    def converted_block(
+        self,
+        block_a: FrameBlock,
+        block_b: FrameBlock,
+        points: Listing,
+        analog: Listing,
+        first: dict[str, tuple[str, str, object, object]],
+    ) -> np.ndarray:
+        """One block of a storage conversion; returns the flat indices of A's words it loses."""
+        a, b = self.a, self.b
+        g = block_a.geometry
         words = g.frame_size // g.word_size
+        origin = block_a.first * words
+        data_a = decode_points(a.buffer, g, a.codec)
+        data_b = decode_points(b.buffer, block_b.geometry, b.codec)
+        valid_a, valid_b = data_a.points[..., 3] >= 0, data_b.points[..., 3] >= 0
+        compared = valid_a & valid_b
+        lost = []
         bad = self.compare_values(
-            np.where(compared[..., None], a.points[..., :3], 0),
-            np.where(compared[..., None], b.points[..., :3], 0),
-            "points",
-            ("x", "y", "z"),
+            np.where(compared[..., None], data_a.points[..., :3], 0),
+            np.where(compared[..., None], data_b.points[..., :3], 0),
+            points,
+            block_a.first,
             self.coordinate_tolerance,
         )
         if bad is not None:
             frame, point, axis = np.nonzero(bad)
-            self.lose_words(frame * words + point * 4 + axis)
-        residual_a = np.where(valid_a, a.decoded_points.word4.astype(np.int32) & 0xFF, -1)
-        residual_b = np.where(valid_b, b.decoded_points.word4.astype(np.int32) & 0xFF, -1)
-        for name, va, vb in (
-            ("residual byte (-1 = invalid)", residual_a, residual_b),
-            ("camera mask", a.camera_masks, b.camera_masks),
-        ):
+            lost.append(origin + frame * words + point * 4 + axis)
+        residual_a = np.where(valid_a, data_a.word4.astype(np.int32) & 0xFF, -1)
+        residual_b = np.where(valid_b, data_b.word4.astype(np.int32) & 0xFF, -1)
+        exact = zip(EXACT_POINT_FIELDS, (residual_a, data_a.camera_masks), (residual_b, data_b.camera_masks))
+        for name, va, vb in exact:
             if not np.array_equal(va, vb):
-                frames, points = np.nonzero(va != vb)
-                self.lose_words(frames * words + points * 4 + 3)
-                frame, point = frames[0], points[0]
-                self.differ(
-                    f"{name}[frame {frame}, point {point}]", "value", int(va[frame, point]), int(vb[frame, point])
+                frames, cells = np.nonzero(va != vb)
+                lost.append(origin + frames * words + cells * 4 + 3)
+                frame, point = frames[0], cells[0]
+                first.setdefault(
+                    name,
+                    (
+                        f"{name}[frame {block_a.first + frame}, point {point}]",
+                        "value",
+                        int(va[frame, point]),
+                        int(vb[frame, point]),
+                    ),
                 )
-        bad = self.compare_values(a.analog, b.analog, "analog", None, self.analog_tolerance)
+        samples = max(g.samples_per_frame, 1)
+        analog_a = scale_analog(decode_analog_raw(a.buffer, g, a.codec, a.calibration.unsigned), a.calibration)
+        raw_b = decode_analog_raw(b.buffer, block_b.geometry, b.codec, b.calibration.unsigned)
+        bad = self.compare_values(
+            analog_a, scale_analog(raw_b, b.calibration), analog, block_a.first * samples, self.analog_tolerance
+        )
         if bad is not None:
             sample, channel = np.nonzero(bad)
-            frame, sub_sample = np.divmod(sample, max(g.samples_per_frame, 1))
-            self.lose_words(frame * words + g.point_words + sub_sample * g.analog_channels + channel)
+            frame, sub_sample = np.divmod(sample, samples)
+            lost.append(origin + frame * words + g.point_words + sub_sample * g.analog_channels + channel)
+        return np.unique(np.concatenate(lost)) if lost else np.empty(0, dtype=np.intp)
 
     def compare_values(
-        self, va: np.ndarray, vb: np.ndarray, name: str, axes: tuple[str, ...] | None, tolerance: float
+        self, va: np.ndarray, vb: np.ndarray, listing: Listing, origin: int, tolerance: float
     ) -> np.ndarray | None:
-        """The mask of values further apart than ``tolerance`` (None when there is none)."""
+        """The mask of one block's values further apart than ``tolerance`` (None when there is
+        none), the first of them listed; ``origin``: the block's first frame (points) or
+        sample (analog)."""
         with np.errstate(invalid="ignore"):
             bad = ~(np.isclose(va, vb, rtol=self.relative, atol=tolerance) | (np.isnan(va) & np.isnan(vb)))
         if not bad.any():
             return None
-        for at in np.argwhere(bad)[:MAX_LISTED]:
+        for at in listing.take(bad):
             where = (
-                f"{name}[frame {at[0]}, point {at[1]}, {axes[at[2]]}]"
-                if axes
-                else f"{name}[sample {at[0]}, channel {at[1]}]"
+                f"{listing.name}[frame {origin + at[0]}, point {at[1]}, {'xyz'[at[2]]}]"
+                if bad.ndim == 3
+                else f"{listing.name}[sample {origin + at[0]}, channel {at[1]}]"
             )
-            self.differ(where, "value", float(va[tuple(at)]), float(vb[tuple(at)]))
-        if bad.sum() > MAX_LISTED:
-            self.differ(name, "values", f"{int(bad.sum())} differ", "")
+            listing.add(where, "value", float(va[tuple(at)]), float(vb[tuple(at)]))
         return bad
+
+    def report(self, listing: Listing) -> None:
+        """The listed differences of one kind, and how many there were when not all are listed."""
+        for line in listing.lines:
+            self.differ(*line)
+        if listing.total > MAX_LISTED:
+            self.differ(listing.name, listing.what, f"{listing.total} {listing.verb}", "")
+
+
+EXACT_POINT_FIELDS = ("residual byte (-1 = invalid)", "camera mask")  # compared exactly across a storage change
+
+
+class Listing:
+    """Differences of one kind over the blocks of frames: the first MAX_LISTED listed, all counted."""
+
+    def __init__(self, name: str, what: str, verb: str):
+        self.name, self.what, self.verb = name, what, verb
+        self.total = 0
+        self.lines: list[tuple[str, str, object, object]] = []
+
+    def take(self, bad: np.ndarray) -> np.ndarray:
+        """Count the differences of a block's mask; the indices of those still to be listed."""
+        self.total += int(np.count_nonzero(bad))
+        return np.argwhere(bad)[: MAX_LISTED - len(self.lines)]
+
+    def add(self, where: str, what: str, a: object, b: object) -> None:
+        self.lines.append((where, what, a, b))

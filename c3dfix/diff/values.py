@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model import C3DFile
+from ..datasection import DataGeometry, decode_points
+from ..model import C3DFile, word4_halves
 from ..parameters import Parameter
 from ..records import TYPE_FLOAT, TYPE_INT16
 
@@ -68,16 +69,16 @@ def same_header_value(a: object, b: object, dec: bool) -> bool:
     return va.shape == vb.shape and bool(same_numbers(va, vb, dec).all())
 
 
-def frame_words(c3d: C3DFile) -> np.ndarray:
-    """Every stored word of every frame, decoded exactly: float64 for float storage, int64 for
-    integer storage; a word 4 written as two int16 halves (D-06) appears as its half."""
-    g = c3d.geometry
-    assert g is not None
+def frame_words(c3d: C3DFile, g: DataGeometry) -> np.ndarray:
+    """Every stored word of the frames of ``g`` (a block of ``c3d``'s data section), decoded
+    exactly: float64 for float storage, int64 for integer storage; a word 4 written as two
+    int16 halves (D-06) appears as its half."""
     words = g.frame_size // g.word_size
     if not g.float_storage:
         return c3d.codec.strided(c3d.buffer, g.start, g.frames, g.frame_size, words, "uint16").astype(np.int64)
     values = c3d.codec.float64(c3d.buffer[g.start : g.end]).reshape(g.frames, words)
-    cells = c3d.word4_halves
+    points = decode_points(c3d.buffer, g, c3d.codec)
+    cells = word4_halves(points)
     if len(cells):
-        values[cells[:, 0], cells[:, 1] * 4 + 3] = c3d.decoded_points.word4[cells[:, 0], cells[:, 1]]
+        values[cells[:, 0], cells[:, 1] * 4 + 3] = points.word4[cells[:, 0], cells[:, 1]]
     return values
