@@ -20,6 +20,7 @@ import json
 import os
 import signal
 import sys
+import tempfile
 import threading
 import time
 from collections import Counter
@@ -27,7 +28,7 @@ from collections.abc import Callable, Generator, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import BinaryIO, TextIO
 
 from tqdm import tqdm  # type: ignore[import-untyped]
 
@@ -35,9 +36,11 @@ from .codecs import Processor
 from .describe import overview
 from .errors import C3DError
 from .findings import plural
+from .frameblocks import CHUNK_BYTES, sha256
 from .model import C3DFile
 from .reader import read
 from .repair import repair
+from .staged import StagedFile
 from .status import Status
 from .writer import write_atomic
 
@@ -122,8 +125,14 @@ def _naming(path: Path | str) -> Iterator[None]:
         raise OutputError(f"{path}: cannot write: {error.strerror or error}") from error
 
 
-def _sha256(data) -> str:
-    return hashlib.sha256(data).hexdigest()
+def _scratch(task: Task) -> StagedFile:
+    """Where a worker streams the output while the diff verifies it: a temporary file in DST
+    (renamed to ``task.staged`` once verified: one file system), or, for a dry run, in the
+    system's temporary directory."""
+    if task.options.dry_run:
+        return StagedFile(tempfile.gettempdir())
+    with _naming(task.target):
+        return StagedFile(Path(task.target).parents[task.relative.count("/")])
 
 
 def _new_line(relative: str, options: Options) -> dict:
@@ -143,13 +152,14 @@ def _new_line(relative: str, options: Options) -> dict:
     }
 
 
-def _judge(line: dict, source: C3DFile, options: Options) -> bytes | None:
-    """Fill in what the report says of a readable input; the output to write, if any."""
-    line["size"], line["sha256"] = source.size, _sha256(source.buffer)
+def _judge(line: dict, source: C3DFile, options: Options, sink: BinaryIO | None = None) -> bytes | str | None:
+    """Fill in what the report says of a readable input; the output to write, if any (written
+    to ``sink`` when one is given, see :func:`c3dfix.repair`)."""
+    line["size"], line["sha256"] = source.size, sha256(source.buffer)
     line["findings"] = dict(sorted(Counter(f.code for f in source.findings).items()))
     line["detail"] = overview(source)
     processor = Processor.from_name(options.processor) if options.processor else None
-    outcome = repair(source, processor, ids=options.ids, storage=options.storage, compat=options.compat)
+    outcome = repair(source, processor, ids=options.ids, storage=options.storage, compat=options.compat, sink=sink)
     line["status"] = outcome.status
     line["missing"] = outcome.missing
     if outcome.report is not None:
@@ -174,19 +184,21 @@ def process(task: Task) -> dict:
     started = time.perf_counter()
     line = _new_line(task.relative, task.options)
     try:
-        output = _judge(line, read(task.source), task.options)
-        if output is not None and not task.options.dry_run:
-            with _naming(task.target):
-                os.makedirs(os.path.dirname(task.target), exist_ok=True)
-                write_atomic(task.staged, output)
-            line["output_sha256"] = _sha256(output)
+        with _scratch(task) as scratch:
+            output = _judge(line, read(task.source), task.options, scratch.file)
+            if output is not None and not task.options.dry_run:
+                with _naming(task.target):
+                    line["output_sha256"] = _file_sha256(scratch.path)
+                    os.makedirs(os.path.dirname(task.target), exist_ok=True)
+                    write_atomic(task.staged, scratch)
     except OutputError:
         raise
     except C3DError as error:
         line["status"], line["error"] = Status.UNREADABLE, str(error)
         with contextlib.suppress(OSError):  # the bytes are there: a resume redoes the file once they change
-            data = Path(task.source).read_bytes()
-            line["size"], line["sha256"] = len(data), _sha256(data)
+            digest = _file_sha256(task.source)
+            if digest is not None:
+                line["size"], line["sha256"] = os.path.getsize(task.source), digest
     except OSError as error:
         line["status"], line["error"] = Status.UNREADABLE, f"{type(error).__name__}: {error}"
     except Exception as error:  # a c3dfix bug on one file must not stop an archive
@@ -219,11 +231,16 @@ def read_report(path: Path) -> dict[str, dict]:
     return {line["path"]: line for line in read_report_lines(path) if line.get("done")}
 
 
-def _file_sha256(path: Path) -> str | None:
+def _file_sha256(path: Path | str) -> str | None:
+    """sha256 of a file's bytes, read a chunk at a time; None when it cannot be read."""
+    digest = hashlib.sha256()
     try:
-        return _sha256(path.read_bytes())
+        with open(path, "rb") as handle:
+            while chunk := handle.read(CHUNK_BYTES):
+                digest.update(chunk)
     except OSError:
         return None
+    return digest.hexdigest()
 
 
 def still_done(line: dict, source: Path, destination: Path, options: Options) -> bool:

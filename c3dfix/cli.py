@@ -60,6 +60,7 @@ from .reader import read
 from .repair import repair
 from .report import render_page
 from .rules import incomplete
+from .staged import StagedFile, holds, staged_beside
 from .status import Status
 from .writer import write_atomic
 
@@ -104,7 +105,13 @@ def _read(path: str) -> C3DFile:
         raise _Unreadable(f"{path}: internal error {type(error).__name__}: {error}") from error
 
 
-def _write(path: str, data: bytes) -> None:
+def _holds(output: bytes | str, buffer: memoryview) -> bool:
+    """The output (bytes, or the path of the staged file) is exactly ``buffer``."""
+    return output == buffer if isinstance(output, bytes) else holds(output, buffer)
+
+
+def _write(path: str, data: bytes | str | StagedFile) -> None:
+    assert not isinstance(data, str), "a staged output is committed as its StagedFile"
     try:
         write_atomic(path, data)
     except OSError as error:  # the temporary's name means nothing to the user: name their path
@@ -356,6 +363,16 @@ def _same_file(a: str, b: str) -> bool:
     return os.path.exists(b) and os.path.samefile(a, b)
 
 
+def _staged(path: str) -> StagedFile | None:
+    """Where the output is streamed before it is verified: a temporary file beside OUT, or
+    None (the output is then built in memory) when that directory takes none, so the write
+    fails later with OUT's name, as any failed write does."""
+    try:
+        return staged_beside(path)
+    except OSError:
+        return None
+
+
 def _rewrite(args: argparse.Namespace, storage: str | None) -> int:
     """Tolerant read, canonical write, diff against the input; write only what is proven."""
     if _same_file(args.input, args.output) and not args.in_place:
@@ -363,7 +380,23 @@ def _rewrite(args: argparse.Namespace, storage: str | None) -> int:
     processor = Processor.from_name(args.processor) if args.processor else None
     source = _read(args.input)
     _require_readers(args.verify_with or [])
-    outcome = repair(source, processor, ids=args.ids, storage=storage, compat=args.compat)
+    staged = _staged(args.output)
+    try:
+        return _rewrite_staged(args, source, processor, storage, staged)
+    finally:
+        if staged is not None:
+            staged.discard()
+
+
+def _rewrite_staged(
+    args: argparse.Namespace,
+    source: C3DFile,
+    processor: Processor | None,
+    storage: str | None,
+    staged: StagedFile | None,
+) -> int:
+    sink = staged.file if staged is not None else None
+    outcome = repair(source, processor, ids=args.ids, storage=storage, compat=args.compat, sink=sink)
     if outcome.output is None:
         print(f"c3dfix: {args.input}: not written: {outcome.reason}", file=sys.stderr)
         return EXIT_REFUSED
@@ -372,7 +405,7 @@ def _rewrite(args: argparse.Namespace, storage: str | None) -> int:
         print(f"c3dfix: {args.input}: not written: {mismatch}", file=sys.stderr)
         return EXIT_REFUSED
     if args.in_place and _same_file(args.input, args.output):
-        if outcome.output == bytes(source.buffer):
+        if _holds(outcome.output, source.buffer):
             print(f"{args.input}: already canonical, left unchanged (no backup made)")
             return EXIT_OK
         backup = _backup_name(args.input)
@@ -381,7 +414,7 @@ def _rewrite(args: argparse.Namespace, storage: str | None) -> int:
         except OSError as error:
             raise _NotWritten(f"{backup}: cannot write the backup: {error.strerror or error}") from error
         print(f"backup: {backup}")
-    _write(args.output, outcome.output)
+    _write(args.output, staged if staged is not None else outcome.output)
     findings = outcome.findings
     serious = [f for f in findings if f.severity >= Severity.WARNING]
     rewrites = outcome.result.findings if outcome.result else []
@@ -418,15 +451,18 @@ def _require_readers(readers: Sequence[str]) -> None:
             raise _Usage(str(error)) from error
 
 
-def _verify_readers(args: argparse.Namespace, source: C3DFile, output: bytes) -> str:
+def _verify_readers(args: argparse.Namespace, source: C3DFile, output: bytes | str) -> str:
     """Open the output with each --verify-with reader and compare it with c3dfix's reading of
     the source: the first difference, or "" when every reader agrees."""
     readers = args.verify_with or []
     if not readers:
         return ""  # (each was found installed before the repair: _require_readers)
     with tempfile.TemporaryDirectory(prefix="c3dfix-verify-") as folder:
-        path = Path(folder) / "output.c3d"
-        path.write_bytes(output)
+        path = Path(folder) / "output.c3d"  # a reader may want the extension: a link to a staged file
+        if isinstance(output, bytes):
+            path.write_bytes(output)
+        else:
+            path.symlink_to(os.path.abspath(output))
         for reader in readers:
             difference = verify(path, source, reader, isolated=True)
             if difference is not None:

@@ -7,10 +7,13 @@ lock flag, type, dimensions and description, and the spans that tile the file.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from .datasection import DataGeometry, decode_analog_raw, decode_points, scale_analog
+from .frameblocks import walk
 from .header import FIELDS
 from .layout import GapReason, SpanKind
 from .model import C3DFile
@@ -228,37 +231,69 @@ def _quantised(values: np.ndarray) -> dict:
     return {"low": low, "high": high, "steps": [s if ok else None for s, ok in zip(steps, finite.tolist())]}
 
 
-def _marker_trace(c3d: C3DFile, rate: float | None) -> dict | None:
+@dataclass
+class _TraceSamples:
+    """What the two traces need of all the frames, gathered in one pass over the blocks."""
+
+    valid_frames: np.ndarray  # per point: frames in which it is valid
+    points: np.ndarray  # (trace frames, points, 4): the decoded points at the trace's frames
+    low: np.ndarray  # per analog channel: smallest value (NaN ignored, NaN when all are)
+    high: np.ndarray  # per analog channel: largest value
+    analog: np.ndarray  # (trace samples, channels): the analog values at the trace's samples
+
+    @classmethod
+    def of(cls, c3d: C3DFile, g: DataGeometry) -> _TraceSamples:
+        samples_per_frame = g.samples_per_frame
+        frames, samples = _trace_index(g.frames), _trace_index(g.frames * samples_per_frame)
+        valid = np.zeros(g.point_count, dtype=np.int64)
+        low = np.full(g.analog_channels, np.nan)
+        high = low.copy()
+        point_rows, analog_rows = [], []
+        for block in walk(c3d.buffer, g):
+            points = decode_points(c3d.buffer, block.geometry, c3d.codec).points
+            valid += (points[..., 3] >= 0).sum(axis=0)
+            point_rows.append(points[_within(frames, block.first, block.geometry.frames)])
+            analog = scale_analog(
+                decode_analog_raw(c3d.buffer, block.geometry, c3d.codec, c3d.calibration.unsigned), c3d.calibration
+            )
+            if analog.size:
+                low, high = np.fmin(low, np.fmin.reduce(analog, axis=0)), np.fmax(high, np.fmax.reduce(analog, axis=0))
+            first_sample = block.first * samples_per_frame
+            analog_rows.append(analog[_within(samples, first_sample, analog.shape[0])])
+        return cls(valid, np.concatenate(point_rows), low, high, np.concatenate(analog_rows))
+
+
+def _within(index: np.ndarray, first: int, count: int) -> np.ndarray:
+    """The entries of a sorted whole-section ``index`` that fall in a block, relative to it."""
+    return index[(index >= first) & (index < first + count)] - first
+
+
+def _marker_trace(c3d: C3DFile, samples: _TraceSamples, rate: float | None) -> dict | None:
     """The marker with the most valid frames: x, y and z decimated, invalid frames missing."""
     if not c3d.frame_count or not c3d.point_count:
         return None
-    points = c3d.points
-    valid = points[..., 3] >= 0
-    best = int(np.argmax(valid.sum(axis=0)))
-    index = _trace_index(c3d.frame_count)
-    xyz = points[index, best, :3].astype(np.float64)
-    xyz[~valid[index, best]] = np.nan
+    best = int(np.argmax(samples.valid_frames))
+    xyz = samples.points[:, best, :3].astype(np.float64)
+    xyz[~(samples.points[:, best, 3] >= 0)] = np.nan
     return {
         "label": c3d.point_labels[best],
-        "valid_frames": int(valid[:, best].sum()),
+        "valid_frames": int(samples.valid_frames[best]),
         "seconds": c3d.frame_count / rate if rate else None,
         **{axis: _quantised(xyz[:, k]) for k, axis in enumerate("xyz")},
     }
 
 
-def _analog_trace(c3d: C3DFile, rate: float | None) -> dict | None:
+def _analog_trace(c3d: C3DFile, samples: _TraceSamples, rate: float | None) -> dict | None:
     """The analog channel with the widest range (a flat trial shows as a flat line)."""
-    analog = c3d.analog
-    if not analog.size:
+    total = c3d.frame_count * c3d.samples_per_frame
+    if not total or not c3d.analog_channels:
         return None
-    with np.errstate(invalid="ignore"):
-        spread = np.nan_to_num(np.nanmax(analog, axis=0) - np.nanmin(analog, axis=0), nan=-1.0)
+    spread = np.nan_to_num(samples.high - samples.low, nan=-1.0)
     best = int(np.argmax(spread))
-    index = _trace_index(analog.shape[0])
     return {
         "label": c3d.analog_labels[best],
-        "seconds": analog.shape[0] / rate if rate else None,
-        "values": _quantised(analog[index, best]),
+        "seconds": total / rate if rate else None,
+        "values": _quantised(samples.analog[:, best]),
     }
 
 
@@ -279,6 +314,7 @@ def overview(c3d: C3DFile) -> dict:
     findings = c3d.findings
     point_rate, analog_rate = _finite(c3d.point_rate), _finite(c3d.analog_rate)
     geometry = c3d.geometry
+    samples = _TraceSamples.of(c3d, geometry) if geometry is not None and geometry.frames else None
     return {
         "size": c3d.size,
         "processor": c3d.processor.label,
@@ -296,6 +332,6 @@ def overview(c3d: C3DFile) -> dict:
             "analog_rate": analog_rate,
             "storage": ("float" if geometry.float_storage else "int") if geometry else None,
         },
-        "marker": _marker_trace(c3d, point_rate),
-        "analog": _analog_trace(c3d, analog_rate),
+        "marker": _marker_trace(c3d, samples, point_rate) if samples else None,
+        "analog": _analog_trace(c3d, samples, analog_rate) if samples else None,
     }

@@ -83,8 +83,8 @@ def release(buffer: Buffer, start: int, end: int) -> None:
     (they are read again from the file if touched later); nothing for other buffers.  Only
     whole pages inside the range are dropped: a page shared with the next block stays."""
     target = buffer.obj if isinstance(buffer, memoryview) else buffer
-    if not isinstance(target, mmap.mmap) or not hasattr(mmap, "MADV_DONTNEED"):
-        return
+    if not hasattr(target, "madvise") or not hasattr(mmap, "MADV_DONTNEED"):
+        return  # not a memory map (or no madvise on this system)
     first = -(-start // mmap.PAGESIZE) * mmap.PAGESIZE
     last = min(end, len(target)) // mmap.PAGESIZE * mmap.PAGESIZE
     if last > first:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import BinaryIO
 
 from .canonical import CanonicalResult, canonical
 from .codecs import Processor
@@ -23,11 +24,12 @@ from .status import Status
 
 @dataclass
 class Outcome:
-    """What happened to one file; ``output`` is set only when it may be written."""
+    """What happened to one file; ``output`` is set only when it may be written: the bytes, or
+    the path of the file sink they were written to (see :func:`repair`)."""
 
     source: C3DFile
     status: Status  # CLEAN, REPAIRED or REFUSED
-    output: bytes | None = None
+    output: bytes | str | None = None
     result: CanonicalResult | None = None
     report: DiffReport | None = None
     reason: str = ""  # why a REFUSED file was not written
@@ -54,19 +56,24 @@ def repair(
     ids: IdMode | str = IdMode.SEQUENTIAL,
     storage: StorageMode | str | None = None,
     compat: str | Iterable[str] | None = None,
+    sink: BinaryIO | None = None,
 ) -> Outcome:
     """The canonical form of ``source`` (``processor=None`` keeps the source's), written only
     if the diff harness proves it lost nothing (within the quantisation bound of a storage
     conversion).  ``compat`` (profile names, see :mod:`c3dfix.compat`) adds the declared,
     reversible rewrites those readers need; the result is verified too: its plain form must be
     exactly the canonical bytes, and a rewrite that cannot be made exactly is listed in
-    ``Outcome.not_made``."""
+    ``Outcome.not_made``.
+
+    ``sink``: an empty, seekable file (a :class:`~c3dfix.staged.StagedFile`'s) to write the
+    output into instead of memory; the diff then reads it back through a memory map, so a file
+    of any size is repaired in bounded memory, and ``Outcome.output`` is its path."""
     try:
-        result = canonical(source, processor, ids=ids, storage=storage)
+        result = canonical(source, processor, ids=ids, storage=storage, sink=sink)
     except CanonicalError as error:
         return Outcome(source, Status.REFUSED, reason=str(error))
     bound = max(result.coordinate_error, result.analog_error)
-    report = diff(source, result.data, tolerance=bound * (1 + 1e-9) if bound else 0.0)
+    report = diff(source, result.output, tolerance=bound * (1 + 1e-9) if bound else 0.0)
     if not report.equivalent:
         return Outcome(
             source,
@@ -80,12 +87,17 @@ def repair(
     else:
         status = Status.REPAIRED if needs_attention(source.findings) else Status.CLEAN
     if not compat:
-        return Outcome(source, status, result.data, result, report)
+        return Outcome(source, status, result.output, result, report)
+    plain = result.data  # the compatibility layer works on whole files in memory
     try:
-        layered = apply_profiles(result.data, compat)
+        layered = apply_profiles(plain, compat)
     except CanonicalError as error:
         return Outcome(source, Status.REFUSED, result=result, report=report, reason=str(error))
-    if restore(layered.data) != result.data:  # reversible, or not written
+    if restore(layered.data) != plain:  # reversible, or not written
         return Outcome(source, Status.REFUSED, result=result, report=report, reason="compat layer not reversible")
     report.rewrites += [f"{finding.code} {finding.message}" for finding in layered.findings]
-    return Outcome(source, status, layered.data, result, report, compat=layered)
+    if sink is not None:  # the file written is the layered one
+        sink.seek(0)
+        sink.truncate()
+        sink.write(layered.data)
+    return Outcome(source, status, result.output if sink is not None else layered.data, result, report, compat=layered)

@@ -385,6 +385,7 @@ def test_a_file_the_diff_harness_rejects_is_refused_with_its_verdict(tmp_path, c
     def strict_diff(source, data, **kwargs):
         report = real_diff(source, data, **kwargs)
         if source.source.endswith("point_count_mismatch.c3d"):
+            data = Path(data).read_bytes() if isinstance(data, str) else data  # the staged output's path
             report = real_diff(source, data[:-512] if len(data) > 1024 else data[:600], **kwargs)
             assert not report.equivalent
         return report
