@@ -31,6 +31,14 @@ next.  The readers:
   file (``c3dfix.canonical.canonical``), written to the temporary directory before the
   clock starts
 
+**Commands in bounded memory** (big-file mode, ``--sparse-gb``, default 2): the peak
+resident memory of each command (``check``, ``repair``, ``convert --processor dec``,
+``convert --storage int``, ``diff`` of the file against its repaired copy, ``batch -j 1``),
+each run as ``python -m c3dfix`` in a process of its own (its own ``ru_maxrss``, from
+``os.wait4``), on a sparse file of that many GiB: a real header and parameter section
+(:func:`generate_sparse`) followed by zero blocks the file system need not store.  Target:
+every command <= 300 MB, whatever the file size.  ``--sparse-gb 0`` leaves the section out.
+
 **Corpus mode** (``--corpus DIR``): every ``.c3d`` file under DIR (any case), in one
 process, each row the best of its passes over all files (page cache warm) in ``--repeat``
 rounds that pass every row in turn (rows shorter than a quarter second several times per
@@ -86,7 +94,9 @@ import importlib
 import json
 import multiprocessing
 import os
+import shutil
 import struct
+import subprocess
 import sys
 import tempfile
 import time
@@ -100,10 +110,12 @@ from types import ModuleType
 import numpy as np
 
 import c3dfix
-from c3dfix.builder import compose, standard_groups
+from c3dfix.builder import compose, scalar, standard_groups
 from c3dfix.canonical import canonical
 from c3dfix.codecs import Processor
+from c3dfix.datasection import round_up_to_block
 from c3dfix.diff import diff
+from c3dfix.records import TYPE_FLOAT
 from c3dfix.repair import repair
 
 POINTS = 60
@@ -118,6 +130,8 @@ TINY_RUNS = 300
 
 MB = 1_000_000
 MEMORY_SLACK = 16 * 2**20  # a full decode may hold the file, its arrays and this much more
+COMMAND_PEAK = 300 * 2**20  # check, repair, convert, diff, batch: any file size in this much memory
+SPARSE_GB = 2.0
 PEER_LIMIT = 5.0  # seconds a peer may take for one file before it counts as not reading it
 
 
@@ -323,9 +337,12 @@ def describe(path: Path) -> dict:
     }
 
 
-def run(path: Path, frames: int, repeat: int, directory: Path, clock: str = "cpu") -> dict:
+def run(
+    path: Path, frames: int, repeat: int, directory: Path, clock: str = "cpu", sparse_gb: float = SPARSE_GB
+) -> dict:
     """Measure every contestant on ``path`` (generated first if missing); the canonical copy
-    that "diff" compares it with is written to ``directory``."""
+    that "diff" compares it with is written to ``directory``, and so is the sparse file of
+    the commands' memory section."""
     generate_seconds = None if path.exists() else generate(path, frames)
     copy = directory / "bench-canonical.c3d"
     canonical_seconds = write_canonical_copy(path, copy)
@@ -344,6 +361,7 @@ def run(path: Path, frames: int, repeat: int, directory: Path, clock: str = "cpu
         "repeat": repeat,
         "seconds": seconds,
         "memory": peak_memory(path),
+        "commands": sparse_peaks(sparse_gb, directory),
         "targets": judge(seconds, BIG_FILE_TARGETS),
     }
 
@@ -378,6 +396,109 @@ def peak_memory(path: Path) -> dict:
         measured = pool.apply(_decode_peak, (path,))
     budget = measured["bytes"] + measured["arrays"] + MEMORY_SLACK
     return {**measured, "budget": budget, "status": "pass" if measured["growth"] < budget else "FAIL"}
+
+
+# commands in bounded memory ---------------------------------------------------
+
+
+def generate_sparse(path: Path, size: int, points: int = 50, channels: int = 16, samples: int = 10) -> int:
+    """Write a file of about ``size`` bytes to ``path``: a real header and parameter section
+    (the builder's, POINT:LONG_FRAMES holding the count), one frame of data, then zeros left
+    to the file system (sparse where it allows).  Returns the frame count."""
+    frame_size = (4 * points + channels * samples) * 4
+    frames = size // frame_size
+    groups = standard_groups(points, channels, frames, samples_per_frame=samples, float_storage=True)
+    scalar(groups[0], "LONG_FRAMES", float(frames), TYPE_FLOAT, "Number of frames beyond 65535")
+    rng = np.random.default_rng(0)
+    composed = compose(
+        groups,
+        Processor.INTEL,
+        float_storage=True,
+        samples_per_frame=samples,
+        coordinates=rng.uniform(-2000.0, 2000.0, (1, points, 3)).astype(np.float32),
+        word4=np.full((1, points), 0x0101),
+        analog=rng.integers(-2048, 2048, (samples, channels)).astype(np.float32),
+    )
+    struct.pack_into("<H", composed.data, 8, 65535)  # header word 5, the last frame: as far as it goes
+    with open(path, "wb") as out:
+        out.write(composed.data[: composed.data_offset + frame_size])
+        out.truncate(round_up_to_block(composed.data_offset + frames * frame_size))
+    return frames
+
+
+def command_lines(path: Path, directory: Path) -> list[tuple[str, list[str]]]:
+    """(name, arguments of ``python -m c3dfix``) of each command measured, in order: diff
+    compares the file with the output of repair, batch repairs ``directory/batch-source``
+    (:func:`command_peaks` links the file there)."""
+    tree = directory / "batch-source"
+    repaired = directory / "repaired.c3d"
+    return [
+        ("check", ["check", str(path)]),
+        ("repair", ["repair", str(path), "-o", str(repaired)]),
+        ("diff", ["diff", str(path), str(repaired)]),
+        ("convert --processor dec", ["convert", str(path), "-o", str(directory / "dec.c3d"), "--processor", "dec"]),
+        ("convert --storage int", ["convert", str(path), "-o", str(directory / "int.c3d"), "--storage", "int"]),
+        ("batch -j 1", ["batch", "-j", "1", str(tree), str(directory / "batch-out")]),
+    ]
+
+
+def run_command(arguments: list[str]) -> dict:
+    """Run ``python -m c3dfix ARGUMENTS`` and return its exit status, seconds and peak RSS."""
+    started = time.perf_counter()
+    child = subprocess.Popen(
+        [sys.executable, "-m", "c3dfix", *arguments], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+    assert child.stderr is not None
+    error = child.stderr.read()
+    _, status, usage = os.wait4(child.pid, 0)
+    child.returncode = os.waitstatus_to_exitcode(status)
+    peak = usage.ru_maxrss * 1024  # KiB on Linux
+    return {
+        "exit": child.returncode,
+        "seconds": time.perf_counter() - started,
+        "peak": peak,
+        "status": "pass" if peak <= COMMAND_PEAK and child.returncode in (0, 4) else "FAIL",
+        "error": error.decode(errors="replace").strip().splitlines()[-1:] if child.returncode not in (0, 4) else [],
+    }
+
+
+def command_peaks(path: Path, directory: Path) -> dict:
+    """Peak RSS of every command on ``path``; outputs go to ``directory`` and are removed."""
+    tree = directory / "batch-source"
+    tree.mkdir(exist_ok=True)
+    (tree / path.name).unlink(missing_ok=True)
+    (tree / path.name).symlink_to(path.resolve())
+    rows = {}
+    for name, arguments in command_lines(path, directory):
+        rows[name] = run_command(arguments)
+        for written in ("dec.c3d", "int.c3d"):
+            (directory / written).unlink(missing_ok=True)
+    (directory / "repaired.c3d").unlink(missing_ok=True)
+    shutil.rmtree(directory / "batch-out", ignore_errors=True)
+    shutil.rmtree(tree)
+    return {"path": str(path), "bytes": path.stat().st_size, "limit": COMMAND_PEAK, "commands": rows}
+
+
+def sparse_peaks(gigabytes: float, directory: Path) -> dict | None:
+    """:func:`command_peaks` on a generated sparse file of ``gigabytes`` GiB (None for 0)."""
+    if gigabytes <= 0:
+        return None
+    path = directory / "sparse.c3d"
+    generate_sparse(path, int(gigabytes * 2**30))
+    try:
+        return command_peaks(path, directory)
+    finally:
+        path.unlink()
+
+
+def print_commands(peaks: dict | None) -> None:
+    if peaks is None:
+        return
+    print(f"\ncommands on {peaks['path']} ({peaks['bytes'] / MB:,.0f} MB), peak RSS <= {peaks['limit'] / MB:.0f} MB:")
+    for name, row in peaks["commands"].items():
+        error = f"  ({row['error'][0]})" if row["error"] else ""
+        shown = f"{row['peak'] / MB:>9.1f} MB{row['seconds']:>8.1f} s  exit {row['exit']}"
+        print(f"  {name:<26}{shown}  {row['status']}{error}")
 
 
 # corpus mode -------------------------------------------------------------------
@@ -671,6 +792,7 @@ def print_table(report: dict) -> None:
         print(f"{name:<16}{shown:>18}{_rate(file['bytes'], seconds):>10}")
     print_targets(report["targets"])
     print_memory(report["memory"])
+    print_commands(report["commands"])
 
 
 def print_corpus(report: dict) -> None:
@@ -707,6 +829,7 @@ def print_corpus(report: dict) -> None:
 
 def missed(report: dict) -> bool:
     statuses = [row["status"] for row in report["targets"]] + [report["memory"]["status"]]
+    statuses += [row["status"] for row in (report.get("commands") or {}).get("commands", {}).values()]
     if report["mode"] == "corpus":
         statuses.append(report["tiny"]["status"])
     return "FAIL" in statuses
@@ -733,6 +856,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--frames", type=frame_count, default=FRAMES, help=f"frames of a generated file (default {FRAMES}, about 96 MB)"
     )
+    parser.add_argument(
+        "--sparse-gb",
+        type=float,
+        default=SPARSE_GB,
+        help=f"GiB of the sparse file each command's peak memory is measured on (default {SPARSE_GB:g}; 0: skip)",
+    )
     parser.add_argument("--repeat", type=positive, default=3, help="repetitions per reader; the best counts")
     parser.add_argument(
         "--peer-limit",
@@ -758,7 +887,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         with tempfile.TemporaryDirectory(prefix="c3dfix-bench-") as directory:
             path = args.file if args.file is not None else Path(directory) / "bench.c3d"
-            report = run(path, args.frames, args.repeat, Path(directory), args.clock)
+            report = run(path, args.frames, args.repeat, Path(directory), args.clock, args.sparse_gb)
     if args.json:
         print(json.dumps(report, indent=2))
     elif report["mode"] == "corpus":
