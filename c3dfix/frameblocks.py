@@ -18,6 +18,7 @@ import hashlib
 import mmap
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import cast
 
 from .codecs import Buffer
 from .datasection import DataGeometry
@@ -80,15 +81,17 @@ def walk_pair(
 
 def release(buffer: Buffer, start: int, end: int) -> None:
     """Give back the resident pages of bytes ``start .. end`` of a memory-mapped ``buffer``
-    (they are read again from the file if touched later); nothing for other buffers.  Only
+    (a view of the whole map, as the reader makes; the pages are read again from the file if
+    touched later); nothing for other buffers.  Only
     whole pages inside the range are dropped: a page shared with the next block stays."""
     target = buffer.obj if isinstance(buffer, memoryview) else buffer
     if not hasattr(target, "madvise") or not hasattr(mmap, "MADV_DONTNEED"):
         return  # not a memory map (or no madvise on this system)
+    mapped = cast(mmap.mmap, target)  # (a duck test: tests may stand in for mmap.mmap)
     first = -(-start // mmap.PAGESIZE) * mmap.PAGESIZE
-    last = min(end, len(target)) // mmap.PAGESIZE * mmap.PAGESIZE
+    last = min(end, len(mapped)) // mmap.PAGESIZE * mmap.PAGESIZE
     if last > first:
-        target.madvise(mmap.MADV_DONTNEED, first, last - first)
+        mapped.madvise(mmap.MADV_DONTNEED, first, last - first)
 
 
 def chunks(buffer: Bytes, start: int = 0, end: int | None = None) -> Iterator[memoryview]:

@@ -35,7 +35,8 @@ class StagedFile:
     def __init__(self, directory: PathLike):
         handle, self.path = tempfile.mkstemp(prefix=".c3dfix-", suffix=".tmp", dir=directory)
         os.close(handle)
-        self.file = open(self.path, "w+b")  # by name: the file's ``name`` is what the diff reads back
+        # open by name, kept open across calls: the file's ``name`` is what the diff reads back
+        self.file = open(self.path, "w+b")  # noqa: SIM115
 
     def commit(self, destination: PathLike) -> None:
         """Make the file ``destination``, with the mode a written file gets there: a crash

@@ -2,9 +2,10 @@
 
 The block walk itself (consecutive, complete, at least one block, pages released only for a
 memory map), then the contract that matters: with blocks of a few frames, ``check``'s content
-findings, ``repair`` (canonical bytes), ``convert`` (processor DEC / MIPS / Intel, storage int /
-float) and ``diff`` (equal, and with a sample changed in the third block) give exactly what
-one block gives, on the synthetic corpus and on real files.
+findings, the report's overview (its traces), ``repair`` (canonical bytes), ``convert``
+(processor DEC / MIPS / Intel, storage int / float) and ``diff`` (equal, and with a sample
+changed in the third block) give exactly what one block gives, on the synthetic corpus and on
+real files.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from c3dfix import frameblocks
 from c3dfix.builder import compose, standard_groups
 from c3dfix.codecs import Processor
 from c3dfix.datasection import DataGeometry
+from c3dfix.describe import overview
 from c3dfix.diff import LOST
 from c3dfix.repair import repair
 
@@ -127,6 +129,12 @@ def both(monkeypatch, path: Path | bytes, run):
 @pytest.mark.parametrize("path", FILES)
 def test_check_findings_do_not_depend_on_the_block_size(monkeypatch, path):
     whole, blocked = both(monkeypatch, path, lambda: findings(path))
+    assert blocked == whole
+
+
+@pytest.mark.parametrize("path", FILES)
+def test_the_report_overview_does_not_depend_on_the_block_size(monkeypatch, path):
+    whole, blocked = both(monkeypatch, path, lambda: overview(c3dfix.read(path)))
     assert blocked == whole
 
 

@@ -359,9 +359,10 @@ class SemanticComparison:
         listing = Listing("frames", "stored values", "words differ")
         lost = []
         for block_a, block_b in walk_pair(a.buffer, ga, b.buffer, gb):
-            bad, words_a, words_b = self.stored_words(block_a.geometry, block_b.geometry, same_format)
-            if bad is None or not bad.any():
+            compared = self.stored_words(block_a.geometry, block_b.geometry, same_format)
+            if compared is None or not compared[0].any():
                 continue
+            bad, words_a, words_b = compared
             lost.append(np.flatnonzero(bad) + block_a.first * words)
             for frame, word in listing.take(bad):
                 listing.add(
@@ -376,9 +377,9 @@ class SemanticComparison:
 
     def stored_words(
         self, ga: DataGeometry, gb: DataGeometry, same_format: bool
-    ) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
-        """One block: the (frames, words) mask of words that differ (None: the stored bits are
-        identical) and both sides' decoded words."""
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """One block: the (frames, words) mask of words that differ and both sides' decoded
+        words; None when the stored bits are identical (nothing is decoded then)."""
         a, b = self.a, self.b
         if same_format:
             # the same format: the stored bits themselves (NaN payloads, DEC dirty zeros) must match
@@ -386,7 +387,7 @@ class SemanticComparison:
             stored_a = np.frombuffer(a.buffer[ga.start : ga.end], np.uint8).reshape(shape)
             stored_b = np.frombuffer(b.buffer[gb.start : gb.end], np.uint8).reshape(shape)
             if np.array_equal(stored_a, stored_b):
-                return None, stored_a, stored_b
+                return None
             return (stored_a != stored_b).any(axis=2), frame_words(a, ga), frame_words(b, gb)
         words_a, words_b = frame_words(a, ga), frame_words(b, gb)
         if not ga.float_storage:
