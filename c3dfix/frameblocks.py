@@ -23,7 +23,8 @@ from typing import cast
 from .codecs import Buffer
 from .datasection import DataGeometry
 
-BLOCK_BYTES = 16 * 2**20  # frames per block: as many as fit, at least one (tests shrink it)
+BLOCK_BYTES = 4 * 2**20  # frames per block: as many as fit, at least one (tests shrink it); a
+# block costs up to about 25 times its size at the peak (a DEC conversion and its diff)
 CHUNK_BYTES = 16 * 2**20  # bytes per step of a plain byte walk (hashing, comparing)
 
 Bytes = bytes | bytearray | memoryview
