@@ -20,6 +20,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import cast
 
+import numpy as np
+
 from .codecs import Buffer
 from .datasection import DataGeometry
 
@@ -122,12 +124,17 @@ def same_bytes(a: Bytes, a_start: int, b: Bytes, b_start: int, length: int) -> b
         return False
     for at in range(0, length, CHUNK_BYTES):
         size = min(CHUNK_BYTES, length - at)
-        same = view_a[a_start + at : a_start + at + size] == view_b[b_start + at : b_start + at + size]
+        same = _equal(view_a[a_start + at : a_start + at + size], view_b[b_start + at : b_start + at + size])
         release(a, a_start + at, a_start + at + size)
         release(b, b_start + at, b_start + at + size)
         if not same:
             return False
     return True
+
+
+def _equal(a: Bytes, b: Bytes) -> bool:
+    """Two byte ranges equal, at memcmp speed (== of two memoryviews goes element by element)."""
+    return len(a) == len(b) and bool(np.array_equal(np.frombuffer(a, np.uint8), np.frombuffer(b, np.uint8)))
 
 
 def same_frames(a: Bytes, geometry_a: DataGeometry, b: Bytes, geometry_b: DataGeometry) -> bool:

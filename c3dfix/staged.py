@@ -73,7 +73,7 @@ def holds(path: PathLike, buffer: Bytes) -> bool:
     view = memoryview(buffer).cast("B")
     with open(path, "rb") as handle:
         for at in range(0, len(view), CHUNK_BYTES):
-            same = handle.read(CHUNK_BYTES) == view[at : at + CHUNK_BYTES]
+            same = handle.read(CHUNK_BYTES) == view[at : at + CHUNK_BYTES].tobytes()
             release(buffer, at, at + CHUNK_BYTES)
             if not same:
                 return False
