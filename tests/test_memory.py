@@ -42,4 +42,4 @@ def peaks(tmp_path_factory) -> dict:
 def test_every_command_on_a_multi_gb_file_stays_within_300_mb(peaks, command):
     row = peaks[command]
     assert row["exit"] in (0, 4), row["error"]
-    assert row["peak"] <= bench.COMMAND_PEAK, f"{command}: peak {row['peak'] / 2**20:.0f} MiB"
+    assert row["peak"] <= bench.COMMAND_PEAK, f"{command}: peak {row['peak'] / bench.MB:.0f} MB"

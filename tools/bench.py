@@ -130,7 +130,7 @@ TINY_RUNS = 300
 
 MB = 1_000_000
 MEMORY_SLACK = 16 * 2**20  # a full decode may hold the file, its arrays and this much more
-COMMAND_PEAK = 300 * 2**20  # check, repair, convert, diff, batch: any file size in this much memory
+COMMAND_PEAK = 300 * MB  # check, repair, convert, diff, batch: any file size in this much memory
 SPARSE_GB = 2.0
 PEER_LIMIT = 5.0  # seconds a peer may take for one file before it counts as not reading it
 
