@@ -11,6 +11,7 @@ from __future__ import annotations
 from .codecs import Processor
 from .derivations import IdMode, StorageMode
 from .errors import CanonicalError
+from .frameblocks import chunks
 from .model import C3DFile
 from .repair import repair
 from .staged import PathLike, StagedFile, staged_beside
@@ -42,11 +43,13 @@ def write(
     canonical form (``processor=None`` keeps the source's) goes through the same verification
     as ``c3dfix repair``, and :class:`~c3dfix.errors.CanonicalError` is raised, with nothing
     written, when the output would lose information or cannot be stored."""
-    if not canonical:
-        data = c3d.to_bytes()
-        write_atomic(path, data)
-        return len(data)
     with staged_beside(path) as staged:
+        if not canonical:
+            for span in c3d.spans:  # the spans re-emitted, a bounded chunk at a time: any size in bounded memory
+                for chunk in chunks(c3d.buffer, span.offset, span.end):
+                    staged.file.write(chunk)
+            staged.commit(path)
+            return c3d.size
         outcome = repair(c3d, processor, ids=ids, storage=storage, sink=staged.file)
         if outcome.output is None or outcome.result is None:
             raise CanonicalError(f"{c3d.source or 'the file'}: not written: {outcome.reason}")

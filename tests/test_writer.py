@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import c3dfix
-from c3dfix import builder
+from c3dfix import builder, frameblocks
 from c3dfix.codecs import Processor
 
 CORPUS = Path(__file__).resolve().parents[1] / "corpus"
@@ -19,6 +19,17 @@ def test_lossless_write_is_the_input_byte_for_byte(tmp_path):
     source = CORPUS / "combo_dec_orphans_missing_description_length.c3d"
     written = c3dfix.write(c3dfix.read(source), tmp_path / "copy.c3d")
     assert (tmp_path / "copy.c3d").read_bytes() == source.read_bytes() and written == source.stat().st_size
+
+
+def test_lossless_write_in_chunks_is_the_input_byte_for_byte(tmp_path, monkeypatch):
+    """The spans are copied a bounded chunk at a time (any size in bounded memory): chunks of 7
+    bytes, which split every span, still give the input back, from a memory map or bytes."""
+    monkeypatch.setattr(frameblocks, "CHUNK_BYTES", 7)
+    source = CORPUS / "trailing_bytes.c3d"
+    for f in (c3dfix.read(source), c3dfix.read(source.read_bytes())):
+        assert c3dfix.write(f, tmp_path / "copy.c3d") == source.stat().st_size
+        assert (tmp_path / "copy.c3d").read_bytes() == source.read_bytes()
+    assert [p.name for p in tmp_path.iterdir()] == ["copy.c3d"], "no temporary left behind"
 
 
 @pytest.mark.parametrize("processor", [Processor.INTEL, Processor.MIPS, None])
