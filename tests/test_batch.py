@@ -634,6 +634,7 @@ def test_files_that_finish_together_share_one_fsync_of_the_report(tmp_path, caps
     group (a report fsync per file capped batches of tiny files at about 800 files/s), and still
     no output becomes visible before the report holding its line was fsynced."""
     destination = (tmp_path / "out").resolve()
+    destination.mkdir()  # as run_batch makes it: workers stream their outputs into DST
     synced: list[set[str]] = []  # the paths in the report at each of its fsyncs
     real_fsync, real_replace = os.fsync, os.replace
 
