@@ -275,14 +275,14 @@ def _decode_point_block(buffer: Buffer, geometry: DataGeometry, codec: Codec) ->
             word4_kind[~valid] = Word4Kind.NOT_A_WORD
         for axis in range(3):  # three passes beat a reduction over a short strided axis
             valid &= ~np.isnan(points[..., axis])
+        valid &= word4 >= 0
     else:
         word4 = np.ascontiguousarray(words[..., 3])
         with np.errstate(over="ignore"):  # a garbage scale gives inf, not a warning
             # one pass over whole rows (word 4 is scaled too, and overwritten below)
             points = np.multiply(words, np.float32(geometry.scale), dtype=np.float32)
-        valid = np.ones(word4.shape, dtype=bool)
+        valid = word4 >= 0
         word4_kind = np.zeros(word4.shape, dtype=np.int8)
-    valid &= word4 >= 0
     invalid = ~valid
     residual = (word4 & 0xFF).astype(np.float32)
     with np.errstate(over="ignore"):

@@ -94,6 +94,8 @@ RULES = (
     NAN_COORDINATES,
     ALL_POINTS_INVALID,
 )
+# the per-point content rules, in the order of the masks :func:`_quirk_masks` returns
+FRAME_RULES = (WORD4_AS_HALVES, WORD4_NOT_A_WORD, INVALID_MARKER_UNSIGNED, NAN_COORDINATES)
 
 
 def check_size(ctx: ReadContext, geometry: DataGeometry, parameters_end: int) -> None:
@@ -137,34 +139,45 @@ def check_no_data(ctx: ReadContext, parameters_end: int) -> None:
 def check_frames(c3d: C3DFile) -> list[Finding]:
     """Content findings, each at the offset of the first point showing the quirk.  The frames
     are decoded a block at a time (:mod:`c3dfix.frameblocks`): counts add up over the blocks,
-    the first offset is the first block's that shows the quirk."""
+    the first offset is the first block's that shows the quirk.  The tallies are lists in
+    the order of :data:`FRAME_RULES` (a rule is a frozen dataclass: hashing it hashes its
+    five strings, and a small file paid more for that than for its frames)."""
     geometry = c3d.geometry
     if geometry is None or not geometry.frames or not geometry.point_count:
         return []
-    rules = (WORD4_AS_HALVES, WORD4_NOT_A_WORD, INVALID_MARKER_UNSIGNED, NAN_COORDINATES)
-    counts = dict.fromkeys(rules, 0)
-    first: dict[Rule, int] = {}
+    counts = [0] * len(FRAME_RULES)
+    first: list[int | None] = [None] * len(FRAME_RULES)
     all_invalid = True
     for block in walk(c3d.buffer, geometry):
         data = decode_points(c3d.buffer, block.geometry, c3d.codec)
-        for rule, mask in zip(rules, _quirk_masks(data)):
+        for index, mask in enumerate(_quirk_masks(data)):
             found = int(np.count_nonzero(mask))
-            if found and rule not in first:
+            if not found:
+                continue
+            if first[index] is None:
                 frame, point = np.argwhere(mask)[0]
-                first[rule] = block.start + int(frame) * geometry.frame_size + int(point) * 4 * geometry.word_size
-            counts[rule] += found
+                first[index] = block.start + int(frame) * geometry.frame_size + int(point) * 4 * geometry.word_size
+            counts[index] += found
         all_invalid = all_invalid and bool((data.points[..., 3] < 0).all())
     total = geometry.frames * geometry.point_count
-    findings = [rule.finding(first[rule], f"{counts[rule]} of {total} points") for rule in rules if counts[rule]]
+    findings = [
+        rule.finding(offset, f"{count} of {total} points")
+        for rule, count, offset in zip(FRAME_RULES, counts, first)
+        if offset is not None
+    ]
     if all_invalid:
         findings.append(ALL_POINTS_INVALID.finding(geometry.start, f"all {total} points are invalid"))
     return findings
 
 
 def _quirk_masks(data: PointData) -> tuple[np.ndarray, ...]:
-    """Per point of one block: halves, not a word, unsigned marker, NaN with a valid word."""
+    """Per point of one block: halves, not a word, unsigned marker, NaN with a valid word;
+    none for a block without NaN coordinates and with every word 4 plain, as most are (two
+    tests instead of eight masks and counts)."""
     kind = data.word4_kind
     nan = np.isnan(data.points[..., :3]).any(axis=-1)
+    if not (nan.any() or kind.any()):
+        return ()
     return (
         kind == Word4Kind.HALVES,
         kind == Word4Kind.NOT_A_WORD,
