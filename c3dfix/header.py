@@ -7,6 +7,8 @@ words verbatim while rewriting the structural ones (spec §3).
 
 from __future__ import annotations
 
+import struct
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -53,6 +55,24 @@ FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("reserved_words_235_256", 468, 44, "raw"),
 )
 FIELD_OFFSETS = {spec.name: spec.offset for spec in FIELDS}
+_INTEGER_FORMATS = {"u8": "B", "u16": "H", "i16": "h"}
+
+
+def _integer_words(order: str) -> tuple[tuple[str, ...], Callable[[memoryview, int], tuple[int, ...]]]:
+    """The names of the integer fields and one struct that reads them all (pad bytes over the
+    other fields): every file decodes its header, and a call per word cost more than the rest
+    of the header together."""
+    names, layout, at = [], order, 0
+    for spec in FIELDS:
+        if spec.kind in _INTEGER_FORMATS:
+            names.append(spec.name)
+            layout += f"{spec.offset - at}x{_INTEGER_FORMATS[spec.kind]}"
+            at = spec.offset + spec.size
+    return tuple(names), struct.Struct(layout).unpack_from
+
+
+_INTEGER_WORDS = {order: _integer_words(order) for order in "<>"}
+_OTHER_FIELDS = tuple(spec for spec in FIELDS if spec.kind not in _INTEGER_FORMATS)
 
 
 def field_slice(name: str) -> slice:
@@ -105,7 +125,11 @@ class Header:
 
     @classmethod
     def decompile(cls, raw: memoryview, codec: Codec) -> Header:
-        return cls(raw, {spec.name: _decode(spec, raw, codec) for spec in FIELDS})
+        names, unpack = _INTEGER_WORDS[codec.byte_order]
+        values = dict(zip(names, unpack(raw, 0)))
+        for spec in _OTHER_FIELDS:
+            values[spec.name] = _decode(spec, raw, codec)
+        return cls(raw, values)
 
     def compile(self, codec: Codec, **changes: Any) -> bytes:
         """The block rebuilt from the decoded values, with ``changes`` applied."""

@@ -102,7 +102,7 @@ class Parameter:
 
     @property
     def is_char(self) -> bool:
-        return self.type_code == TYPE_CHAR
+        return self.record.type_code == TYPE_CHAR
 
     # values -------------------------------------------------------------------
     def _numeric(self, unsigned: bool = False, exact: bool = False) -> np.ndarray:
@@ -174,12 +174,13 @@ class Parameter:
         """The first element as a Python number (reals exact), None for characters or no
         elements.  The structure rules read one count or rate from each of a dozen parameters
         per file: one struct read instead of decoding the whole array with numpy."""
-        data = self.record.data
-        if self.is_char or not data:
+        record = self.record
+        data, type_code = record.data, record.type_code
+        if type_code == TYPE_CHAR or not data:
             return None
-        if self.type_code == TYPE_BYTE:
+        if type_code == TYPE_BYTE:
             return data[0] if unsigned else INT8[data[0]]
-        if self.type_code == TYPE_INT16:
+        if type_code == TYPE_INT16:
             return self.codec.uint16_at(data, 0) if unsigned else self.codec.int16_at(data, 0)
         return self.codec.float_at(data, 0)
 
@@ -269,7 +270,7 @@ class _NamedTable(Generic[T]):
         """The index's own list (not to be changed): exact matches, else key matches."""
         found = self._answers.get(name)
         if found is None:
-            exact, keyed = self._lookup()
+            exact, keyed = self._index or self._lookup()
             found = self._answers[name] = exact.get(name) or keyed.get(name_key(name)) or []
         return found
 
