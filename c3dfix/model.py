@@ -9,7 +9,6 @@ that was only read reproduces the input exactly.
 from __future__ import annotations
 
 import bisect
-import dataclasses
 import hashlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -172,15 +171,19 @@ class C3DFile:
     @cached_property
     def findings(self) -> list[Finding]:
         """Every finding in file order: those of the structure (found while reading) and those
-        of the frame contents (found on first access, which decodes the points)."""
+        of the frame contents (found on first access, which decodes the points).  Each is
+        rebuilt with its span by position (``dataclasses.replace`` inspects the fields on
+        every call and cost more than locating the span)."""
         content = self.frame_check(self) if self.frame_check else []
         found = sorted([*self.structural_findings, *content], key=lambda finding: finding.offset)
+        if not found:
+            return []
         starts = [span.offset for span in self.spans]
         located = []
-        for finding in found:
-            index = bisect.bisect_right(starts, finding.offset) - 1
+        for f in found:
+            index = bisect.bisect_right(starts, f.offset) - 1
             span = self.spans[index].describe() if 0 <= index < len(self.spans) else ""
-            located.append(dataclasses.replace(finding, span=span))
+            located.append(Finding(f.code, f.severity, f.offset, f.message, f.action, span))
         return located
 
     def raise_for_findings(self) -> None:
