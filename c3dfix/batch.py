@@ -26,7 +26,7 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Generator, Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO, TextIO
@@ -41,7 +41,7 @@ from .frameblocks import CHUNK_BYTES, sha256
 from .model import C3DFile
 from .reader import read
 from .repair import repair
-from .staged import StagedFile
+from .staged import StagedFile, fsync_path
 from .status import Status
 from .writer import write_atomic
 
@@ -49,6 +49,7 @@ REPORT_NAME = "c3dfix-report.jsonl"
 TEMPORARY_PREFIX, TEMPORARY_SUFFIX = ".c3dfix-", ".tmp"
 TEMPORARY_GLOB = f"{TEMPORARY_PREFIX}*{TEMPORARY_SUFFIX}"
 STATUSES = tuple(Status)
+SYNC_THREADS = 32  # concurrent fsyncs of one group's outputs
 
 
 @dataclass(frozen=True)
@@ -178,10 +179,11 @@ def file_line(source: C3DFile, relative: str, options: Options = Options(dry_run
     return line
 
 
-def process(task: Task) -> dict:
+def process(task: Task, durable: bool = True) -> dict:
     """Repair one file and stage its output at ``task.staged``; never raises for a bad input
     (the report line says what happened).  A dry run stages nothing, records no output hash and
-    marks its line ``dry_run``, never ``done``."""
+    marks its line ``dry_run``, never ``done``.  ``durable=False`` leaves the staged output's
+    fsync to the main process (:func:`_commit` syncs a whole group of outputs at once)."""
     started = time.perf_counter()
     line = _new_line(task.relative, task.options)
     try:
@@ -191,7 +193,7 @@ def process(task: Task) -> dict:
                 with _naming(task.target):
                     line["output_sha256"] = _file_sha256(scratch.path)
                     os.makedirs(os.path.dirname(task.target), exist_ok=True)
-                    write_atomic(task.staged, scratch)
+                    scratch.commit(task.staged, durable)
     except OutputError:
         raise
     except C3DError as error:
@@ -259,29 +261,69 @@ def still_done(line: dict, source: Path, destination: Path, options: Options) ->
 # --- executors -----------------------------------------------------------------------------
 
 
+GROUP_SECONDS = 0.1  # one job: files processed within this long are recorded as one group
+SUBMIT_FILES, SUBMIT_BYTES = 16, CHUNK_BYTES  # at most this many files / input bytes per submission
+
+
 def run_local(tasks: list[Task], jobs: int) -> Generator[list[dict], None, None]:
-    """Report lines in groups of files that finished together (one file at a time with one job):
-    the main process records a group with one fsync of the report, so that fsyncing the report
-    per file does not cap a batch of tiny files at one file per fsync."""
+    """Report lines in groups of files that finished together: the main process records a group
+    with one fsync of the report and syncs its outputs together, so that two fsyncs per file do
+    not cap a batch of tiny files at a few hundred files per second.  The staged outputs are
+    not fsynced here (see :func:`_commit`)."""
     if jobs <= 1:
-        for task in tasks:
-            yield [process(task)]
+        yield from _in_process(tasks)
         return
     with ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_interrupts_and_die_with_parent) as pool:
         pending = set()
-        queue = iter(tasks)
         try:
-            for task in queue:
-                pending.add(pool.submit(process, task))
+            for submission in _submissions(tasks, jobs):
+                pending.add(pool.submit(_process_all, submission))
                 if len(pending) >= 4 * jobs:
                     done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    yield [future.result() for future in done]
+                    yield [line for future in done for line in future.result()]
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                yield [future.result() for future in done]
+                yield [line for future in done for line in future.result()]
         except BaseException:
             pool.shutdown(wait=True, cancel_futures=True)
             raise
+
+
+def _in_process(tasks: list[Task]) -> Iterator[list[dict]]:
+    """One job: the files processed within GROUP_SECONDS as one group, a big file alone; a
+    failure ends its group, so that --fail-fast stops right after it."""
+    group: list[dict] = []
+    started = time.perf_counter()
+    for task in tasks:
+        group.append(process(task, durable=False))
+        if Status(group[-1]["status"]).failed or time.perf_counter() - started >= GROUP_SECONDS:
+            yield group
+            group, started = [], time.perf_counter()
+    if group:
+        yield group
+
+
+def _submissions(tasks: list[Task], jobs: int) -> Iterator[list[Task]]:
+    """The tasks in consecutive runs for one submission each: tiny files several at a time (a
+    submission and its result cost about as much as a tiny file's repair), a big file alone,
+    and never so many that the workers run out of work while a few of them finish the rest."""
+    most = max(1, min(SUBMIT_FILES, len(tasks) // (8 * jobs)))
+    run: list[Task] = []
+    size = 0
+    for task in tasks:
+        task_size = _size(task.source)
+        if run and (len(run) >= most or size + task_size > SUBMIT_BYTES):
+            yield run
+            run, size = [], 0
+        run.append(task)
+        size += task_size
+    if run:
+        yield run
+
+
+def _process_all(tasks: list[Task]) -> list[dict]:
+    """A pool worker's submission: its staged outputs are fsynced by the main process."""
+    return [process(task, durable=False) for task in tasks]
 
 
 def run_dask(tasks: list[Task], scheduler: str) -> Generator[list[dict], None, None]:
@@ -427,6 +469,7 @@ def _commit(out: TextIO | None, lines: list[dict], tasks: dict[str, Task]) -> No
 
 
 def _record(out: TextIO | None, lines: list[dict], tasks: dict[str, Task]) -> None:
+    _make_durable([tasks[line["path"]] for line in lines if line["output_sha256"] is not None])
     if out is not None:  # a dry run without --report records nothing
         out.write("".join(json.dumps(line) + "\n" for line in lines))
         out.flush()
@@ -435,6 +478,23 @@ def _record(out: TextIO | None, lines: list[dict], tasks: dict[str, Task]) -> No
         if line["output_sha256"] is not None:
             task = tasks[line["path"]]
             os.replace(task.staged, task.target)
+
+
+def _make_durable(staged: list[Task]) -> None:
+    """fsync the staged outputs of a group, before their lines are: in threads, so that the
+    file system commits many of them in one journal transaction (one after the other, each
+    fsync of a tiny file costs a few milliseconds)."""
+    if len(staged) <= 1:
+        for task in staged:
+            _fsync_staged(task)
+        return
+    with ThreadPoolExecutor(max_workers=min(len(staged), SYNC_THREADS)) as threads:
+        list(threads.map(_fsync_staged, staged))
+
+
+def _fsync_staged(task: Task) -> None:
+    with _naming(task.target):
+        fsync_path(task.staged)
 
 
 def _discard_staged(tasks: Iterable[Task]) -> None:

@@ -216,19 +216,34 @@ def _trace_index(samples: int) -> np.ndarray:
     return np.arange(count) * (samples - 1) // max(count - 1, 1)
 
 
-def _quantised(values: np.ndarray) -> dict:
-    """A trace as its range and integer steps 0..TRACE_LEVELS (None where missing): a plot at a
-    glance needs the shape and the range, and 10,000 files must fit in one page."""
+def _quantised(values: np.ndarray) -> list[dict]:
+    """Each column of ``values`` (samples, traces) as its range and integer steps
+    0..TRACE_LEVELS (None where missing): a plot at a glance needs the shape and the range, and
+    10,000 files must fit in one page.  All columns at once: a tiny file's traces are a few
+    numbers, and numpy's cost is per call."""
     values = np.asarray(values, dtype=np.float64)
     finite = np.isfinite(values)
-    if not finite.any():
-        return {"low": None, "high": None, "steps": [None] * values.size}
-    low, high = float(values[finite].min()), float(values[finite].max())
-    span = (high - low) or 1.0
-    steps = np.rint((np.where(finite, values, low) - low) / span * TRACE_LEVELS).astype(np.int64).tolist()
-    if finite.all():
-        return {"low": low, "high": high, "steps": steps}
-    return {"low": low, "high": high, "steps": [s if ok else None for s, ok in zip(steps, finite.tolist())]}
+    low = np.where(finite, values, np.inf).min(axis=0, initial=np.inf)
+    high = np.where(finite, values, -np.inf).max(axis=0, initial=-np.inf)
+    known = finite.any(axis=0)
+    span = np.where(known & (high > low), high - low, 1.0)
+    base = np.where(known, low, 0.0)
+    steps = np.rint((np.where(finite, values, base) - base) / span * TRACE_LEVELS).astype(np.int64)
+    return [
+        _trace(steps[:, k], finite[:, k], low[k], high[k]) if known[k] else _empty(values.shape[0])
+        for k in range(values.shape[1])
+    ]
+
+
+def _trace(steps: np.ndarray, finite: np.ndarray, low: float, high: float) -> dict:
+    listed = steps.tolist()
+    if not finite.all():
+        listed = [s if ok else None for s, ok in zip(listed, finite.tolist())]
+    return {"low": float(low), "high": float(high), "steps": listed}
+
+
+def _empty(samples: int) -> dict:
+    return {"low": None, "high": None, "steps": [None] * samples}
 
 
 @dataclass
@@ -279,7 +294,7 @@ def _marker_trace(c3d: C3DFile, samples: _TraceSamples, rate: float | None) -> d
         "label": c3d.point_labels[best],
         "valid_frames": int(samples.valid_frames[best]),
         "seconds": c3d.frame_count / rate if rate else None,
-        **{axis: _quantised(xyz[:, k]) for k, axis in enumerate("xyz")},
+        **dict(zip("xyz", _quantised(xyz))),
     }
 
 
@@ -293,7 +308,7 @@ def _analog_trace(c3d: C3DFile, samples: _TraceSamples, rate: float | None) -> d
     return {
         "label": c3d.analog_labels[best],
         "seconds": total / rate if rate else None,
-        "values": _quantised(samples.analog[:, best]),
+        "values": _quantised(samples.analog[:, best : best + 1])[0],
     }
 
 

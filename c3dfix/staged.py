@@ -38,12 +38,15 @@ class StagedFile:
         # open by name, kept open across calls: the file's ``name`` is what the diff reads back
         self.file = open(self.path, "w+b")  # noqa: SIM115
 
-    def commit(self, destination: PathLike) -> None:
+    def commit(self, destination: PathLike, durable: bool = True) -> None:
         """Make the file ``destination``, with the mode a written file gets there: a crash
-        leaves either the old file or the complete new one."""
+        leaves either the old file or the complete new one.  ``durable=False`` leaves the fsync
+        to the caller (:func:`fsync_path`), who makes many files durable at once: only for a
+        hidden destination that a crash may leave behind unsynced, as a batch's staged outputs."""
         os.chmod(self.path, mode_for(destination))  # mkstemp makes 0600
         self.file.flush()
-        os.fsync(self.file.fileno())
+        if durable:
+            os.fsync(self.file.fileno())
         self.file.close()
         os.replace(self.path, destination)
 
@@ -59,6 +62,16 @@ class StagedFile:
         self, kind: type[BaseException] | None, error: BaseException | None, traceback: TracebackType | None
     ) -> None:
         self.discard()
+
+
+def fsync_path(path: PathLike) -> None:
+    """fsync a file written and closed already, by name (a read-only descriptor flushes the
+    file's data on Linux): several of these in threads share the file system's journal commits."""
+    handle = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(handle)
+    finally:
+        os.close(handle)
 
 
 def staged_beside(path: PathLike) -> StagedFile:

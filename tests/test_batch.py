@@ -45,6 +45,7 @@ from c3dfix.codecs import Processor
 from c3dfix.diff import diff
 from c3dfix.reader import read
 from c3dfix.repair import repair
+from c3dfix.status import Status
 
 SYNTHETIC = REPO / "corpus"
 PYTHON = sys.executable
@@ -616,17 +617,17 @@ def test_outputs_go_through_an_fsynced_temporary_in_dst(tmp_path, capsys, small_
         if e[0] == "replace" and Path(e[2]).name != REPORT and not Path(e[2]).name.startswith(".c3dfix-")
     }
     assert set(renames) == set(SMALL_TREE)
-    staged_from = {e[2]: e[1] for e in events if e[0] == "replace"}
     report_syncs = [i for i, e in enumerate(events) if e[0] == "fsync" and Path(e[1]).name == REPORT]
     for relative, (index, temporary) in renames.items():
         target = destination / relative
         assert Path(temporary).parent == target.parent, "temporary not beside its output"
         assert re.fullmatch(r"\.c3dfix-.+\.tmp", Path(temporary).name), temporary
         if os.path.exists("/proc/self/fd"):
-            # the staged output was itself written to a temporary, fsynced and renamed ...
-            assert ("fsync", staged_from[temporary]) in events[:index], f"{relative}: renamed without fsync"
-            # ... and becomes visible only after the report, holding its line, was fsynced
-            assert any(i < index for i in report_syncs), f"{relative}: visible before its report line"
+            # the staged output was fsynced (by the main process, with its group) ...
+            synced = [i for i, e in enumerate(events[:index]) if e == ("fsync", temporary)]
+            assert synced, f"{relative}: renamed without fsync"
+            # ... and becomes visible only after the report, holding its line, was fsynced after it
+            assert any(synced[-1] < i < index for i in report_syncs), f"{relative}: visible before its report line"
 
 
 def test_files_that_finish_together_share_one_fsync_of_the_report(tmp_path, capsys, small_src, monkeypatch):
@@ -650,6 +651,7 @@ def test_files_that_finish_together_share_one_fsync_of_the_report(tmp_path, caps
 
     monkeypatch.setattr(os, "fsync", spy_fsync)
     monkeypatch.setattr(os, "replace", spy_replace)
+    destination.mkdir()  # as run_batch makes it: workers stream their outputs into DST
     tasks = [batch_module.Task(str(small_src / r), str(destination / r), r, batch_module.Options()) for r in SMALL_TREE]
     groups = list(batch_module.run_local(tasks, 2))
     assert sorted(line["path"] for group in groups for line in group) == sorted(SMALL_TREE)
@@ -659,6 +661,34 @@ def test_files_that_finish_together_share_one_fsync_of_the_report(tmp_path, caps
     assert len(synced) == 1, "one fsync for the whole group"
     written = {line["path"] for group in groups for line in group if line["output_sha256"]}
     assert written and output_files(destination) == written
+
+
+def test_one_job_records_the_files_of_a_short_while_as_one_group(tmp_path, capsys, small_src, monkeypatch):
+    """With one job, the small files processed within GROUP_SECONDS share one report fsync and
+    their outputs are fsynced together before it; a failure still ends its group (--fail-fast)."""
+    monkeypatch.setattr(batch_module, "GROUP_SECONDS", 60.0)
+    destination = (tmp_path / "out").resolve()
+    destination.mkdir()
+    tasks = [batch_module.Task(str(small_src / r), str(destination / r), r, batch_module.Options()) for r in SMALL_TREE]
+    groups = list(batch_module.run_local(tasks, 1))
+    failed = [Status(line["status"]).failed for group in groups for line in group]
+    assert len(groups) == 1 + sum(failed[:-1]), "a group ends only at a failure"
+    assert all(Status(group[-1]["status"]).failed for group in groups[:-1])
+    synced: list[str] = []
+    real_fsync = os.fsync
+
+    def spy_fsync(fd):
+        real_fsync(fd)
+        synced.append(Path(os.readlink(f"/proc/self/fd/{fd}")).name)
+
+    monkeypatch.setattr(os, "fsync", spy_fsync)
+    with open(destination / REPORT, "w", encoding="utf-8") as out:
+        batch_module._commit(out, [line for group in groups for line in group], {t.relative: t for t in tasks})
+    monkeypatch.undo()
+    written = {line["path"] for group in groups for line in group if line["output_sha256"]}
+    assert synced[-1] == REPORT and synced.count(REPORT) == 1
+    assert sorted(synced[:-1]) == sorted(Path(task.staged).name for task in tasks if task.relative in written)
+    assert output_files(destination) == written
 
 
 def test_outputs_get_the_usual_permissions(tmp_path, capsys, small_src):
@@ -688,6 +718,7 @@ def test_exception_during_a_write_leaves_no_partial_output(tmp_path, capsys, sma
         return real_fsync(fd)
 
     monkeypatch.setattr(os, "fsync", interrupted_fsync)
+    monkeypatch.setattr(batch_module, "GROUP_SECONDS", 0)  # one file per group, so the count above holds
     destination = tmp_path / "out"
     code, out, err = cli(capsys, "batch", small_src, destination, "-j", "1")
     monkeypatch.undo()
@@ -719,6 +750,8 @@ def replace(src, dst):
     if calls[0] == int(os.environ["KILL_AT"]):
         os.kill(os.getpid(), signal.SIGKILL)
 os.replace = replace
+import c3dfix.batch
+c3dfix.batch.GROUP_SECONDS = 0  # one file per group: the replaces alternate as counted below
 from c3dfix.cli import main
 sys.exit(main(sys.argv[1:]))
 """
