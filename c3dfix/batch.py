@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import hashlib
 import json
 import os
@@ -488,8 +489,14 @@ def _make_durable(staged: list[Task]) -> None:
         for task in staged:
             _fsync_staged(task)
         return
-    with ThreadPoolExecutor(max_workers=min(len(staged), SYNC_THREADS)) as threads:
-        list(threads.map(_fsync_staged, staged))
+    list(_sync_threads().map(_fsync_staged, staged))
+
+
+@functools.cache
+def _sync_threads() -> ThreadPoolExecutor:
+    """Kept for the whole process (starting threads per group costs more than a tiny file's
+    fsync); made at the first group, after a pool has forked its workers."""
+    return ThreadPoolExecutor(max_workers=SYNC_THREADS, thread_name_prefix="c3dfix-fsync")
 
 
 def _fsync_staged(task: Task) -> None:
