@@ -264,18 +264,26 @@ class _TraceSamples:
         low = np.full(g.analog_channels, np.nan)
         high = low.copy()
         point_rows, analog_rows = [], []
+        # a kind the file does not have has no trace: a file without analog decodes no analog
+        has_points, has_analog = g.point_count > 0, g.analog_channels > 0 and samples_per_frame > 0
         for block in walk(c3d.buffer, g):
-            points = decode_points(c3d.buffer, block.geometry, c3d.codec).points
-            valid += (points[..., 3] >= 0).sum(axis=0)
-            point_rows.append(points[_within(frames, block.first, block.geometry.frames)])
-            analog = scale_analog(
-                decode_analog_raw(c3d.buffer, block.geometry, c3d.codec, c3d.calibration.unsigned), c3d.calibration
-            )
-            if analog.size:
+            if has_points:
+                points = decode_points(c3d.buffer, block.geometry, c3d.codec).points
+                valid += (points[..., 3] >= 0).sum(axis=0)
+                point_rows.append(points[_within(frames, block.first, block.geometry.frames)])
+            if has_analog:
+                analog = scale_analog(
+                    decode_analog_raw(c3d.buffer, block.geometry, c3d.codec, c3d.calibration.unsigned), c3d.calibration
+                )
                 low, high = np.fmin(low, np.fmin.reduce(analog, axis=0)), np.fmax(high, np.fmax.reduce(analog, axis=0))
-            first_sample = block.first * samples_per_frame
-            analog_rows.append(analog[_within(samples, first_sample, analog.shape[0])])
-        return cls(valid, np.concatenate(point_rows), low, high, np.concatenate(analog_rows))
+                first_sample = block.first * samples_per_frame
+                analog_rows.append(analog[_within(samples, first_sample, analog.shape[0])])
+        return cls(valid, _stacked(point_rows), low, high, _stacked(analog_rows))
+
+
+def _stacked(rows: list[np.ndarray]) -> np.ndarray:
+    """The rows of all blocks; empty for a kind that was not decoded (its trace is None)."""
+    return np.concatenate(rows) if rows else np.empty((0, 0))
 
 
 def _within(index: np.ndarray, first: int, count: int) -> np.ndarray:
