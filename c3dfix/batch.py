@@ -2,9 +2,10 @@
 
 Each file goes through :func:`c3dfix.repair.repair` in a worker (a local process pool, or a
 dask.distributed cluster), sources are only ever opened for reading.  A worker stages its
-output under a hidden temporary name beside the target (fsynced); only the main process makes
-it visible, and only after the file's report line is written and fsynced (the lines of files
-that finished together share one fsync).  So whatever stops a batch (Ctrl-C, ``--fail-fast``,
+output under a hidden temporary name beside the target; only the main process makes it
+visible, and only after the output and then the file's report line are fsynced (the files
+that finished together are one group: their outputs are fsynced concurrently, their lines
+share one fsync of the report).  So whatever stops a batch (Ctrl-C, ``--fail-fast``,
 a kill), every output on disk has its report line, and no partial output exists.  A resumed
 batch keeps the lines of files that are done, whose input still has the recorded sha256, whose
 options are the same and whose output still has the recorded hash; it processes the rest
