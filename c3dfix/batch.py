@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import functools
 import hashlib
 import json
 import os
@@ -462,16 +461,18 @@ def _uninterrupted() -> Iterator[None]:
         raise KeyboardInterrupt
 
 
-def _commit(out: TextIO | None, lines: list[dict], tasks: dict[str, Task]) -> None:
+def _commit(
+    out: TextIO | None, lines: list[dict], tasks: dict[str, Task], threads: ThreadPoolExecutor | None = None
+) -> None:
     """Record the lines durably, then make their staged outputs visible, as one step for Ctrl-C: an
     output on disk always has its line (a kill between the two leaves lines whose outputs are
     missing, which a resume redoes)."""
     with _uninterrupted():
-        _record(out, lines, tasks)
+        _record(out, lines, tasks, threads)
 
 
-def _record(out: TextIO | None, lines: list[dict], tasks: dict[str, Task]) -> None:
-    _make_durable([tasks[line["path"]] for line in lines if line["output_sha256"] is not None])
+def _record(out: TextIO | None, lines: list[dict], tasks: dict[str, Task], threads: ThreadPoolExecutor | None) -> None:
+    _make_durable([tasks[line["path"]] for line in lines if line["output_sha256"] is not None], threads)
     if out is not None:  # a dry run without --report records nothing
         out.write("".join(json.dumps(line) + "\n" for line in lines))
         out.flush()
@@ -482,22 +483,15 @@ def _record(out: TextIO | None, lines: list[dict], tasks: dict[str, Task]) -> No
             os.replace(task.staged, task.target)
 
 
-def _make_durable(staged: list[Task]) -> None:
-    """fsync the staged outputs of a group, before their lines are: in threads, so that the
-    file system commits many of them in one journal transaction (one after the other, each
-    fsync of a tiny file costs a few milliseconds)."""
-    if len(staged) <= 1:
+def _make_durable(staged: list[Task], threads: ThreadPoolExecutor | None) -> None:
+    """fsync the staged outputs of a group, before their lines are: in ``threads`` when given,
+    so that the file system commits many of them in one journal transaction (one after the
+    other, each fsync of a tiny file costs a few milliseconds)."""
+    if threads is None or len(staged) <= 1:
         for task in staged:
             _fsync_staged(task)
         return
-    list(_sync_threads().map(_fsync_staged, staged))
-
-
-@functools.cache
-def _sync_threads() -> ThreadPoolExecutor:
-    """Kept for the whole process (starting threads per group costs more than a tiny file's
-    fsync); made at the first group, after a pool has forked its workers."""
-    return ThreadPoolExecutor(max_workers=SYNC_THREADS, thread_name_prefix="c3dfix-fsync")
+    list(threads.map(_fsync_staged, staged))
 
 
 def _fsync_staged(task: Task) -> None:
@@ -560,9 +554,11 @@ def run_batch(
     )
     report_file = open(work.report, "a", encoding="utf-8") if writes_report else None  # noqa: SIM115
     try:
-        with report_file or contextlib.nullcontext() as out, bar, contextlib.closing(groups):
+        # fsync threads of this batch only: a later batch's process pool must not fork while they live
+        threads = ThreadPoolExecutor(max_workers=SYNC_THREADS, thread_name_prefix="c3dfix-fsync")
+        with report_file or contextlib.nullcontext() as out, bar, contextlib.closing(groups), threads:
             for lines in groups:
-                _commit(out, lines, tasks)
+                _commit(out, lines, tasks, threads)
                 for line in lines:
                     del tasks[line["path"]]  # recorded: its output (if any) is visible and stays
                     summary.lines.append(line)
