@@ -156,12 +156,13 @@ def _write(
     old = [group.source_id for group in section.groups if group.source_id is not None]
     if ids[: len(old)] != old:
         notes.append(ID_RENUMBERED.finding(c3d.parameter_offset, f"group IDs {old} -> {ids[: len(old)]}"))
-    data_block = 2 + section.blocks()
+    blocks = section.blocks()  # data_start and rotation_moved change values, never sizes
+    data_block = 2 + blocks
     sync.data_start(data_block)  # same size: the value changes, not the record
     header = _header(c3d, target, data_block, scale, notes)
     to_dec = target.processor is Processor.DEC and c3d.processor is not Processor.DEC
     zeros = zeros_outside_frames(c3d) if to_dec else Counter()
-    frames_at = HEADER_SIZE + section.blocks() * BLOCK
+    frames_at = HEADER_SIZE + blocks * BLOCK
     sink.seek(frames_at)
     end = frames_at + write_frames(c3d, target, converted, zeros, sink)
     tail = Tail(c3d)

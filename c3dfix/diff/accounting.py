@@ -29,7 +29,6 @@ from ..derivations import (
     same_word,
 )
 from ..findings import Rule
-from ..frameblocks import same_frames
 from ..header import FIELDS
 from ..layout import GapReason, SpanKind, SpanLike
 from ..parameters import Group, Parameter
@@ -40,7 +39,8 @@ from .semantic import SemanticComparison
 from .values import same_header_value
 
 EVENT_AREA = {"event_label_key", "event_count", "event_times", "event_status", "event_labels"}
-HEADER_LABELS = {spec.name: f"header {spec.name}" for spec in FIELDS}  # one string each, not one per file
+# each field with its bytes and its label, built once, not once per file
+HEADER_FIELDS = tuple((spec, slice(spec.offset, spec.offset + spec.size), f"header {spec.name}") for spec in FIELDS)
 
 
 class ByteAccounting:
@@ -100,23 +100,26 @@ class ByteAccounting:
 
     # the header ------------------------------------------------------------------------------------
     def header(self) -> None:
+        """Field by field.  Every field has a label of its own, so no field's range continues
+        another's: each is appended as it is, without :meth:`account`'s merge test."""
         a, b = self.a.header, self.b.header
         event_difference = any(d.where.startswith("header event") for d in self.semantic.differences)
         raw_a, raw_b = bytes(a.raw), bytes(b.raw)  # one copy of 512 bytes: slices of bytes compare fastest
-        for spec in FIELDS:
-            label = HEADER_LABELS[spec.name]
-            at = slice(spec.offset, spec.offset + spec.size)
+        for spec, at, label in HEADER_FIELDS:
+            code = ""
             if raw_a[at] == raw_b[at]:
-                self.account(spec.offset, spec.size, KEPT, label)
+                klass = KEPT
             elif spec.name in EVENT_AREA:
-                self.account(spec.offset, spec.size, LOST if event_difference else REENCODED, label)
+                klass = LOST if event_difference else REENCODED
             elif same_header_value(a.values[spec.name], b.values[spec.name], self.semantic.dec):
-                self.account(spec.offset, spec.size, REENCODED, label)
-            elif (code := self.header_rule(spec.name)) is not None:
-                self.account(spec.offset, spec.size, REWRITTEN, label, code)
+                klass = REENCODED
+            elif (rule := self.header_rule(spec.name)) is not None:
+                klass, code = REWRITTEN, rule
             else:
                 self.semantic.differ(label, "value", a.values[spec.name], b.values[spec.name])
-                self.account(spec.offset, spec.size, LOST, label)
+                klass = LOST
+            self.ranges.append(ByteRange(spec.offset, spec.size, klass, label, code))
+        self.last_key = None  # what follows is another span: it starts a range of its own
 
     @cached_property
     def derived_header(self) -> dict[str, object]:
@@ -191,7 +194,7 @@ class ByteAccounting:
         if self.semantic.data_lost and lost is None:
             self.account(offset, length, LOST, label)
             return
-        same_bytes = gb is not None and same_frames(self.a.buffer, ga, self.b.buffer, gb)
+        same_bytes = self.semantic.identical_frames
         if lost is None or not lost.size:
             self.account(offset, length, KEPT if same_bytes else REENCODED, label)
             return

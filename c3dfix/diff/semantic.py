@@ -43,7 +43,7 @@ from ..derivations import (
     structural_values,
 )
 from ..findings import Rule
-from ..frameblocks import FrameBlock, walk_pair
+from ..frameblocks import FrameBlock, same_frames, walk_pair
 from ..header import MAX_EVENTS, field_slice
 from ..layout import GapReason, SpanKind
 from ..model import C3DFile, first_number
@@ -383,12 +383,21 @@ class SemanticComparison:
         else:
             self.converted_storage()
 
+    @cached_property
+    def identical_frames(self) -> bool:
+        """A's and B's frame bytes are the same (the usual rewrite): one comparison, which the
+        frame check and the byte accounting share."""
+        ga, gb = self.a.geometry, self.b.geometry
+        return ga is not None and gb is not None and same_frames(self.a.buffer, ga, self.b.buffer, gb)
+
     def same_storage(self, ga: DataGeometry, gb: DataGeometry) -> None:
         """Every stored frame word equal: the bytes (same processor) or the exact values; one
         comparison per block of frames, words decoded only for the blocks that differ."""
         a, b = self.a, self.b
         words = ga.frame_size // ga.word_size
         same_format = a.processor is b.processor and ga.frame_size == gb.frame_size
+        if same_format and self.identical_frames:
+            return  # the same bits in the same format: no block can differ
         listing = Listing("frames", "stored values", "words differ")
         lost = []
         for block_a, block_b in walk_pair(a.buffer, ga, b.buffer, gb):
