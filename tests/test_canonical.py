@@ -1702,10 +1702,9 @@ def test_storage_int_keeps_new_scales_for_more_than_255_channels():
 
 
 def test_section_compiles_again_a_record_changed_after_sizing():
-    """The section is sized from its records' fields, before the rules have settled them, and
-    compiled afterwards: a record a rule changes after the sizing (POINT:DATA_START takes the
-    data block) is compiled with its new value and size, and the section is what a section never
-    sized before gives."""
+    """Each record remembers its compiled bytes; one a rule changes after the section was sized
+    (POINT:DATA_START takes the data block) is compiled again, with its new value and size, and
+    the section is what a section never compiled before gives."""
     f = c3dfix.read(_minimal(builder.standard_groups(2, 0, 3)))
     target = codec(Processor.INTEL)
 

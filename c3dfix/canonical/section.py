@@ -73,6 +73,8 @@ class OutRecord:
     data: bytes
     description: bytes
     source_offset: int = 0  # where the value came from in the source (0 for added records)
+    # the last compiled bytes and the fields they came from (see compiled)
+    memo: tuple[tuple, bytes] | None = field(default=None, init=False, repr=False, compare=False)
 
     @classmethod
     def added(
@@ -105,15 +107,16 @@ class OutRecord:
         numbers = values if self.type_code == TYPE_FLOAT else values.astype(np.int64)
         self.data = encode_values(numbers, self.type_code, target)
 
-    @property
-    def length(self) -> int:
-        """The compiled record's size, known without compiling it: the section is sized before
-        the rules have settled its values, and compiled once afterwards."""
-        return self.as_record(0).compiled_length()
-
     def compiled(self, group_id: int, target: Codec, last: bool) -> bytes:
-        """The record's bytes, ``last`` with next-offset 0."""
-        return self.as_record(group_id).compile(target, next_offset=0 if last else None)
+        """The record's bytes, ``last`` with next-offset 0.  Remembered with every input they
+        come from, and rebuilt when one changed: the writer sizes the section twice and
+        compiles it once, and its rules change a few records in between."""
+        fields = (self.name, self.name_length, self.type_code, self.dimensions, self.data, self.description)
+        state = (*fields, group_id, target.processor, last)
+        if self.memo is None or self.memo[0] != state:
+            compiled = self.as_record(group_id).compile(target, next_offset=0 if last else None)
+            self.memo = (state, compiled)
+        return self.memo[1]
 
     def as_record(self, group_id: int) -> GroupRecord | ParameterRecord:
         """The record :mod:`c3dfix.records` compiles (one home for the byte layout).  Built
@@ -221,18 +224,24 @@ class ParameterSection:
 
     def blocks(self) -> int:
         """Blocks the compiled section takes: header bytes, records, the terminating zero."""
-        return _blocks_for(sum(record.length for group in self.groups for record in (group.head, *group.params)))
+        # a record's length does not depend on its group's ID: any IDs size the section, the
+        # assigned ones let compile reuse the bytes
+        ids = self.ids if len(self.ids) == len(self.groups) else list(range(1, len(self.groups) + 1))
+        return _blocks_for(sum(map(len, self._compiled(ids))))
 
     def compile(self, ids: list[int]) -> bytes:
+        body = b"".join(self._compiled(ids))
+        blocks = _blocks_for(len(body))
+        header = bytes([1, PARAMETER_SECTION_KEY, blocks, self.target.processor.value])
+        return (header + body).ljust(blocks * BLOCK, b"\0")
+
+    def _compiled(self, ids: list[int]) -> list[bytes]:
         """Every record's bytes in order (``ids``: one per group), the last one ending the chain."""
         if len(ids) < len(self.groups):
             raise ValueError(f"{len(ids)} group IDs for {len(self.groups)} groups")
         flat = [(record, gid) for group, gid in zip(self.groups, ids) for record in (group.head, *group.params)]
         last = len(flat) - 1
-        body = b"".join(record.compiled(gid, self.target, i == last) for i, (record, gid) in enumerate(flat))
-        blocks = _blocks_for(len(body))
-        header = bytes([1, PARAMETER_SECTION_KEY, blocks, self.target.processor.value])
-        return (header + body).ljust(blocks * BLOCK, b"\0")
+        return [record.compiled(gid, self.target, i == last) for i, (record, gid) in enumerate(flat)]
 
 
 def _blocks_for(body: int) -> int:
