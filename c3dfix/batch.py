@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import gc
 import hashlib
 import json
 import os
@@ -107,12 +108,20 @@ def _size(path: str) -> int:
         return 0
 
 
-def _ignore_interrupts_and_die_with_parent() -> None:
+COLLECT_AFTER = 20_000  # a worker's cyclic collector runs after this many new objects (Python's default: 700)
+
+
+def _set_up_worker() -> None:
     """Pool workers: Ctrl-C is the main process's to handle (it cancels what is queued and
-    lets running files finish, atomically); and a worker must not outlive a killed batch."""
+    lets running files finish, atomically); a worker must not outlive a killed batch; and the
+    cyclic garbage collector leaves the imported modules alone (frozen) and runs less often:
+    a file's objects die by reference counting when it is done, yet the collector took about a
+    fifth of a tiny file's CPU time scanning them and the modules again and again."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     with contextlib.suppress(AttributeError, OSError):
         ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG (Linux)
+    gc.freeze()
+    gc.set_threshold(COLLECT_AFTER, *gc.get_threshold()[1:])
 
 
 class OutputError(Exception):
@@ -274,7 +283,7 @@ def run_local(tasks: list[Task], jobs: int) -> Generator[list[dict], None, None]
     if jobs <= 1:
         yield from _in_process(tasks)
         return
-    with ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_interrupts_and_die_with_parent) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, initializer=_set_up_worker) as pool:
         pending = set()
         try:
             for submission in _submissions(tasks, jobs):

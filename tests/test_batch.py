@@ -652,7 +652,6 @@ def test_files_that_finish_together_share_one_fsync_of_the_report(tmp_path, caps
 
     monkeypatch.setattr(os, "fsync", spy_fsync)
     monkeypatch.setattr(os, "replace", spy_replace)
-    destination.mkdir()  # as run_batch makes it: workers stream their outputs into DST
     tasks = [batch_module.Task(str(small_src / r), str(destination / r), r, batch_module.Options()) for r in SMALL_TREE]
     groups = list(batch_module.run_local(tasks, 2))
     assert sorted(line["path"] for group in groups for line in group) == sorted(SMALL_TREE)
@@ -690,6 +689,22 @@ def test_one_job_records_the_files_of_a_short_while_as_one_group(tmp_path, capsy
     assert synced[-1] == REPORT and synced.count(REPORT) == 1
     assert sorted(synced[:-1]) == sorted(Path(task.staged).name for task in tasks if task.relative in written)
     assert output_files(destination) == written
+
+
+def _collector_state() -> tuple[int, int]:
+    import gc
+
+    return gc.get_threshold()[0], gc.get_freeze_count()
+
+
+def test_workers_collect_garbage_less_often():
+    """A pool worker's modules are frozen out of the cyclic collector and generation 0 waits for
+    COLLECT_AFTER new objects (the collector took about a fifth of a tiny file's CPU)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1, initializer=batch_module._set_up_worker) as pool:
+        threshold, frozen = pool.submit(_collector_state).result()
+    assert threshold == batch_module.COLLECT_AFTER and frozen > 0
 
 
 def test_outputs_get_the_usual_permissions(tmp_path, capsys, small_src):
