@@ -88,6 +88,12 @@ class DataGeometry:
     def truncated(self) -> bool:
         return self.frame_size > 0 and self.declared_frames > self.available_frames
 
+    def part(self, first: int, count: int) -> DataGeometry:
+        """Frames ``first .. first + count - 1`` as a geometry of their own, so that the
+        decoders run on a block of frames unchanged (frameblocks, and the cache-sized steps of
+        :func:`decode_points`)."""
+        return dataclasses.replace(self, start=self.start + first * self.frame_size, declared_frames=count)
+
 
 ROTATION_VALUES = 17  # reals per ROTATION sub-frame and item: a 4x4 transform and a reliability value
 
@@ -245,8 +251,7 @@ def decode_points(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> Point
     )
     for first in range(0, frames, step):
         rows = min(step, frames - first)
-        block = dataclasses.replace(geometry, start=geometry.start + first * geometry.frame_size, declared_frames=rows)
-        decoded = _decode_point_block(buffer, block, codec)
+        decoded = _decode_point_block(buffer, geometry.part(first, rows), codec)
         out.points[first : first + rows] = decoded.points
         out.camera_masks[first : first + rows] = decoded.camera_masks
         out.word4[first : first + rows] = decoded.word4

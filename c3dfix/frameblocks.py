@@ -13,7 +13,6 @@ big file also gives back the pages of each block it is done with (:func:`release
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import mmap
 from collections.abc import Iterator
@@ -59,9 +58,7 @@ def blocks(geometry: DataGeometry, step: int | None = None) -> Iterator[FrameBlo
     frame, so a caller needs no case for an empty section."""
     total, step = geometry.frames, step or frames_per_block(geometry)
     for first in range(0, max(total, 1), step):
-        count = min(step, total - first)
-        start = geometry.start + first * geometry.frame_size
-        yield FrameBlock(first, dataclasses.replace(geometry, start=start, declared_frames=count))
+        yield FrameBlock(first, geometry.part(first, min(step, total - first)))
 
 
 def walk(buffer: Buffer, geometry: DataGeometry) -> Iterator[FrameBlock]:
