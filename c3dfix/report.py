@@ -161,8 +161,8 @@ tr.detail > td { background: #fbfbfb; padding: .6em 1em 1em; }
 .detail-box { max-width: 1000px; overflow-x: auto; }
 table.findings { width: 100%; }
 .badge { display: inline-block; padding: 0 .5em; border-radius: .6em; color: #fff; font-size: .85em; }
-.clean { background: #2ca02c; } .repaired { background: #1f77b4; }
-.refused { background: #e0a000; } .unreadable { background: #d62728; }
+{% for name, count, colour in statuses %}.{{ name }} { background: {{ colour }}; }
+{% endfor %}
 .controls { margin: .5em 0; display: flex; gap: .6em; align-items: center; }
 .legend span { display: inline-block; margin-right: 1em; }
 .legend i { display: inline-block; width: .9em; height: .9em; margin-right: .3em; vertical-align: -.1em; }

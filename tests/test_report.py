@@ -26,7 +26,7 @@ from conftest import CORPUS_DIR, REPO, requires_corpus
 
 from c3dfix.batch import read_report_lines
 from c3dfix.cli import main
-from c3dfix.report import PAGE_ROWS, render_page
+from c3dfix.report import PAGE_ROWS, STATUS_COLOURS, render_page
 
 SYNTHETIC = REPO / "corpus"
 REPORT = "c3dfix-report.jsonl"
@@ -177,6 +177,14 @@ def test_markup_in_names_and_messages_is_escaped():
     page = render_page([line], "<title>")
     assert "<b>x</b>" not in page and "<i>bad</i>" not in page and "<title><title>" not in page
     assert embedded_text(page)[0]["path"] == line["path"]
+
+
+def test_every_status_badge_has_its_colour():
+    """The badges are white text: a status without a background rule (salvaged had none) is
+    invisible in the table, so each status gets its colour from the one STATUS_COLOURS table."""
+    page = render_page([{"path": "a.c3d", "status": "salvaged", "error": None, "findings": {}}], "t")
+    for status, colour in STATUS_COLOURS.items():
+        assert f".{status} {{ background: {colour}; }}" in page, status
 
 
 def embedded_text(page: str) -> list[dict]:
