@@ -13,6 +13,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from conftest import CORPUS_DIR, REPO, corpus_files, requires_corpus
 
@@ -79,6 +80,46 @@ def test_judge():
     assert [(r["value"], r["status"]) for r in rows] == [(3.0, "FAIL"), (None, "skipped")]
     rows = bench.judge({"a": 2.0, "b": 1.0, "c": 10.0}, targets)
     assert [r["status"] for r in rows] == ["pass", "pass"]
+
+
+def _floor_and_decode(path):
+    job = bench.floor_job(path)
+    records, points, analog = bench.floor_decode(job)
+    f = c3dfix.read(path)
+    assert records == bench.bare_walk(path.read_bytes())
+    return points.reshape(f.frame_count, f.point_count, 4), analog, f
+
+
+def test_floor_converts_the_words_the_decode_reads(tmp_path):
+    """The floor reads the same words as the decode: a floor that read fewer (or the wrong)
+    bytes would flatter its ratio."""
+    path = tmp_path / "float.c3d"
+    rng = np.random.default_rng(0)
+    coordinates = rng.normal(size=(6, 2, 3)).astype(np.float32)
+    analog = rng.normal(size=(6 * 2, 3)).astype(np.float32)
+    word4 = np.zeros((6, 2), np.int64)
+    groups = standard_groups(2, 3, 6, samples_per_frame=2)
+    path.write_bytes(bytes(compose(groups, samples_per_frame=2, coordinates=coordinates, word4=word4, analog=analog)))
+    points, floor_analog, f = _floor_and_decode(path)
+    np.testing.assert_array_equal(points[..., :3], f.points[..., :3])
+    np.testing.assert_array_equal(floor_analog.reshape(f.analog_raw.shape), f.analog_raw)
+    assert floor_analog.dtype == np.float64 and points.dtype == np.float32
+
+
+@requires_corpus
+def test_floor_reads_big_endian_words():
+    points, analog, f = _floor_and_decode(CORPUS_DIR / "Biomechanical-ToolKit__BTKData" / "sgi_int.c3d")
+    assert f.processor.label == "mips" and not f.geometry.float_storage
+    np.testing.assert_array_equal(analog.reshape(f.analog_raw.shape), f.analog_raw)
+    np.testing.assert_array_equal(points[..., :3] * np.float32(f.geometry.scale), f.points[..., :3])
+
+
+def test_judge_floor():
+    target = bench.Target("decode/raw", "decode", "raw", 2.0, at_most=True)
+    floor = bench.judge_floor({"raw": 1.0, "floor": 2.5, "decode": 5.0}, "decode", target)
+    assert floor == {"floor/raw": 2.5, "decode/floor": 2.0, "target": "decode/raw", "limit": 2.0, "below_floor": True}
+    assert not bench.judge_floor({"raw": 1.0, "floor": 1.5, "decode": 5.0}, "decode", target)["below_floor"]
+    assert bench.judge_floor({"raw": 1.0, "decode": 5.0}, "decode", target) is None
 
 
 # --- the corpus benchmark (slow) --------------------------------------------------------------

@@ -24,6 +24,9 @@ faults (a raw read drops from about 45 ms to 18 ms), which would flatter whoever
 next.  The readers:
 
 * raw: ``open(path, "rb").read()``
+* floor: :func:`floor_decode`, the least any numpy decode into c3dfix's result types does
+  (memory map, bare record walk, every word converted once); it tells whether a decode
+  target can be met at all, and how far above it c3dfix is
 * c3dfix: ``f = c3dfix.read(path); f.points; f.analog`` (a fresh read every time)
 * ezc3d: ``ezc3d.c3d(path)`` (header, parameters and all data)
 * py-c3d: ``c3d.Reader(open(path, "rb"))`` and every frame of ``read_frames()``
@@ -51,6 +54,7 @@ out the time spent waiting for a core:
 * walk: the reference for the parameter section, a bare walk of its records over the
   bytes in memory (:func:`bare_walk`: every fixed-layout field read once with direct
   indexing and ``struct``, one tuple per record, no checks beyond the bounds)
+* floor: :func:`floor_decode` of every file (as in big-file mode)
 * parameters: ``c3dfix.read(data)`` over the same bytes: the parameter section parsed
   and every rule that runs at read time (the frames are not touched)
 * check: ``c3dfix.read(data).findings``: all of ``check``'s rules, frame content included
@@ -62,7 +66,9 @@ out the time spent waiting for a core:
   of its own so that a crash or a hang cannot stop the benchmark), compared with the
   c3dfix decode of the same files
 
-Targets: decode <= 2x raw, parameters <= 10x walk, repair <= 8x raw.  Two more rows:
+Targets: decode <= 2x raw, parameters <= 10x walk, repair <= 8x raw.  Both modes print
+where the decode stands against the floor, and say so when the decode target lies below
+it.  Two more rows:
 
 * tiny: CPU time (``time.process_time``) per file of read + repair (whose diff verifies
   the output) of a file with one point and five frames, made with the builder: <= 1 ms
@@ -92,6 +98,7 @@ import functools
 import gc
 import importlib
 import json
+import mmap
 import multiprocessing
 import os
 import shutil
@@ -106,6 +113,7 @@ from dataclasses import dataclass
 from math import prod
 from pathlib import Path
 from types import ModuleType
+from typing import NamedTuple
 
 import numpy as np
 
@@ -179,6 +187,21 @@ def judge(seconds: dict[str, float | None], targets: Sequence[Target]) -> list[d
         status = "skipped" if ratio is None else "pass" if target.passes(ratio) else "FAIL"
         results.append({"ratio": target.name, "value": ratio, "target": target.describe(), "status": status})
     return results
+
+
+def judge_floor(seconds: dict[str, float | None], decode: str, target: Target) -> dict | None:
+    """Where the decode stands between the raw read and :func:`floor_decode`, and whether
+    ``target`` (a limit on decode/raw) lies below the floor, i.e. asks for the impossible."""
+    raw, floor, decoded = seconds.get("raw"), seconds.get("floor"), seconds.get(decode)
+    if not raw or not floor or decoded is None:
+        return None
+    return {
+        "floor/raw": floor / raw,
+        "decode/floor": decoded / floor,
+        "target": target.name,
+        "limit": target.limit,
+        "below_floor": target.limit < floor / raw,
+    }
 
 
 # big-file mode -----------------------------------------------------------------
@@ -257,11 +280,64 @@ def diff_copy(copy: Path, path: Path) -> bool:
     return diff(path, copy).equivalent
 
 
+class FloorJob(NamedTuple):
+    """Where one file's frames are and what they hold, read once before the clock starts."""
+
+    path: Path
+    start: int
+    frames: int
+    frame_size: int
+    point_words: int
+    analog_words: int
+    word: str  # numpy dtype of a stored word, in the file's byte order
+
+
+def floor_job(path: Path) -> FloorJob:
+    f = c3dfix.read(path)
+    geometry = f.geometry
+    if geometry is None:
+        return FloorJob(path, 0, 0, 0, 0, 0, "u1")
+    order = ">" if f.processor is Processor.MIPS else "<"
+    word = order + ("f4" if geometry.float_storage else "i2")
+    return FloorJob(
+        path,
+        geometry.start,
+        geometry.frames,
+        geometry.frame_size,
+        geometry.point_words,
+        geometry.analog_words,
+        word,
+    )
+
+
+def _widened(buffer: mmap.mmap, job: FloorJob, offset: int, columns: int, dtype: type) -> np.ndarray:
+    word = np.dtype(job.word)
+    strides = (job.frame_size, word.itemsize)
+    return np.ndarray((job.frames, columns), word, buffer=buffer, offset=offset, strides=strides).astype(dtype)
+
+
+def floor_decode(job: FloorJob) -> tuple[list[tuple], np.ndarray, np.ndarray]:
+    """The least any decode into c3dfix's result types must do: memory-map the file, walk its
+    records (:func:`bare_walk`), and convert every stored word once, point words to float32
+    and analog words to float64, from one strided view each.  Nothing is checked, scaled,
+    split into residuals and masks, or named, and DEC reals are read as IEEE (cheaper than
+    their transcode), so no correct decode can be faster: a decode target below this row
+    cannot be met by any numpy reader."""
+    with open(job.path, "rb") as handle, mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ) as buffer:
+        records = bare_walk(buffer)  # type: ignore[arg-type]
+        if not job.frames or not job.frame_size:
+            return records, np.empty(0, np.float32), np.empty(0)
+        word_size = np.dtype(job.word).itemsize
+        points = _widened(buffer, job, job.start, job.point_words, np.float32)
+        analog = _widened(buffer, job, job.start + job.point_words * word_size, job.analog_words, np.float64)
+        return records, points, analog
+
+
 PEERS: dict[str, tuple[str, Callable[[ModuleType, Path], object]]] = {
     "ezc3d": ("ezc3d", read_ezc3d),
     "py-c3d": ("c3d", read_py_c3d),
 }
-CONTESTANTS = ("raw", "c3dfix", *PEERS, "diff")
+CONTESTANTS = ("raw", "floor", "c3dfix", *PEERS, "diff")
 
 
 def load_peer(name: str) -> Reader | None:
@@ -280,11 +356,15 @@ def load_peer(name: str) -> Reader | None:
     return functools.partial(read, module)
 
 
-def load_reader(name: str, copy: Path | None = None) -> Reader | None:
-    """The reader called ``name``, with its module imported; None for a peer that is not installed.
-    ``copy`` is the canonical copy that "diff" compares the file with."""
+def load_reader(name: str, path: Path, copy: Path | None = None) -> Reader | None:
+    """The reader called ``name`` of ``path``, with its module imported (and, for "floor", the
+    file's geometry read); None for a peer that is not installed.  ``copy`` is the canonical
+    copy that "diff" compares the file with."""
     if name == "raw":
         return read_raw
+    if name == "floor":
+        job = floor_job(path)
+        return lambda _: floor_decode(job)
     if name == "c3dfix":
         return read_c3dfix
     if name == "diff":
@@ -295,7 +375,7 @@ def load_reader(name: str, copy: Path | None = None) -> Reader | None:
 def best_time(name: str, path: Path, repeat: int, copy: Path | None = None, clock: str = "cpu") -> float | None:
     """Best time of ``repeat`` runs of reader ``name``.  Only the read is timed: each
     result is freed after the clock stops."""
-    run = load_reader(name, copy)
+    run = load_reader(name, path, copy)
     if run is None:
         return None
     now = CLOCKS[clock]
@@ -363,6 +443,7 @@ def run(
         "memory": peak_memory(path),
         "commands": sparse_peaks(sparse_gb, directory),
         "targets": judge(seconds, BIG_FILE_TARGETS),
+        "floor": judge_floor(seconds, "c3dfix", BIG_FILE_TARGETS[0]),
     }
 
 
@@ -721,6 +802,7 @@ def run_corpus(directory: Path, repeat: int, peer_limit: float, peers: bool, clo
     steps: dict[str, tuple[Callable, Sequence]] = {
         "raw": (read_raw, paths),
         "walk": (bare_walk, contents),
+        "floor": (floor_decode, [floor_job(path) for path in paths]),
         "parameters": (_parameters, contents),
         "check": (_check, contents),
         "decode": (read_c3dfix, paths),
@@ -745,6 +827,7 @@ def run_corpus(directory: Path, repeat: int, peer_limit: float, peers: bool, clo
         "tiny": tiny_cpu(TINY_RUNS),
         "memory": peak_memory(largest),
         "targets": judge(seconds, CORPUS_TARGETS),
+        "floor": judge_floor(seconds, "decode", CORPUS_TARGETS[0]),
     }
 
 
@@ -760,6 +843,20 @@ def print_targets(rows: list[dict]) -> None:
     for row in rows:
         value = "-" if row["value"] is None else f"{row['value']:.2f}"
         print(f"{row['ratio']:<18}{value:>10}{row['target']:>10}  {row['status']}")
+
+
+def print_floor(floor: dict | None) -> None:
+    if floor is None:
+        return
+    verdict = (
+        f"{floor['target']} <= {floor['limit']:g} lies below the floor: no numpy reader can meet it"
+        if floor["below_floor"]
+        else f"{floor['target']} <= {floor['limit']:g} lies above the floor"
+    )
+    print(
+        f"floor (the least a decode into these arrays does): {floor['floor/raw']:.2f}x raw; "
+        f"the decode is {floor['decode/floor']:.2f}x the floor; {verdict}"
+    )
 
 
 def print_memory(memory: dict) -> None:
@@ -791,6 +888,7 @@ def print_table(report: dict) -> None:
         shown = "not installed" if seconds is None else f"{seconds:.4f}"
         print(f"{name:<16}{shown:>18}{_rate(file['bytes'], seconds):>10}")
     print_targets(report["targets"])
+    print_floor(report["floor"])
     print_memory(report["memory"])
     print_commands(report["commands"])
 
@@ -819,6 +917,7 @@ def print_corpus(report: dict) -> None:
             f"c3dfix decode of the same files ({peer['c3dfix_seconds']:.4f} s)"
         )
     print_targets(report["targets"])
+    print_floor(report["floor"])
     tiny = report["tiny"]
     print(
         f"\ntiny file ({tiny['bytes']} bytes): read + repair + diff {tiny['cpu_ms']:.3f} ms CPU per file "
