@@ -83,13 +83,16 @@ class ChainResult:
         self.stop_offset, self.stop_detail = other.stop_offset, other.stop_detail
 
 
+# the record class by id byte: a negative id (0x80 and up) is a group's
+_KIND_BY_ID_BYTE: tuple[type[AnyRecord], ...] = (ParameterRecord,) * 128 + (GroupRecord,) * 128
+
+
 def decompile_record(
     buf: memoryview, pos: int, bound: int, codec: Codec, description_end: int | None = None
 ) -> AnyRecord:
     if pos + 2 > bound:
         raise RecordError("record header runs past the end of the section", pos)
-    kind = GroupRecord if buf[pos + 1] >= 0x80 else ParameterRecord
-    return kind.decompile(buf, pos, bound, codec, description_end)
+    return _KIND_BY_ID_BYTE[buf[pos + 1]].decompile(buf, pos, bound, codec, description_end)
 
 
 def printable(text: bytes) -> bool:
@@ -131,11 +134,12 @@ def walk_chain(
         if buf[pos] == 0:
             result.ended_by = ChainEnd.TERMINATOR
             break
-        if pos + 1 < bound and buf[pos + 1] == 0:
+        id_byte = buf[pos + 1] if pos + 1 < bound else 0x80  # past the bound: the decompile says so
+        if id_byte == 0:
             result.ended_by = ChainEnd.ZERO_ID
             break
         try:
-            record = decompile_record(buf, pos, bound, codec)
+            record = _KIND_BY_ID_BYTE[id_byte].decompile(buf, pos, bound, codec)  # decompile_record, inlined
         except RecordError as error:
             rescued = next((r for r in (rescue(walk, pos, error) for rescue in rescues) if r is not None), None)
             if rescued is None:

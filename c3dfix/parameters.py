@@ -334,23 +334,39 @@ def build_groups(records: list, codec: Codec) -> tuple[GroupTable, list[Paramete
             groups.append(group)
             by_id.setdefault(record.id, []).append(group)
     parameters = []
-    refs: dict[Group, weakref.ref[Group]] = {}  # one weak reference per group, shared by its parameters
+    # where the parameters of an id go when one group has it (nearly always): found with one
+    # lookup per parameter.  Nothing has been looked up in the new tables yet, so parameters
+    # join a group's list directly, with no index to reset.
+    targets: dict[int, _Target] = {}
     for record in records:
-        if not isinstance(record, ParameterRecord):
+        if isinstance(record, GroupRecord):
             continue
-        candidates = by_id.get(record.group_id)
-        if not candidates:
-            synthetic = Group(None, record.group_id, codec)
-            groups.append(synthetic)
-            candidates = by_id[record.group_id] = [synthetic]
-        group = candidates[0] if len(candidates) == 1 else _nearest_preceding(candidates, record.offset)
-        ref = refs.get(group)
-        if ref is None:
-            ref = refs[group] = weakref.ref(group)
-        parameter = Parameter(record, codec, ref)
-        group.params._items.append(parameter)  # nothing has been looked up yet: no index to reset
+        target = targets.get(record.group_id) or _target(groups, by_id, record, codec, targets)
+        parameter = Parameter(record, codec, target[0])
+        target[1].append(parameter)
         parameters.append(parameter)
     return groups, parameters
+
+
+# a group as build_groups fills it: the weak reference its parameters share, and their list
+_Target = tuple[weakref.ref, list]
+
+
+def _target(
+    groups: GroupTable, by_id: dict[int, list[Group]], record: ParameterRecord, codec: Codec, targets: dict
+) -> _Target:
+    """The group ``record`` joins (a new synthetic one when no group record has its id);
+    remembered in ``targets`` when no other group shares the id."""
+    candidates = by_id.get(record.group_id)
+    if not candidates:
+        synthetic = Group(None, record.group_id, codec)
+        groups.append(synthetic)
+        candidates = by_id[record.group_id] = [synthetic]
+    group = candidates[0] if len(candidates) == 1 else _nearest_preceding(candidates, record.offset)
+    target = weakref.ref(group), group.params._items  # one reference per group: ref() reuses it
+    if len(candidates) == 1:
+        targets[record.group_id] = target
+    return target
 
 
 def _nearest_preceding(candidates: list[Group], offset: int) -> Group:

@@ -31,6 +31,8 @@ TYPE_NAMES = {TYPE_CHAR: "char", TYPE_BYTE: "byte", TYPE_INT16: "int16", TYPE_FL
 MAX_DIMENSIONS = 7
 
 INT8 = (*range(128), *range(-128, 0))  # the signed reading of a byte, by table: no call per byte
+# (``memoryview.tobytes`` copies a slice in one call; ``bytes(view[a:b])`` costs half as much again)
+_SIGNED_PAIR = struct.Struct("bb").unpack_from  # name length and id, both signed, in one call
 
 
 class RecordError(Exception):
@@ -55,7 +57,7 @@ def _name_end(buf: memoryview, pos: int, bound: int) -> tuple[int, int, int]:
     """Name length, id and the offset of the next-offset field of the record at ``pos``."""
     if pos + 2 > bound:
         raise RecordError("record header runs past the end of the section", pos)
-    name_length, group_id = INT8[buf[pos]], INT8[buf[pos + 1]]
+    name_length, group_id = _SIGNED_PAIR(buf, pos)
     if name_length == 0 or group_id == 0:
         raise RecordError("zero name length or zero id", pos)
     field = pos + 2 + (name_length if name_length > 0 else -name_length)
@@ -67,7 +69,7 @@ def _name_end(buf: memoryview, pos: int, bound: int) -> tuple[int, int, int]:
 def _prefix(buf: memoryview, pos: int, bound: int, codec: Codec) -> tuple[int, int, bytes, int, int]:
     """The fields of :class:`Prefix` as a plain tuple (the hot path builds no object for it)."""
     name_length, group_id, field = _name_end(buf, pos, bound)
-    return name_length, group_id, bytes(buf[pos + 2 : field]), field, codec.uint16_at(buf, field)
+    return name_length, group_id, buf[pos + 2 : field].tobytes(), field, codec.uint16_at(buf, field)
 
 
 def decompile_prefix(buf: memoryview, pos: int, bound: int, codec: Codec) -> Prefix:
@@ -91,10 +93,10 @@ def _description(buf: memoryview, body: int, bound: int, description_end: int | 
         end = body + 1 + length
         if end > bound:
             raise RecordError("description runs past the end of the section", body)
-        return end, length, bytes(buf[body + 1 : end])
+        return end, length, buf[body + 1 : end].tobytes()
     if not body <= description_end <= bound:
         raise RecordError("description end outside the record", body)
-    return description_end, None, bytes(buf[body:description_end])
+    return description_end, None, buf[body:description_end].tobytes()
 
 
 @dataclass(eq=False, slots=True)
@@ -220,7 +222,7 @@ class ParameterRecord(Record):
             buf[pos:end],
             name_length,
             group_id,
-            bytes(buf[pos + 2 : field]),
+            buf[pos + 2 : field].tobytes(),
             field,
             next_offset,
             length,
