@@ -125,34 +125,36 @@ def walk_chain(
     """Walk records from ``start`` (the first byte after the 4-byte parameter header)."""
     walk = Walk(buf, bound, codec)
     result = ChainResult(start=start, end=start)
+    append = result.records.append
     pos = start
+    # the loop keeps its state in locals (once per record) and writes the result when it stops
     while True:
-        result.stop_offset = pos
+        stop = pos  # where the walk stops, unless the branch that stops it says otherwise
         if pos >= bound:
-            result.ended_by = ChainEnd.BOUND
+            ended_by = ChainEnd.BOUND
             break
         if buf[pos] == 0:
-            result.ended_by = ChainEnd.TERMINATOR
+            ended_by = ChainEnd.TERMINATOR
             break
         id_byte = buf[pos + 1] if pos + 1 < bound else 0x80  # past the bound: the decompile says so
         if id_byte == 0:
-            result.ended_by = ChainEnd.ZERO_ID
+            ended_by = ChainEnd.ZERO_ID
             break
         try:
             record = _KIND_BY_ID_BYTE[id_byte].decompile(buf, pos, bound, codec)  # decompile_record, inlined
         except RecordError as error:
             rescued = next((r for r in (rescue(walk, pos, error) for rescue in rescues) if r is not None), None)
             if rescued is None:
-                result.ended_by, result.stop_offset, result.stop_detail = ChainEnd.UNPARSEABLE, error.offset, str(error)
+                stop, ended_by, result.stop_detail = error.offset, ChainEnd.UNPARSEABLE, str(error)
                 break
-            result.records.append(rescued[0])
+            append(rescued[0])
             pos = rescued[1]
             continue
-        result.records.append(record)
+        append(record)
         end = record.offset + len(record.raw)  # record.end and next_target, spelt out: once per record
         if record.next_offset == 0:
             pos = end
-            result.ended_by = ChainEnd.NEXT_ZERO
+            ended_by = ChainEnd.NEXT_ZERO
             break
         target = record.next_field_offset + record.next_offset
         if target == end:
@@ -165,12 +167,13 @@ def walk_chain(
                 break
         else:
             pos = record.end
-            result.ended_by, result.stop_offset = ChainEnd.BROKEN, record.next_field_offset
+            stop, ended_by = record.next_field_offset, ChainEnd.BROKEN
             result.stop_detail = (
                 f"{record.name.decode('latin-1')} points to {target}; neither there nor at "
                 f"its end ({record.end}) does a record follow"
             )
             break
+    result.stop_offset, result.ended_by = stop, ended_by
     result.end = pos
     result.cut = bound == len(buf) and result.ended_by in (ChainEnd.BOUND, ChainEnd.UNPARSEABLE)
     result.slack, result.findings = walk.slack, walk.findings

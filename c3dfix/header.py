@@ -98,8 +98,9 @@ def _decode(spec: FieldSpec, raw: memoryview, codec: Codec) -> Any:
     if spec.kind == "u8[18]":
         return np.frombuffer(chunk, dtype=np.uint8).copy()
     if spec.kind == "char[18][4]":
-        return [bytes(chunk[i : i + 4]) for i in range(0, 72, 4)]
-    return bytes(chunk)
+        labels = chunk.tobytes()  # one copy, then bytes slices: a slice of a view costs more than its copy
+        return [labels[i : i + 4] for i in range(0, 72, 4)]
+    return chunk.tobytes()
 
 
 def _encode(spec: FieldSpec, value: Any, codec: Codec) -> bytes:

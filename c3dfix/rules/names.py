@@ -9,7 +9,7 @@ import functools
 from collections import Counter
 
 from ..findings import Severity, listing
-from ..parameters import GroupTable
+from ..parameters import Group, GroupTable
 from ..records import Record
 from .base import ReadContext, Rule
 
@@ -76,38 +76,50 @@ def _name_quirks(name: bytes) -> tuple[Rule, ...]:
 def check_names(ctx: ReadContext, groups: GroupTable) -> None:
     """One finding per group and quirk, at the first name that shows it, naming up to five."""
     for group in groups:
-        records: list[Record] = ([group.record] if group.record is not None else []) + [p.record for p in group.params]
-        by_rule: dict[str, list[Record]] = {}
-        for record in records:
-            for rule in _name_quirks(record.name):
-                by_rule.setdefault(rule.code, []).append(record)
-        for rule in RULES:
-            found = by_rule.get(rule.code)
-            if found:
-                names = listing([repr(r.name.decode("latin-1")) for r in found])
-                ctx.report(rule, found[0].offset + 2, f"group {group.name}: {names}")
-        _check_six_characters(ctx, group)
+        head: list[Record] = [group.record] if group.record is not None else []
+        records: list[Record] = [p.record for p in group.params]
+        names = [record.name for record in records]
+        quirks = list(map(_name_quirks, [record.name for record in head] + names))
+        if any(quirks):  # most groups have no quirky name: nothing to sort by rule
+            _report_quirks(ctx, group, head + records, quirks)
+        _check_six_characters(ctx, group, names)
+
+
+def _report_quirks(ctx: ReadContext, group: Group, records: list[Record], quirks: list[tuple[Rule, ...]]) -> None:
+    by_rule: dict[str, list[Record]] = {}
+    for record, rules in zip(records, quirks):
+        for rule in rules:
+            by_rule.setdefault(rule.code, []).append(record)
+    for rule in RULES:
+        found = by_rule.get(rule.code)
+        if found:
+            shown = listing([repr(r.name.decode("latin-1")) for r in found])
+            ctx.report(rule, found[0].offset + 2, f"group {group.name}: {shown}")
 
 
 def _is_overflow_sibling(a: str, b: str) -> bool:
-    """LABELS and LABELS2 are one logical array, not a collision."""
-    a, b = a.upper(), b.upper()
+    """LABELS and LABELS2 (both upper-cased) are one logical array, not a collision."""
     short, long = (a, b) if len(a) <= len(b) else (b, a)
     return long.startswith(short) and long[len(short) :].isdigit()
 
 
-def _check_six_characters(ctx: ReadContext, group) -> None:
+def _check_six_characters(ctx: ReadContext, group: Group, names: list[bytes]) -> None:
+    """``names`` are the stored names of the group's parameters, in order."""
     # a shorter name can never share a six-character stem
-    stems = [(p.record.name[:6].upper(), p) for p in group.params if len(p.record.name) >= 6]
-    counts = Counter(stem for stem, _ in stems)
-    if len(counts) == len(stems):  # no stem repeats (most groups): no pair
+    stems = [name[:6].upper() for name in names if len(name) >= 6]
+    if len(set(stems)) == len(stems):  # no stem repeats (most groups): no pair
         return
-    first: dict[bytes, str] = {}
+    counts = Counter(stems)
+    first: dict[bytes, tuple[str, str]] = {}  # the first name of each stem, and its upper case
     pairs = []
-    for stem, parameter in (entry for entry in stems if counts[entry[0]] > 1):  # a unique stem pairs with none
+    long_enough = (p for p in group.params if len(p.record.name) >= 6)
+    for stem, parameter in zip(stems, long_enough):
+        if counts[stem] == 1:  # a unique stem pairs with none
+            continue
         name = parameter.name
-        other = first.setdefault(stem, name)  # the first name of a stem is equal to itself: no pair
-        if other.upper() != name.upper() and not _is_overflow_sibling(name, other):
+        upper = name.upper()
+        other, other_upper = first.setdefault(stem, (name, upper))  # the first name pairs with no one
+        if other_upper != upper and not _is_overflow_sibling(upper, other_upper):
             pairs.append((parameter, other))
     if pairs:
         shown = listing([f"{p.name}/{other}" for p, other in pairs])

@@ -7,7 +7,7 @@ FORCE_PLATFORM:USED; these rules say which parameters a type-trusting reader wou
 from __future__ import annotations
 
 from ..findings import Severity, listing, plural
-from ..parameters import GroupTable
+from ..parameters import Group, GroupTable, Parameter
 from ..records import Record
 from .base import ReadContext, Rule
 
@@ -88,25 +88,19 @@ _NO_EXPECTATIONS: dict[str, tuple[str, ...]] = {}
 
 def check_values(ctx: ReadContext, groups: GroupTable, analog_channels: int) -> None:
     for group in groups:
-        empty: list[Record] = [] if group.record is None or group.record.description else [group.record]
         expectations = _EXPECTED_BY_GROUP.get(group.key, _NO_EXPECTATIONS)
-        for parameter in group.params:
-            record = parameter.record
-            expected = expectations and expectations.get(parameter.key)
-            if expected and parameter.type_name not in expected:
-                ctx.report(
-                    PARAMETER_TYPE_UNEXPECTED,
-                    record.offset,
-                    f"{group.key}:{parameter.key} is {parameter.type_name}, expected {' or '.join(expected)}",
-                )
-            if record.dimensions and max(record.dimensions) > 127:
-                ctx.report(
-                    DIMENSIONS_UNSIGNED,
-                    record.data_offset - len(record.dimensions),
-                    f"{group.key}:{parameter.key} has dimensions {list(record.dimensions)}",
-                )
-            if not record.description:
-                empty.append(record)
+        records = [p.record for p in group.params]
+        # the few parameters with an expected type or a dimension over 127, in file order
+        # (one filter over the group instead of three tests per parameter)
+        flagged = [
+            p
+            for p, record in zip(group.params, records)
+            if p.key in expectations or (record.dimensions and max(record.dimensions) > 127)
+        ]
+        for parameter in flagged:
+            _check_type_and_dimensions(ctx, group, parameter, expectations.get(parameter.key))
+        empty: list[Record] = [] if group.record is None or group.record.description else [group.record]
+        empty += [record for record in records if not record.description]
         if empty:
             shown = listing([r.name.decode("latin-1") for r in empty])
             ctx.report(
@@ -126,3 +120,21 @@ def check_values(ctx: ReadContext, groups: GroupTable, analog_channels: int) -> 
                 f"{'group ' + group_name + ' is missing' if required is None else group_name + ' lacks'}: "
                 f"{', '.join(missing)}",
             )
+
+
+def _check_type_and_dimensions(
+    ctx: ReadContext, group: Group, parameter: Parameter, expected: tuple[str, ...] | None
+) -> None:
+    record = parameter.record
+    if expected and parameter.type_name not in expected:
+        ctx.report(
+            PARAMETER_TYPE_UNEXPECTED,
+            record.offset,
+            f"{group.key}:{parameter.key} is {parameter.type_name}, expected {' or '.join(expected)}",
+        )
+    if record.dimensions and max(record.dimensions) > 127:
+        ctx.report(
+            DIMENSIONS_UNSIGNED,
+            record.data_offset - len(record.dimensions),
+            f"{group.key}:{parameter.key} has dimensions {list(record.dimensions)}",
+        )
