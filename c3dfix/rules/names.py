@@ -10,7 +10,6 @@ from collections import Counter
 
 from ..findings import Severity, listing
 from ..parameters import Group, GroupTable
-from ..records import Record
 from .base import ReadContext, Rule
 
 NAME_LOWERCASE = Rule(
@@ -76,25 +75,27 @@ def _name_quirks(name: bytes) -> tuple[Rule, ...]:
 def check_names(ctx: ReadContext, groups: GroupTable) -> None:
     """One finding per group and quirk, at the first name that shows it, naming up to five."""
     for group in groups:
-        head: list[Record] = [group.record] if group.record is not None else []
-        records: list[Record] = [p.record for p in group.params]
-        names = [record.name for record in records]
-        quirks = list(map(_name_quirks, [record.name for record in head] + names))
+        names = [p.record.name for p in group.params]
+        head = [group.record.name] if group.record is not None else []
+        quirks = list(map(_name_quirks, head + names))
         if any(quirks):  # most groups have no quirky name: nothing to sort by rule
-            _report_quirks(ctx, group, head + records, quirks)
+            _report_quirks(ctx, group, quirks)
         _check_six_characters(ctx, group, names)
 
 
-def _report_quirks(ctx: ReadContext, group: Group, records: list[Record], quirks: list[tuple[Rule, ...]]) -> None:
-    by_rule: dict[str, list[Record]] = {}
-    for record, rules in zip(records, quirks):
+def _report_quirks(ctx: ReadContext, group: Group, quirks: list[tuple[Rule, ...]]) -> None:
+    """``quirks`` of the group record (if any) and of each parameter, in file order."""
+    named = [(group.name, group.record.offset)] if group.record is not None else []
+    named += [(p.name, p.record.offset) for p in group.params]  # the names as text, decoded once already
+    by_rule: dict[str, list[tuple[str, int]]] = {}
+    for item, rules in zip(named, quirks):
         for rule in rules:
-            by_rule.setdefault(rule.code, []).append(record)
+            by_rule.setdefault(rule.code, []).append(item)
     for rule in RULES:
         found = by_rule.get(rule.code)
         if found:
-            shown = listing([repr(r.name.decode("latin-1")) for r in found])
-            ctx.report(rule, found[0].offset + 2, f"group {group.name}: {shown}")
+            shown = listing([repr(name) for name, _ in found])
+            ctx.report(rule, found[0][1] + 2, f"group {group.name}: {shown}")
 
 
 def _is_overflow_sibling(a: str, b: str) -> bool:

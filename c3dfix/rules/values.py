@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from ..findings import Severity, listing, plural
 from ..parameters import Group, GroupTable, Parameter
-from ..records import Record
 from .base import ReadContext, Rule
 
 PARAMETER_TYPE_UNEXPECTED = Rule(
@@ -89,25 +88,16 @@ _NO_EXPECTATIONS: dict[str, tuple[str, ...]] = {}
 def check_values(ctx: ReadContext, groups: GroupTable, analog_channels: int) -> None:
     for group in groups:
         expectations = _EXPECTED_BY_GROUP.get(group.key, _NO_EXPECTATIONS)
-        records = [p.record for p in group.params]
-        # the few parameters with an expected type or a dimension over 127, in file order
-        # (one filter over the group instead of three tests per parameter)
+        # the few parameters to report, by one filter over the group (in file order)
         flagged = [
             p
-            for p, record in zip(group.params, records)
-            if p.key in expectations or (record.dimensions and max(record.dimensions) > 127)
+            for p in group.params
+            if (p.record.dimensions and max(p.record.dimensions) > 127)  # _unsigned_dimension, inlined
+            or (expectations and p.key in expectations and p.type_name not in expectations[p.key])
         ]
         for parameter in flagged:
             _check_type_and_dimensions(ctx, group, parameter, expectations.get(parameter.key))
-        empty: list[Record] = [] if group.record is None or group.record.description else [group.record]
-        empty += [record for record in records if not record.description]
-        if empty:
-            shown = listing([r.name.decode("latin-1") for r in empty])
-            ctx.report(
-                DESCRIPTION_EMPTY,
-                empty[0].offset,
-                f"group {group.name}: {plural(len(empty), 'record')} without a description ({shown})",
-            )
+        _check_descriptions(ctx, group)
     for group_name, names in REQUIRED.items():
         required = groups.get(group_name)
         wanted = names if group_name != "ANALOG" or analog_channels else REQUIRED_WHEN_NO_CHANNELS
@@ -122,6 +112,25 @@ def check_values(ctx: ReadContext, groups: GroupTable, analog_channels: int) -> 
             )
 
 
+def _unsigned_dimension(dimensions: tuple[int, ...]) -> bool:
+    return bool(dimensions) and max(dimensions) > 127
+
+
+def _check_descriptions(ctx: ReadContext, group: Group) -> None:
+    """One finding per group naming its records without a description (up to five)."""
+    head = group.record is not None and not group.record.description
+    empty = [p for p in group.params if not p.record.description]
+    if not (head or empty):
+        return
+    names = ([group.name] if head else []) + [p.name for p in empty]  # the names as text, decoded once already
+    offset = group.record.offset if head and group.record is not None else empty[0].record.offset
+    ctx.report(
+        DESCRIPTION_EMPTY,
+        offset,
+        f"group {group.name}: {plural(len(names), 'record')} without a description ({listing(names)})",
+    )
+
+
 def _check_type_and_dimensions(
     ctx: ReadContext, group: Group, parameter: Parameter, expected: tuple[str, ...] | None
 ) -> None:
@@ -132,7 +141,7 @@ def _check_type_and_dimensions(
             record.offset,
             f"{group.key}:{parameter.key} is {parameter.type_name}, expected {' or '.join(expected)}",
         )
-    if record.dimensions and max(record.dimensions) > 127:
+    if _unsigned_dimension(record.dimensions):
         ctx.report(
             DIMENSIONS_UNSIGNED,
             record.data_offset - len(record.dimensions),
