@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import functools
 import weakref
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from operator import attrgetter
 from typing import Generic, TypeVar
 
 import numpy as np
@@ -258,12 +259,7 @@ class _NamedTable(Generic[T]):
 
     def _lookup(self) -> tuple[dict[str, list[T]], dict[str, list[T]]]:
         if self._index is None:
-            exact: dict[str, list[T]] = {}
-            keyed: dict[str, list[T]] = {}
-            for item in self._items:
-                exact.setdefault(item.name, []).append(item)
-                keyed.setdefault(item.key, []).append(item)
-            self._index = exact, keyed
+            self._index = _grouped(self._items, _NAME), _grouped(self._items, _KEY)
         return self._index
 
     def _find(self, name: str) -> list[T]:
@@ -280,6 +276,21 @@ class _NamedTable(Generic[T]):
 
     def names(self) -> list[str]:
         return [item.name for item in self._items]
+
+
+_NAME, _KEY = attrgetter("name"), attrgetter("key")
+
+
+def _grouped(items: list[T], by: Callable[[T], str]) -> dict[str, list[T]]:
+    """``items`` by name or key, each name's items in order.  Repeated names are rare: a dict
+    built in one comprehension tells whether there is any."""
+    firsts = {by(item): [item] for item in items}
+    if len(firsts) == len(items):
+        return firsts
+    grouped: dict[str, list[T]] = {}
+    for item in items:
+        grouped.setdefault(by(item), []).append(item)
+    return grouped
 
 
 class ParameterTable(_NamedTable[Parameter]):
