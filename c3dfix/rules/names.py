@@ -104,18 +104,25 @@ def _is_overflow_sibling(a: str, b: str) -> bool:
     return long.startswith(short) and long[len(short) :].isdigit()
 
 
+@functools.lru_cache(maxsize=4096)
+def _stem(name: bytes) -> bytes | None:
+    """The six-character stem old software compares, None for a shorter name (which can never
+    share one).  Cached like :func:`_name_quirks`, so a group's stems cost one call in C each."""
+    return name[:6].upper() if len(name) >= 6 else None
+
+
 def _check_six_characters(ctx: ReadContext, group: Group, names: list[bytes]) -> None:
     """``names`` are the stored names of the group's parameters, in order."""
-    # a shorter name can never share a six-character stem
-    stems = [name[:6].upper() for name in names if len(name) >= 6]
-    if len(set(stems)) == len(stems):  # no stem repeats (most groups): no pair
+    stems = list(map(_stem, names))
+    distinct = set(stems)
+    distinct.discard(None)
+    if len(distinct) == len(stems) - stems.count(None):  # no stem repeats (most groups): no pair
         return
     counts = Counter(stems)
     first: dict[bytes, tuple[str, str]] = {}  # the first name of each stem, and its upper case
     pairs = []
-    long_enough = (p for p in group.params if len(p.record.name) >= 6)
-    for stem, parameter in zip(stems, long_enough):
-        if counts[stem] == 1:  # a unique stem pairs with none
+    for stem, parameter in zip(stems, group.params):
+        if stem is None or counts[stem] == 1:  # a unique stem pairs with none
             continue
         name = parameter.name
         upper = name.upper()
