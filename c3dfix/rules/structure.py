@@ -14,8 +14,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -173,8 +172,10 @@ FIT_NAMES = {
 }
 
 
-@dataclass(frozen=True)
-class Candidate:
+class Candidate(NamedTuple):
+    """One reading of a structural field and where it comes from (a tuple: a dozen per file,
+    and a frozen dataclass sets each field through ``object.__setattr__``)."""
+
     value: Any
     source: str
 
