@@ -42,6 +42,9 @@ EVENT_LABELS_SHORT_FORM = Rule(
 RULES = (LABEL_RANGE_SECTION, RESERVED_WORDS_NONZERO, EVENT_COUNT_INVALID, EVENT_LABELS_SHORT_FORM)
 
 
+_RESERVED = tuple(spec for spec in FIELDS if spec.name.startswith("reserved"))
+
+
 def check_header(ctx: ReadContext) -> None:
     header = ctx.require_header()
     if header.label_range_key or header.label_range_block:
@@ -50,8 +53,8 @@ def check_header(ctx: ReadContext) -> None:
             FIELD_OFFSETS["label_range_key"],
             f"words 148-149 = {header.label_range_key}, {header.label_range_block}",
         )
-    for spec in FIELDS:
-        if spec.name.startswith("reserved") and any(header.raw[spec.offset : spec.offset + spec.size]):
+    for spec in _RESERVED:
+        if header.raw[spec.offset : spec.offset + spec.size].tobytes().strip(b"\0"):  # one scan in C, not per byte
             ctx.report(RESERVED_WORDS_NONZERO, spec.offset, f"{spec.name} holds non-zero bytes")
     if not 0 <= header.event_count <= MAX_EVENTS:
         ctx.report(EVENT_COUNT_INVALID, FIELD_OFFSETS["event_count"], f"header event count {header.event_count}")
