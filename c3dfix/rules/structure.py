@@ -226,6 +226,7 @@ class Structure:
         self.ctx, self.groups, self.chain_end = ctx, groups, chain_end
         self._parameters: dict[str, Parameter | None] = {}
         self._numbers: dict[str, float | None] = {}
+        self._trial_frames: dict[str, int | None] = {}
         assert ctx.header is not None and ctx.codec is not None, "the header is decoded before the structure"
         header = self.header = ctx.header
         self.codec = ctx.codec
@@ -262,6 +263,14 @@ class Structure:
         if key not in self._numbers:
             self._numbers[key] = _first_number(self.parameter(key))
         return self._numbers[key]
+
+    def trial_frame(self, which: str) -> int | None:
+        """TRIAL:ACTUAL_``which``_FIELD as a frame number (the frame candidates and the rate
+        report both read them, and each reading decodes the words with numpy)."""
+        key = f"TRIAL:ACTUAL_{which}_FIELD"
+        if key not in self._trial_frames:
+            self._trial_frames[key] = trial_frame(self.parameter(key))
+        return self._trial_frames[key]
 
     def count(self, key: str) -> int | None:
         """The first value of a count parameter, or None unless it is a whole number >= 0."""
@@ -308,8 +317,7 @@ class Structure:
         frames = self.number("POINT:FRAMES")
         candidates = []
         long_frames = self.number("POINT:LONG_FRAMES")
-        start = trial_frame(self.parameter("TRIAL:ACTUAL_START_FIELD"))
-        end = trial_frame(self.parameter("TRIAL:ACTUAL_END_FIELD"))
+        start, end = self.trial_frame("START"), self.trial_frame("END")
         trial = end - start + 1 if start is not None and end is not None and end >= start else None
         if frames is not None and frames >= 0:
             frames_value = int(frames)
@@ -609,7 +617,7 @@ def _report_rates(ctx: ReadContext, structure: Structure) -> None:
         ctx.report(RATE_MISMATCH, 20, f"header rate {header_rate:g} and no POINT:RATE", "rate unknown")
     for which in ("START", "END"):
         p = structure.parameter(f"TRIAL:ACTUAL_{which}_FIELD")
-        frame = trial_frame(p)
+        frame = structure.trial_frame(which)
         if p is not None and frame is not None and frame >> 16:
             ctx.report(TRIAL_HIGH_WORD, p.record.data_offset, f"TRIAL:{p.name} high word {frame >> 16}")
     if header.first_frame == 0 and header.last_frame:
