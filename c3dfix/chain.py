@@ -83,8 +83,11 @@ class ChainResult:
         self.stop_offset, self.stop_detail = other.stop_offset, other.stop_detail
 
 
-# the record class by id byte: a negative id (0x80 and up) is a group's
-_KIND_BY_ID_BYTE: tuple[type[AnyRecord], ...] = (ParameterRecord,) * 128 + (GroupRecord,) * 128
+# the decompiler by id byte: a negative id (0x80 and up) is a group's.  Bound once, here: a
+# class method looked up on its class makes a new bound method at every call
+_DECOMPILE_BY_ID_BYTE: tuple[Callable[..., AnyRecord], ...] = (ParameterRecord.decompile,) * 128 + (
+    GroupRecord.decompile,
+) * 128
 
 
 def decompile_record(
@@ -92,7 +95,7 @@ def decompile_record(
 ) -> AnyRecord:
     if pos + 2 > bound:
         raise RecordError("record header runs past the end of the section", pos)
-    return _KIND_BY_ID_BYTE[buf[pos + 1]].decompile(buf, pos, bound, codec, description_end)
+    return _DECOMPILE_BY_ID_BYTE[buf[pos + 1]](buf, pos, bound, codec, description_end)
 
 
 def printable(text: bytes) -> bool:
@@ -141,7 +144,7 @@ def walk_chain(
             ended_by = ChainEnd.ZERO_ID
             break
         try:
-            record = _KIND_BY_ID_BYTE[id_byte].decompile(buf, pos, bound, codec)  # decompile_record, inlined
+            record = _DECOMPILE_BY_ID_BYTE[id_byte](buf, pos, bound, codec)  # decompile_record, inlined
         except RecordError as error:
             rescued = next((r for r in (rescue(walk, pos, error) for rescue in rescues) if r is not None), None)
             if rescued is None:
