@@ -535,3 +535,19 @@ def test_first_is_the_first_element_of_the_decoded_array(processor, type_code, d
 def test_first_of_text_is_none():
     groups, _ = groups_of([group_bytes(b"G", 1), param_bytes(b"T", 1, -1, (2,), b"AB")])
     assert groups["G"]["T"].first() is None
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.sampled_from(["RATE", "rate", "RATE ", "USED", "Used\0", "LABELS"]), max_size=8), st.data())
+def test_table_lookup_is_exact_match_then_key_match_in_file_order(names, data):
+    """The index (one comprehension when no name repeats, lists per name when one does)
+    answers as a scan of the items would: exact matches, else key matches, in order."""
+    from c3dfix.parameters import ParameterTable
+
+    table = ParameterTable()
+    items = [type("Item", (), {"name": name, "key": name_key(name)})() for name in names]
+    for item in items:
+        table.append(item)  # only name and key are looked at
+    wanted = data.draw(st.sampled_from(["RATE", "rate", "Rate", "USED", "LABELS", "NONE"]))
+    exact = [item for item in items if item.name == wanted]
+    assert table.all(wanted) == (exact or [item for item in items if item.key == name_key(wanted)])

@@ -289,3 +289,137 @@ def test_hidden_record_scan_stops_at_the_data_start_the_parameters_name():
 def test_rate_comparison_is_numpy_isclose(rate, header_rate):
     """The scalar comparison of POINT:RATE and the header rate decides as numpy.isclose did."""
     assert structure._close(rate, header_rate) == bool(np.isclose(rate, header_rate, rtol=1e-6))
+
+
+# --- the names and values rules filter whole groups: same findings as one test per record -----
+
+# names that collide in six characters, differ in case, end in blanks or hold odd bytes
+_NAMES = st.sampled_from([b"USED", b"RATE", b"LABELS", b"LABELS2", b"Labels", b"LABELSX", b"labelsx", b"FRAMES"])
+_NAMES |= st.lists(st.sampled_from(b"LABELSlabels2 \0\xe9\x01_"), min_size=1, max_size=9).map(bytes)
+
+
+def _names_one_record_at_a_time(ctx, groups) -> None:
+    """The names rules as a loop over every record (the oracle for check_names)."""
+    from collections import Counter
+
+    from c3dfix.findings import listing
+    from c3dfix.rules import names
+
+    for group in groups:
+        records = ([group.record] if group.record is not None else []) + [p.record for p in group.params]
+        by_rule: dict[str, list] = {}
+        for record in records:
+            for rule in names._name_quirks(record.name):
+                by_rule.setdefault(rule.code, []).append(record)
+        for rule in names.RULES:
+            if by_rule.get(rule.code):
+                shown = listing([repr(r.name.decode("latin-1")) for r in by_rule[rule.code]])
+                ctx.report(rule, by_rule[rule.code][0].offset + 2, f"group {group.name}: {shown}")
+        stems = [(p.record.name[:6].upper(), p) for p in group.params if len(p.record.name) >= 6]
+        counts = Counter(stem for stem, _ in stems)
+        first: dict[bytes, str] = {}
+        pairs = []
+        for stem, parameter in stems:
+            if counts[stem] > 1:
+                other = first.setdefault(stem, parameter.name)
+                if other.upper() != parameter.name.upper() and not names._is_overflow_sibling(
+                    parameter.name.upper(), other.upper()
+                ):
+                    pairs.append((parameter, other))
+        if pairs:
+            shown = listing([f"{p.name}/{other}" for p, other in pairs])
+            ctx.report(
+                names.NAME_SIX_CHARACTER_COLLISION, pairs[0][0].record.offset + 2, f"group {group.name}: {shown}"
+            )
+
+
+def _values_one_record_at_a_time(ctx, groups) -> None:
+    """The per-group part of the values rules as a loop over every parameter (the oracle)."""
+    from c3dfix.findings import listing, plural
+    from c3dfix.rules import values
+
+    for group in groups:
+        empty = [] if group.record is None or group.record.description else [group.record]
+        expectations = values._EXPECTED_BY_GROUP.get(group.key, {})
+        for parameter in group.params:
+            record = parameter.record
+            expected = expectations.get(parameter.key)
+            if expected and parameter.type_name not in expected:
+                ctx.report(
+                    values.PARAMETER_TYPE_UNEXPECTED,
+                    record.offset,
+                    f"{group.key}:{parameter.key} is {parameter.type_name}, expected {' or '.join(expected)}",
+                )
+            if record.dimensions and max(record.dimensions) > 127:
+                ctx.report(
+                    values.DIMENSIONS_UNSIGNED,
+                    record.data_offset - len(record.dimensions),
+                    f"{group.key}:{parameter.key} has dimensions {list(record.dimensions)}",
+                )
+            if not record.description:
+                empty.append(record)
+        if empty:
+            shown = listing([r.name.decode("latin-1") for r in empty])
+            ctx.report(
+                values.DESCRIPTION_EMPTY,
+                empty[0].offset,
+                f"group {group.name}: {plural(len(empty), 'record')} without a description ({shown})",
+            )
+
+
+@st.composite
+def _group_tables(draw):
+    """Groups (POINT among them, for the expected types) with parameters of random names,
+    types, dimensions and descriptions, some parameters before their group or orphaned."""
+    from c3dfix.codecs import Processor, codec
+    from c3dfix.parameters import build_groups
+    from c3dfix.records import VALID_TYPES, GroupRecord, ParameterRecord
+
+    none = memoryview(b"")
+    group_names = draw(st.lists(st.sampled_from([b"POINT", b"ANALOG", b"Force_", b"G1", b"PROCESSING"]), max_size=4))
+    records: list = [
+        GroupRecord(0, none, len(name), -(i + 1), name, 0, 0, None, draw(st.sampled_from([b"", b"d"])))
+        for i, name in enumerate(group_names)
+    ]
+    for _ in range(draw(st.integers(0, 14))):
+        name = draw(_NAMES)
+        dimensions = tuple(draw(st.lists(st.integers(0, 255), max_size=3)))
+        records.append(
+            ParameterRecord(
+                0,
+                none,
+                len(name),
+                draw(st.integers(1, len(group_names) + 1)),
+                name,
+                0,
+                0,
+                None,
+                draw(st.sampled_from([b"", b"d"])),
+                draw(st.sampled_from(VALID_TYPES)),
+                dimensions,
+                len(dimensions),
+                none,
+            )
+        )
+    order = draw(st.permutations(range(len(records))))
+    for offset, index in enumerate(order):
+        records[index].offset = 10 * offset
+    records = [records[i] for i in order]
+    return build_groups(records, codec(Processor.INTEL))[0]
+
+
+@settings(max_examples=300, deadline=None)
+@given(_group_tables())
+def test_names_and_values_rules_find_what_a_loop_over_every_record_finds(groups):
+    from c3dfix.rules import names, values
+    from c3dfix.rules.base import ReadContext
+
+    fast, slow = ReadContext(memoryview(b""), 0), ReadContext(memoryview(b""), 0)
+    names.check_names(fast, groups)
+    _names_one_record_at_a_time(slow, groups)
+    assert fast.findings == slow.findings
+    fast.findings, slow.findings = [], []
+    values.check_values(fast, groups, 0)
+    _values_one_record_at_a_time(slow, groups)
+    assert fast.findings[: len(slow.findings)] == slow.findings
+    assert {f.code for f in fast.findings[len(slow.findings) :]} <= {"REQUIRED_PARAMETER_MISSING"}
