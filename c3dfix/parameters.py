@@ -350,7 +350,7 @@ def build_groups(records: list, codec: Codec) -> tuple[GroupTable, list[Paramete
     # join a group's list directly, with no index to reset.
     targets: dict[int, _Target] = {}
     for record in records:
-        if isinstance(record, GroupRecord):
+        if not isinstance(record, ParameterRecord):
             continue
         target = targets.get(record.group_id) or _target(groups, by_id, record, codec, targets)
         parameter = Parameter(record, codec, target[0])
@@ -364,7 +364,11 @@ _Target = tuple[weakref.ref, list]
 
 
 def _target(
-    groups: GroupTable, by_id: dict[int, list[Group]], record: ParameterRecord, codec: Codec, targets: dict
+    groups: GroupTable,
+    by_id: dict[int, list[Group]],
+    record: ParameterRecord,
+    codec: Codec,
+    targets: dict[int, _Target],
 ) -> _Target:
     """The group ``record`` joins (a new synthetic one when no group record has its id);
     remembered in ``targets`` when no other group shares the id."""
