@@ -122,7 +122,7 @@ def check_groups(ctx: ReadContext, groups: GroupTable) -> None:
                 f"group {group.name} repeats {plural(len(repeats), 'name')} ({listing(repeats)}) "
                 f"in {plural(len(later), 'record')}",
             )
-    early = [(p, group) for group in groups if group.record is not None for p in _before_record(group)]
+    early = [(p, group) for group in groups if _first_before_record(group) for p in _before_record(group)]
     if early:
         earliest, owner = min(early, key=lambda pair: pair[0].record.offset)
         ctx.report(
@@ -137,6 +137,13 @@ def _before_record(group: Group) -> list[Parameter]:
     which are in file order (so the rest need not be looked at)."""
     start = _offset(group)
     return list(itertools.takewhile(lambda p: p.record.offset < start, group.params))
+
+
+def _first_before_record(group: Group) -> bool:
+    """Does the group's first parameter precede its group record?  Only then can any (most
+    groups have their record first, and this answers without building a list)."""
+    first = next(iter(group.params), None)
+    return group.record is not None and first is not None and first.record.offset < group.record.offset
 
 
 def _offset(group: Group) -> int:
