@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import functools
 import weakref
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from operator import attrgetter
 from typing import Generic, TypeVar
 
 import numpy as np
@@ -258,12 +259,7 @@ class _NamedTable(Generic[T]):
 
     def _lookup(self) -> tuple[dict[str, list[T]], dict[str, list[T]]]:
         if self._index is None:
-            exact: dict[str, list[T]] = {}
-            keyed: dict[str, list[T]] = {}
-            for item in self._items:
-                exact.setdefault(item.name, []).append(item)
-                keyed.setdefault(item.key, []).append(item)
-            self._index = exact, keyed
+            self._index = _grouped(self._items, _NAME), _grouped(self._items, _KEY)
         return self._index
 
     def _find(self, name: str) -> list[T]:
@@ -280,6 +276,21 @@ class _NamedTable(Generic[T]):
 
     def names(self) -> list[str]:
         return [item.name for item in self._items]
+
+
+_NAME, _KEY = attrgetter("name"), attrgetter("key")
+
+
+def _grouped(items: list[T], by: Callable[[T], str]) -> dict[str, list[T]]:
+    """``items`` by name or key, each name's items in order.  Repeated names are rare: a dict
+    built in one comprehension tells whether there is any."""
+    firsts = {by(item): [item] for item in items}
+    if len(firsts) == len(items):
+        return firsts
+    grouped: dict[str, list[T]] = {}
+    for item in items:
+        grouped.setdefault(by(item), []).append(item)
+    return grouped
 
 
 class ParameterTable(_NamedTable[Parameter]):
@@ -334,23 +345,43 @@ def build_groups(records: list, codec: Codec) -> tuple[GroupTable, list[Paramete
             groups.append(group)
             by_id.setdefault(record.id, []).append(group)
     parameters = []
-    refs: dict[Group, weakref.ref[Group]] = {}  # one weak reference per group, shared by its parameters
+    # where the parameters of an id go when one group has it (nearly always): found with one
+    # lookup per parameter.  Nothing has been looked up in the new tables yet, so parameters
+    # join a group's list directly, with no index to reset.
+    targets: dict[int, _Target] = {}
     for record in records:
         if not isinstance(record, ParameterRecord):
             continue
-        candidates = by_id.get(record.group_id)
-        if not candidates:
-            synthetic = Group(None, record.group_id, codec)
-            groups.append(synthetic)
-            candidates = by_id[record.group_id] = [synthetic]
-        group = candidates[0] if len(candidates) == 1 else _nearest_preceding(candidates, record.offset)
-        ref = refs.get(group)
-        if ref is None:
-            ref = refs[group] = weakref.ref(group)
-        parameter = Parameter(record, codec, ref)
-        group.params._items.append(parameter)  # nothing has been looked up yet: no index to reset
+        target = targets.get(record.group_id) or _target(groups, by_id, record, codec, targets)
+        parameter = Parameter(record, codec, target[0])
+        target[1].append(parameter)
         parameters.append(parameter)
     return groups, parameters
+
+
+# a group as build_groups fills it: the weak reference its parameters share, and their list
+_Target = tuple[weakref.ref, list]
+
+
+def _target(
+    groups: GroupTable,
+    by_id: dict[int, list[Group]],
+    record: ParameterRecord,
+    codec: Codec,
+    targets: dict[int, _Target],
+) -> _Target:
+    """The group ``record`` joins (a new synthetic one when no group record has its id);
+    remembered in ``targets`` when no other group shares the id."""
+    candidates = by_id.get(record.group_id)
+    if not candidates:
+        synthetic = Group(None, record.group_id, codec)
+        groups.append(synthetic)
+        candidates = by_id[record.group_id] = [synthetic]
+    group = candidates[0] if len(candidates) == 1 else _nearest_preceding(candidates, record.offset)
+    target = weakref.ref(group), group.params._items  # one reference per group: ref() reuses it
+    if len(candidates) == 1:
+        targets[record.group_id] = target
+    return target
 
 
 def _nearest_preceding(candidates: list[Group], offset: int) -> Group:

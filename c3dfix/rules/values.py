@@ -7,8 +7,7 @@ FORCE_PLATFORM:USED; these rules say which parameters a type-trusting reader wou
 from __future__ import annotations
 
 from ..findings import Severity, listing, plural
-from ..parameters import GroupTable
-from ..records import Record
+from ..parameters import Group, GroupTable, Parameter
 from .base import ReadContext, Rule
 
 PARAMETER_TYPE_UNEXPECTED = Rule(
@@ -88,32 +87,17 @@ _NO_EXPECTATIONS: dict[str, tuple[str, ...]] = {}
 
 def check_values(ctx: ReadContext, groups: GroupTable, analog_channels: int) -> None:
     for group in groups:
-        empty: list[Record] = [] if group.record is None or group.record.description else [group.record]
         expectations = _EXPECTED_BY_GROUP.get(group.key, _NO_EXPECTATIONS)
-        for parameter in group.params:
-            record = parameter.record
-            expected = expectations and expectations.get(parameter.key)
-            if expected and parameter.type_name not in expected:
-                ctx.report(
-                    PARAMETER_TYPE_UNEXPECTED,
-                    record.offset,
-                    f"{group.key}:{parameter.key} is {parameter.type_name}, expected {' or '.join(expected)}",
-                )
-            if record.dimensions and max(record.dimensions) > 127:
-                ctx.report(
-                    DIMENSIONS_UNSIGNED,
-                    record.data_offset - len(record.dimensions),
-                    f"{group.key}:{parameter.key} has dimensions {list(record.dimensions)}",
-                )
-            if not record.description:
-                empty.append(record)
-        if empty:
-            shown = listing([r.name.decode("latin-1") for r in empty])
-            ctx.report(
-                DESCRIPTION_EMPTY,
-                empty[0].offset,
-                f"group {group.name}: {plural(len(empty), 'record')} without a description ({shown})",
-            )
+        # the few parameters to report, by one filter over the group (in file order)
+        flagged = [
+            p
+            for p in group.params
+            if (p.record.dimensions and max(p.record.dimensions) > 127)  # _unsigned_dimension, inlined
+            or (expectations and p.key in expectations and p.type_name not in expectations[p.key])
+        ]
+        for parameter in flagged:
+            _check_type_and_dimensions(ctx, group, parameter, expectations.get(parameter.key))
+        _check_descriptions(ctx, group)
     for group_name, names in REQUIRED.items():
         required = groups.get(group_name)
         wanted = names if group_name != "ANALOG" or analog_channels else REQUIRED_WHEN_NO_CHANNELS
@@ -126,3 +110,40 @@ def check_values(ctx: ReadContext, groups: GroupTable, analog_channels: int) -> 
                 f"{'group ' + group_name + ' is missing' if required is None else group_name + ' lacks'}: "
                 f"{', '.join(missing)}",
             )
+
+
+def _unsigned_dimension(dimensions: tuple[int, ...]) -> bool:
+    return bool(dimensions) and max(dimensions) > 127
+
+
+def _check_descriptions(ctx: ReadContext, group: Group) -> None:
+    """One finding per group naming its records without a description (up to five)."""
+    head = group.record is not None and not group.record.description
+    empty = [p for p in group.params if not p.record.description]
+    if not (head or empty):
+        return
+    names = ([group.name] if head else []) + [p.name for p in empty]  # the names as text, decoded once already
+    offset = group.record.offset if head and group.record is not None else empty[0].record.offset
+    ctx.report(
+        DESCRIPTION_EMPTY,
+        offset,
+        f"group {group.name}: {plural(len(names), 'record')} without a description ({listing(names)})",
+    )
+
+
+def _check_type_and_dimensions(
+    ctx: ReadContext, group: Group, parameter: Parameter, expected: tuple[str, ...] | None
+) -> None:
+    record = parameter.record
+    if expected and parameter.type_name not in expected:
+        ctx.report(
+            PARAMETER_TYPE_UNEXPECTED,
+            record.offset,
+            f"{group.key}:{parameter.key} is {parameter.type_name}, expected {' or '.join(expected)}",
+        )
+    if _unsigned_dimension(record.dimensions):
+        ctx.report(
+            DIMENSIONS_UNSIGNED,
+            record.data_offset - len(record.dimensions),
+            f"{group.key}:{parameter.key} has dimensions {list(record.dimensions)}",
+        )
