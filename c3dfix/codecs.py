@@ -202,28 +202,47 @@ class Codec:
             return vax_to_float64(raw)
         return _as(raw, self._f32).astype(np.float64)
 
-    def strided(self, buffer: Buffer, offset: int, rows: int, row_stride: int, columns: int, kind: str) -> np.ndarray:
+    def strided(
+        self,
+        buffer: Buffer,
+        offset: int,
+        rows: int,
+        row_stride: int,
+        columns: int,
+        kind: str,
+        out: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Decode ``rows`` x ``columns`` values of ``kind`` (int16, uint16 or float32) laid out
         as rows of ``row_stride`` bytes from ``offset``: one view over the buffer, one
-        conversion, no per-row Python (the data-section fast path)."""
+        conversion, no per-row Python (the data-section fast path).  ``out`` (``rows`` x
+        ``columns``, any numeric dtype the values cast to exactly) receives them instead of a
+        new array, so that a caller filling a big result a block at a time converts each
+        block once, straight into the result."""
         if rows <= 0 or columns <= 0:
-            return np.empty(
-                (max(rows, 0), max(columns, 0)),
-                dtype=np.float32
-                if kind == "float32"
-                else self._i16.newbyteorder("=")
-                if kind == "int16"
-                else self._u16.newbyteorder("="),
-            )
+            if out is not None:
+                return out
+            return np.empty((max(rows, 0), max(columns, 0)), dtype=self._native(kind))
         if kind == "float32" and self._f32 is None:
             longs = np.ndarray((rows, columns), dtype="<u4", buffer=buffer, offset=offset, strides=(row_stride, 4))
-            return _vax_longs_to_float32(longs)
+            if out is None:
+                return _vax_longs_to_float32(longs)
+            np.copyto(out, _vax_longs_to_float32(longs))
+            return out
         dtype = {"int16": self._i16, "uint16": self._u16, "float32": self._f32}[kind]
         assert dtype is not None  # DEC reals were decoded above
         view = np.ndarray(
             (rows, columns), dtype=dtype, buffer=buffer, offset=offset, strides=(row_stride, dtype.itemsize)
         )
-        return view.astype(dtype.newbyteorder("="))
+        if out is None:
+            return view.astype(dtype.newbyteorder("="))
+        np.copyto(out, view)
+        return out
+
+    def _native(self, kind: str) -> np.dtype:
+        """The dtype :meth:`strided` returns for ``kind``."""
+        if kind == "float32":
+            return np.dtype(np.float32)
+        return (self._i16 if kind == "int16" else self._u16).newbyteorder("=")
 
     # one value from any contiguous buffer: numpy arrays expose the buffer protocol, which
     # the type stubs do not say (hence the ignores)

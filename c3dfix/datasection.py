@@ -11,6 +11,7 @@ hold (a hostile frame count costs nothing).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -197,6 +198,11 @@ class PointData:
     word4: np.ndarray
     word4_kind: np.ndarray  # int8 (frames, points): a Word4Kind value
 
+    def rows(self, first: int, count: int) -> PointData:
+        """Frames ``first .. first + count - 1``: views that a block's decode fills in place."""
+        rows = slice(first, first + count)
+        return PointData(self.points[rows], self.camera_masks[rows], self.word4[rows], self.word4_kind[rows])
+
 
 class Word4Kind:
     """How a float word 4 was read (``PointData.word4_kind``)."""
@@ -207,18 +213,42 @@ class Word4Kind:
     NOT_A_WORD = 3  # non-integral, NaN or out of range: the point is invalid
 
 
-def _word4_from_float(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Float word 4 -> (int32 value, is-a-word mask): round toward zero and keep only values
-    that are integers in -32768..65535 (32768..65535 being the unsigned reading of a
-    negative word, e.g. the 65535.0 invalid marker, spec §5.2).  Few passes: this runs
-    over every point of every frame."""
+class _Scratch:
+    """Temporaries of a blockwise decode, allocated at the first block and reused by every
+    other: a fresh temporary per block costs more than its arithmetic, because the
+    allocator hands a freed block's memory back to the system and the next block's
+    temporaries page-fault again (measured: half of a point block's time)."""
+
+    def __init__(self) -> None:
+        self._arrays: dict[tuple[str, type], np.ndarray] = {}
+
+    def get(self, name: str, shape: tuple[int, ...], dtype: type) -> np.ndarray:
+        """Temporary ``name`` as ``shape``: its old contents are garbage."""
+        key = name, dtype
+        size = math.prod(shape)
+        array = self._arrays.get(key)
+        if array is None or array.size < size:
+            array = self._arrays[key] = np.empty(size, dtype)
+        return array[:size].reshape(shape)
+
+
+def _word4_from_float(values: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.ndarray]:
+    """Float word 4 -> (int32 value, is-a-word mask), both scratch arrays: round toward zero
+    and keep only values that are integers in -32768..65535 (32768..65535 being the unsigned
+    reading of a negative word, e.g. the 65535.0 invalid marker, spec §5.2).  The value is
+    garbage where the mask is false.  Few passes: this runs over every point of every frame.
+
+    Clipping first puts every value in range, NaN aside, so the integer conversion is exact;
+    a value that was out of range comes back as the bound, which differs from it, so one
+    comparison tests both "integral" and "in range"."""
+    whole = scratch.get("whole", values.shape, np.int32)
+    back = scratch.get("back", values.shape, np.float32)
+    is_word = scratch.get("is_word", values.shape, np.bool_)
+    np.clip(values, -32768, 65535, out=back)
     with np.errstate(invalid="ignore"):
-        whole = values.astype(np.int32)  # NaN, Inf and out-of-range values become INT_MIN
-    is_word = whole.astype(np.float32) == values
-    whole += 32768
-    is_word &= whole.view(np.uint32) <= 32768 + 65535  # one unsigned compare for the whole range
-    whole -= 32768
-    whole *= is_word
+        np.copyto(whole, back, casting="unsafe")  # rounds toward zero; NaN becomes INT_MIN
+    np.copyto(back, whole, casting="unsafe")
+    np.equal(back, values, out=is_word)
     return whole, is_word
 
 
@@ -231,73 +261,133 @@ def _word4_halves(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> np.nd
 
 
 POINTS_PER_BLOCK = 1 << 16  # points decoded per step: a block's temporaries stay in the CPU cache
+_XYZ = np.array([True, True, True, False]).view(np.uint32)[0]  # a point's isnan flags as one word: x, y, z
 
 
 def decode_points(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> PointData:
-    """Every point of ``geometry``'s frames, decoded a block of frames at a time into the
-    result arrays.  The decode takes a dozen passes over per-point temporaries: over a block
-    they stay in the CPU cache, and the peak memory is the result plus one block's, where
-    whole-section temporaries cost a third more than the result (and the allocator keeps
-    them)."""
+    """Every point of ``geometry``'s frames, decoded a block of frames at a time straight
+    into the result arrays.  The decode takes a dozen passes over per-point temporaries: over
+    a block they stay in the CPU cache, each result page is written while its block is hot,
+    and the peak memory is the result plus one block's temporaries."""
     frames, count = geometry.frames, geometry.point_count
+    out = _empty_points(frames, count)
     step = max(1, POINTS_PER_BLOCK // count) if count else max(1, frames)
-    if frames <= step:
-        return _decode_point_block(buffer, geometry, codec)
-    out = PointData(
+    scratch = _Scratch()
+    for first in range(0, frames, step):
+        rows = min(step, frames - first)
+        _decode_point_block(buffer, geometry.part(first, rows), codec, out.rows(first, rows), scratch)
+    return out
+
+
+def _empty_points(frames: int, count: int) -> PointData:
+    return PointData(
         np.empty((frames, count, 4), np.float32),
         np.empty((frames, count), np.uint8),
         np.empty((frames, count), np.int16),
         np.empty((frames, count), np.int8),
     )
-    for first in range(0, frames, step):
-        rows = min(step, frames - first)
-        decoded = _decode_point_block(buffer, geometry.part(first, rows), codec)
-        out.points[first : first + rows] = decoded.points
-        out.camera_masks[first : first + rows] = decoded.camera_masks
-        out.word4[first : first + rows] = decoded.word4
-        out.word4_kind[first : first + rows] = decoded.word4_kind
+
+
+def _decode_point_block(
+    buffer: Buffer,
+    geometry: DataGeometry,
+    codec: Codec,
+    out: PointData | None = None,
+    scratch: _Scratch | None = None,
+) -> PointData:
+    """The points of ``geometry``'s frames, into ``out`` (new arrays when None)."""
+    out = _empty_points(geometry.frames, geometry.point_count) if out is None else out
+    scratch = _Scratch() if scratch is None else scratch
+    if geometry.float_storage:
+        valid = _float_points(buffer, geometry, codec, out, scratch)
+    else:
+        valid = _integer_points(buffer, geometry, codec, out, scratch)
+    _residuals_and_masks(out, valid, geometry.scale, scratch)
     return out
 
 
-def _decode_point_block(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> PointData:
+def _float_points(
+    buffer: Buffer, geometry: DataGeometry, codec: Codec, out: PointData, scratch: _Scratch
+) -> np.ndarray:
+    """The reals into ``out.points``, their word 4 into ``out.word4`` and ``out.word4_kind``;
+    returns which points are valid: word 4 is a non-negative word and x, y, z are not NaN."""
+    shape = out.word4.shape
+    flat = out.points.reshape(geometry.frames, geometry.point_words)  # a view: ``out`` is contiguous
+    codec.strided(
+        buffer, geometry.start, geometry.frames, geometry.frame_size, geometry.point_words, "float32", out=flat
+    )
+    reals = scratch.get("reals", shape, np.float32)
+    np.copyto(reals, out.points[..., 3])
+    whole, valid = _word4_from_float(reals, scratch)
+    np.greater_equal(whole, 32768, out=out.word4_kind.view(np.bool_))  # Word4Kind.UNSIGNED or PLAIN
+    np.copyto(out.word4, whole, casting="unsafe")  # 32768..65535 wrap to the negative word they stand for
+    if not valid.all():
+        _halves(buffer, geometry, codec, out, valid)
+    test = scratch.get("test", shape, np.bool_)
+    if out.points.size and np.isnan(out.points.max()):  # the maximum is NaN when any value is
+        # one contiguous isnan over whole points, read four flags at a time, beats three
+        # over the strided x, y and z
+        nan = scratch.get("nan", out.points.shape, np.bool_)
+        np.isnan(out.points, out=nan)
+        nan_xyz = nan.view(np.uint32)[..., 0]
+        nan_xyz &= _XYZ
+        np.equal(nan_xyz, 0, out=test)
+        valid &= test
+    np.greater_equal(out.word4, 0, out=test)
+    valid &= test
+    return valid
+
+
+def _halves(buffer: Buffer, geometry: DataGeometry, codec: Codec, out: PointData, valid: np.ndarray) -> None:
+    """A value that is no 16-bit integer but whose two halves are equal was written as two
+    int16 words instead of a float (D-06): the half is the word.  Marks such points valid in
+    ``valid`` and the others that are no word NOT_A_WORD (word 0)."""
+    out.word4[~valid] = 0
+    halves = _word4_halves(buffer, geometry, codec)
+    as_halves = ~valid & (halves[..., 0] == halves[..., 1])
+    out.word4[as_halves] = halves[..., 0][as_halves]
+    out.word4_kind[as_halves] = Word4Kind.HALVES
+    valid |= as_halves
+    out.word4_kind[~valid] = Word4Kind.NOT_A_WORD
+
+
+def _integer_points(
+    buffer: Buffer, geometry: DataGeometry, codec: Codec, out: PointData, scratch: _Scratch
+) -> np.ndarray:
+    """The int16 words scaled into ``out.points`` and word 4 as stored; returns which
+    points are valid: every word 4 is a word, so its sign alone says."""
     frames, count = geometry.frames, geometry.point_count
-    kind = "float32" if geometry.float_storage else "int16"
-    words = codec.strided(buffer, geometry.start, frames, geometry.frame_size, geometry.point_words, kind)
-    words = words.reshape(frames, count, 4)  # a fresh array: float storage decodes into it in place
-    if geometry.float_storage:
-        points = words
-        whole, valid = _word4_from_float(np.ascontiguousarray(words[..., 3]))
-        word4_kind = (whole >= 32768).astype(np.int8)  # Word4Kind.UNSIGNED or PLAIN
-        word4 = whole.astype(np.int16)  # 32768..65535 wrap to the negative word they stand for
-        if not valid.all():
-            # a value that is no 16-bit integer but whose two halves are equal was written as
-            # two int16 words instead of a float (D-06): the half is the word
-            halves = _word4_halves(buffer, geometry, codec)
-            as_halves = ~valid & (halves[..., 0] == halves[..., 1])
-            word4[as_halves] = halves[..., 0][as_halves]
-            word4_kind[as_halves] = Word4Kind.HALVES
-            valid |= as_halves
-            word4_kind[~valid] = Word4Kind.NOT_A_WORD
-        for axis in range(3):  # three passes beat a reduction over a short strided axis
-            valid &= ~np.isnan(points[..., axis])
-        valid &= word4 >= 0
-    else:
-        word4 = np.ascontiguousarray(words[..., 3])
-        with np.errstate(over="ignore"):  # a garbage scale gives inf, not a warning
-            # one pass over whole rows (word 4 is scaled too, and overwritten below)
-            points = np.multiply(words, np.float32(geometry.scale), dtype=np.float32)
-        valid = word4 >= 0
-        word4_kind = np.zeros(word4.shape, dtype=np.int8)
-    invalid = ~valid
-    residual = (word4 & 0xFF).astype(np.float32)
+    words = scratch.get("words", (frames, geometry.point_words), np.int16)
+    codec.strided(buffer, geometry.start, frames, geometry.frame_size, geometry.point_words, "int16", out=words)
+    words = words.reshape(frames, count, 4)
+    with np.errstate(over="ignore"):  # a garbage scale gives inf, not a warning
+        # one pass over whole rows (word 4 is scaled too, and overwritten by the residual)
+        np.multiply(words, np.float32(geometry.scale), out=out.points, dtype=np.float32)
+    np.copyto(out.word4, words[..., 3])
+    out.word4_kind.fill(Word4Kind.PLAIN)
+    return np.greater_equal(out.word4, 0, out=scratch.get("is_word", out.word4.shape, np.bool_))
+
+
+def _residuals_and_masks(out: PointData, valid: np.ndarray, scale: float, scratch: _Scratch) -> None:
+    """Residual (low byte of word 4 times ``|scale|``, -1.0 when invalid) into
+    ``out.points[..., 3]`` and the camera bits (high byte without its sign bit, 0 when
+    invalid) into ``out.camera_masks``."""
+    shape = out.word4.shape
+    byte = scratch.get("byte", shape, np.int16)
+    residual = scratch.get("reals", shape, np.float32)
+    invalid = scratch.get("test", shape, np.bool_)
+    np.bitwise_and(out.word4, 0xFF, out=byte)
+    np.copyto(residual, byte)
     with np.errstate(over="ignore"):
-        residual *= np.float32(abs(geometry.scale))
-    residual[invalid] = -1.0
-    points[..., 3] = residual
-    masks = (word4 >> 8).astype(np.uint8)
-    masks &= 0x7F
-    masks[invalid] = 0
-    return PointData(points, masks, word4, word4_kind)
+        residual *= np.float32(abs(scale))
+    np.logical_not(valid, out=invalid)
+    np.copyto(residual, np.float32(-1.0), where=invalid)
+    out.points[..., 3] = residual
+    np.right_shift(out.word4, 8, out=byte)
+    byte &= 0x7F
+    np.copyto(out.camera_masks, byte, casting="unsafe")
+    keep = np.negative(valid.view(np.uint8), out=invalid.view(np.uint8))  # 0xFF where valid, else 0
+    np.bitwise_and(out.camera_masks, keep, out=out.camera_masks)
 
 
 @dataclass(frozen=True)
@@ -319,33 +409,76 @@ def decode_analog_raw(buffer: Buffer, geometry: DataGeometry, codec: Codec, unsi
     return values.reshape(frames * geometry.samples_per_frame, channels)
 
 
-def scale_analog(raw: np.ndarray, calibration: AnalogCalibration) -> np.ndarray:
-    """(raw - OFFSET) x SCALE x GEN_SCALE per channel, in float64 (spec §5.3), into one new
-    array a block of rows at a time: the subtraction widens the samples as it reads them,
-    and the multiplication finds the block still in the CPU cache.
-
-    numpy's inner loop runs along a row, and a row of a dozen channels costs more in loop
-    overhead than in arithmetic, so a block's rows are taken ``tile`` samples at a time
-    against the per-channel values repeated ``tile`` times (the same numbers, the same
-    operations)."""
-    out = np.empty(raw.shape, dtype=np.float64)
-    rows, channels = raw.shape
+def decode_analog(buffer: Buffer, geometry: DataGeometry, codec: Codec, calibration: AnalogCalibration) -> np.ndarray:
+    """float64 ``(frames * samples_per_frame, channels)``: :func:`scale_analog` of
+    :func:`decode_analog_raw`, bit for bit, without the stored samples as a whole array:
+    each block of frames is widened from the buffer straight into the result and scaled
+    there while it is in the CPU cache."""
+    frames, samples = geometry.frames, geometry.samples_per_frame
+    out = np.empty((frames * samples, geometry.analog_channels), dtype=np.float64)
     if not out.size:
         return out
-    factors = calibration.scales * calibration.gen_scale
-    tile = max(1, ROW_VALUES // channels)
-    tiled = np.tile(calibration.offsets, tile), np.tile(factors, tile)
-    step = tile * max(1, BLOCK_VALUES // (tile * channels))
-    with np.errstate(over="ignore", invalid="ignore"):  # garbage calibration gives inf/nan, as stored
-        for first in range(0, rows, step):
-            block, target = raw[first : first + step], out[first : first + step]
-            offsets, scales = calibration.offsets, factors
-            if len(block) % tile == 0:  # every block but perhaps the last
-                long_rows = (len(block) // tile, tile * channels)
-                block, target, (offsets, scales) = block.reshape(long_rows), target.reshape(long_rows), tiled
-            np.subtract(block, offsets, out=target)
-            np.multiply(target, scales, out=target)
+    kind = "float32" if geometry.float_storage else "uint16" if calibration.unsigned else "int16"
+    start = geometry.start + geometry.point_words * geometry.word_size
+    scaling = _Scaling.of(calibration)
+    step = max(1, BLOCK_VALUES // geometry.analog_words)
+    for first in range(0, frames, step):
+        rows = min(step, frames - first)
+        target = out[first * samples : (first + rows) * samples]
+        offset = start + first * geometry.frame_size
+        codec.strided(
+            buffer, offset, rows, geometry.frame_size, geometry.analog_words, kind, out=target.reshape(rows, -1)
+        )
+        scaling.apply(target)
     return out
+
+
+def scale_analog(raw: np.ndarray, calibration: AnalogCalibration) -> np.ndarray:
+    """(raw - OFFSET) x SCALE x GEN_SCALE per channel, in float64 (spec §5.3), into one new
+    array a block of rows at a time: each block is widened into the result, and the
+    subtraction and multiplication find it still in the CPU cache."""
+    out = np.empty(raw.shape, dtype=np.float64)
+    if not out.size:
+        return out
+    scaling = _Scaling.of(calibration)
+    step = max(1, BLOCK_VALUES // raw.shape[1])
+    for first in range(0, len(raw), step):
+        target = out[first : first + step]
+        np.copyto(target, raw[first : first + step])
+        scaling.apply(target)
+    return out
+
+
+@dataclass(frozen=True)
+class _Scaling:
+    """One calibration's per-channel operands, also repeated ``tile`` times.
+
+    numpy's inner loop runs along a row, and a row of a dozen channels costs more in loop
+    overhead than in arithmetic, so rows are taken ``tile`` samples at a time against the
+    tiled values (the same numbers, the same operations)."""
+
+    offsets: np.ndarray
+    factors: np.ndarray  # SCALE x GEN_SCALE
+    tile: int
+    tiled_offsets: np.ndarray
+    tiled_factors: np.ndarray
+
+    @classmethod
+    def of(cls, calibration: AnalogCalibration) -> _Scaling:
+        factors = calibration.scales * calibration.gen_scale
+        tile = max(1, ROW_VALUES // max(1, calibration.offsets.size))
+        return cls(calibration.offsets, factors, tile, np.tile(calibration.offsets, tile), np.tile(factors, tile))
+
+    def apply(self, values: np.ndarray) -> None:
+        """Scale float64 ``values`` (contiguous, a row per sample) in place."""
+        whole = len(values) - len(values) % self.tile
+        tiled = values[:whole].reshape(-1, self.tiled_offsets.size)
+        rest = values[whole:]
+        with np.errstate(over="ignore", invalid="ignore"):  # garbage calibration gives inf/nan, as stored
+            tiled -= self.tiled_offsets
+            tiled *= self.tiled_factors
+            rest -= self.offsets
+            rest *= self.factors
 
 
 ROW_VALUES = 1024  # values per row of a per-channel operation

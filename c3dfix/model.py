@@ -25,10 +25,10 @@ from .datasection import (
     PointData,
     SourceExtent,
     Word4Kind,
+    decode_analog,
     decode_analog_raw,
     decode_points,
     rotation_block,
-    scale_analog,
 )
 from .errors import StrictModeError
 from .findings import Finding, Severity
@@ -244,8 +244,9 @@ class C3DFile:
 
     @cached_property
     def analog(self) -> np.ndarray:
-        """float64 ``(frames * samples_per_frame, channels)``: (raw - OFFSET) x SCALE x GEN_SCALE."""
-        return scale_analog(self.analog_raw, self.calibration)
+        """float64 ``(frames * samples_per_frame, channels)``: (raw - OFFSET) x SCALE x GEN_SCALE,
+        scaled straight from the buffer: ``analog_raw`` is decoded only for a caller that asks."""
+        return decode_analog(self.buffer, self._geometry_or_empty(), self.codec, self.calibration)
 
     # labels -------------------------------------------------------------------
     def _labels(self, group: str, count: int) -> list[str]:
