@@ -108,20 +108,42 @@ def _vax_fields_to_float64(words: np.ndarray) -> np.ndarray:
     return out
 
 
-def _vax_longs_to_float32(longs: np.ndarray) -> np.ndarray:
+def _vax_longs_to_float32(longs: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """``longs`` are the reals read as little-endian 32-bit integers, which puts the low
     fraction word in the high half.  Rotated by 16 bits they are the words in IEEE order,
     where IEEE's exponent is two more than VAX's: exponents from 3 up take one subtraction,
-    the rest (zero, reserved operands, subnormal range) the field-by-field definition."""
-    bits = longs << 16
-    bits |= longs >> 16
-    normal = (bits & np.uint32(0x7FFF_FFFF)) >= np.uint32(3 << 23)  # exponent >= 3
+    the rest (zero, reserved operands, subnormal range) :func:`_vax_small_exponents`.
+
+    ``out`` (C-contiguous float32, ``longs``' shape) holds the bits while they are
+    rotated, so a block takes two temporaries, not four: a fresh temporary of a big block
+    costs page faults (the allocator hands freed memory back to the system)."""
+    bits = np.left_shift(longs, 16, out=None if out is None else out.view(np.uint32))
+    low = longs >> 16
+    bits |= low
+    magnitude = np.bitwise_and(bits, np.uint32(0x7FFF_FFFF), out=low)
+    normal = magnitude >= np.uint32(3 << 23)  # exponent >= 3
     bits -= _VAX_EXPONENT_SHIFT  # wraps where not normal: those are replaced below
-    out = bits.view(np.float32)
+    result = bits.view(np.float32)
     if not normal.all():
-        special = longs[~normal]
-        out[~normal] = _vax_fields_to_float64(np.stack([special & 0xFFFF, special >> 16], axis=-1)).astype(np.float32)
-    return out
+        _vax_small_exponents(result, longs, magnitude < np.uint32(1 << 23), ~normal)
+    return result
+
+
+_FLOAT32_NAN = np.float64(np.nan).astype(np.float32)  # the reserved operand, as the field definition narrows it
+
+
+def _vax_small_exponents(out: np.ndarray, longs: np.ndarray, exponent0: np.ndarray, small: np.ndarray) -> None:
+    """Exponents 0 to 2 into ``out``.  Exponent 0 is every zero of a file (a dirty zero
+    too) and, with the sign set, a reserved operand: common enough in point data to take two
+    masked fills instead of the field-by-field definition, which is left to exponents 1 and
+    2 (IEEE's subnormal range, never seen in real files)."""
+    np.copyto(out, np.float32(0.0), where=exponent0)
+    np.copyto(out, _FLOAT32_NAN, where=exponent0 & (longs & 0x8000 != 0))  # the sign bit of the first word
+    subnormal = small & ~exponent0
+    if subnormal.any():
+        special = longs[subnormal]
+        words = np.stack([special & 0xFFFF, special >> 16], axis=-1)
+        out[subnormal] = _vax_fields_to_float64(words).astype(np.float32)
 
 
 def float_to_vax(values: np.ndarray | float) -> bytes:
@@ -224,8 +246,8 @@ class Codec:
             return np.empty((max(rows, 0), max(columns, 0)), dtype=self._native(kind))
         if kind == "float32" and self._f32 is None:
             longs = np.ndarray((rows, columns), dtype="<u4", buffer=buffer, offset=offset, strides=(row_stride, 4))
-            if out is None:
-                return _vax_longs_to_float32(longs)
+            if out is None or (out.dtype == np.float32 and out.flags.c_contiguous):
+                return _vax_longs_to_float32(longs, out)
             np.copyto(out, _vax_longs_to_float32(longs))
             return out
         dtype = {"int16": self._i16, "uint16": self._u16, "float32": self._f32}[kind]

@@ -462,23 +462,37 @@ class _Scaling:
     tile: int
     tiled_offsets: np.ndarray
     tiled_factors: np.ndarray
+    subtract: bool  # some offset is not +0.0
+    multiply: bool  # some factor is not 1.0
 
     @classmethod
     def of(cls, calibration: AnalogCalibration) -> _Scaling:
-        factors = calibration.scales * calibration.gen_scale
-        tile = max(1, ROW_VALUES // max(1, calibration.offsets.size))
-        return cls(calibration.offsets, factors, tile, np.tile(calibration.offsets, tile), np.tile(factors, tile))
+        offsets, factors = calibration.offsets, calibration.scales * calibration.gen_scale
+        tile = max(1, ROW_VALUES // max(1, offsets.size))
+        return cls(
+            offsets,
+            factors,
+            tile,
+            np.tile(offsets, tile),
+            np.tile(factors, tile),
+            subtract=bool(offsets.view(np.uint64).any()),  # the bits: -0.0 must be subtracted
+            multiply=not (factors == 1.0).all(),
+        )
 
     def apply(self, values: np.ndarray) -> None:
-        """Scale float64 ``values`` (contiguous, a row per sample) in place."""
+        """Scale float64 ``values`` (contiguous, a row per sample) in place.  Subtracting
+        +0.0 and multiplying by 1.0 change no bit of any float64 (-0.0 and NaN included), so
+        a calibration of all zero offsets or all unit factors skips that pass."""
         whole = len(values) - len(values) % self.tile
         tiled = values[:whole].reshape(-1, self.tiled_offsets.size)
         rest = values[whole:]
         with np.errstate(over="ignore", invalid="ignore"):  # garbage calibration gives inf/nan, as stored
-            tiled -= self.tiled_offsets
-            tiled *= self.tiled_factors
-            rest -= self.offsets
-            rest *= self.factors
+            if self.subtract:
+                tiled -= self.tiled_offsets
+                rest -= self.offsets
+            if self.multiply:
+                tiled *= self.tiled_factors
+                rest *= self.factors
 
 
 ROW_VALUES = 1024  # values per row of a per-channel operation
