@@ -246,9 +246,12 @@ class Codec:
             return np.empty((max(rows, 0), max(columns, 0)), dtype=self._native(kind))
         if kind == "float32" and self._f32 is None:
             longs = np.ndarray((rows, columns), dtype="<u4", buffer=buffer, offset=offset, strides=(row_stride, 4))
-            if out is None or (out.dtype == np.float32 and out.flags.c_contiguous):
-                return _vax_longs_to_float32(longs, out)
-            np.copyto(out, _vax_longs_to_float32(longs))
+            if out is None:
+                return _vax_longs_to_float32(longs)
+            if out.dtype == np.float32 and out.flags.c_contiguous:
+                _vax_longs_to_float32(longs, out)
+            else:
+                np.copyto(out, _vax_longs_to_float32(longs))
             return out
         dtype = {"int16": self._i16, "uint16": self._u16, "float32": self._f32}[kind]
         assert dtype is not None  # DEC reals were decoded above

@@ -272,6 +272,8 @@ def decode_points(buffer: Buffer, geometry: DataGeometry, codec: Codec) -> Point
     frames, count = geometry.frames, geometry.point_count
     out = _empty_points(frames, count)
     step = max(1, POINTS_PER_BLOCK // count) if count else max(1, frames)
+    if frames <= step:  # one block: the geometry and the arrays as they are
+        return _decode_point_block(buffer, geometry, codec, out)
     scratch = _Scratch()
     for first in range(0, frames, step):
         rows = min(step, frames - first)
@@ -411,9 +413,13 @@ def decode_analog_raw(buffer: Buffer, geometry: DataGeometry, codec: Codec, unsi
 
 def decode_analog(buffer: Buffer, geometry: DataGeometry, codec: Codec, calibration: AnalogCalibration) -> np.ndarray:
     """float64 ``(frames * samples_per_frame, channels)``: :func:`scale_analog` of
-    :func:`decode_analog_raw`, bit for bit, without the stored samples as a whole array:
-    each block of frames is widened from the buffer straight into the result and scaled
-    there while it is in the CPU cache."""
+    :func:`decode_analog_raw`, without the stored samples as a whole array: each block of
+    frames is widened from the buffer straight into the result and scaled there while it is
+    in the CPU cache.
+
+    Bit for bit the same, with one exception that no block size can avoid: where a NaN
+    sample meets a NaN OFFSET or factor, numpy's loops return either NaN's payload depending
+    on where the element falls in a loop (it is NaN either way)."""
     frames, samples = geometry.frames, geometry.samples_per_frame
     out = np.empty((frames * samples, geometry.analog_channels), dtype=np.float64)
     if not out.size:
@@ -422,14 +428,15 @@ def decode_analog(buffer: Buffer, geometry: DataGeometry, codec: Codec, calibrat
     start = geometry.start + geometry.point_words * geometry.word_size
     scaling = _Scaling.of(calibration)
     step = max(1, BLOCK_VALUES // geometry.analog_words)
-    for first in range(0, frames, step):
-        rows = min(step, frames - first)
-        target = out[first * samples : (first + rows) * samples]
-        offset = start + first * geometry.frame_size
-        codec.strided(
-            buffer, offset, rows, geometry.frame_size, geometry.analog_words, kind, out=target.reshape(rows, -1)
-        )
-        scaling.apply(target)
+    with np.errstate(over="ignore", invalid="ignore"):  # see scale_analog
+        for first in range(0, frames, step):
+            rows = min(step, frames - first)
+            target = out[first * samples : (first + rows) * samples]
+            offset = start + first * geometry.frame_size
+            codec.strided(
+                buffer, offset, rows, geometry.frame_size, geometry.analog_words, kind, out=target.reshape(rows, -1)
+            )
+            scaling.apply(target)
     return out
 
 
@@ -442,10 +449,13 @@ def scale_analog(raw: np.ndarray, calibration: AnalogCalibration) -> np.ndarray:
         return out
     scaling = _Scaling.of(calibration)
     step = max(1, BLOCK_VALUES // raw.shape[1])
-    for first in range(0, len(raw), step):
-        target = out[first : first + step]
-        np.copyto(target, raw[first : first + step])
-        scaling.apply(target)
+    # signalling NaN samples (widened) and garbage calibration (inf, NaN) give inf and NaN,
+    # as stored, without a warning
+    with np.errstate(over="ignore", invalid="ignore"):
+        for first in range(0, len(raw), step):
+            target = out[first : first + step]
+            np.copyto(target, raw[first : first + step])
+            scaling.apply(target)
     return out
 
 
@@ -480,19 +490,19 @@ class _Scaling:
         )
 
     def apply(self, values: np.ndarray) -> None:
-        """Scale float64 ``values`` (contiguous, a row per sample) in place.  Subtracting
-        +0.0 and multiplying by 1.0 change no bit of any float64 (-0.0 and NaN included), so
-        a calibration of all zero offsets or all unit factors skips that pass."""
+        """Scale float64 ``values`` (contiguous, a row per sample) in place (the caller
+        silences overflow and invalid).  Subtracting +0.0 and multiplying by 1.0 change no bit of any
+        float64 (-0.0 and NaN included), so a calibration of all zero offsets or all unit
+        factors skips that pass."""
         whole = len(values) - len(values) % self.tile
         tiled = values[:whole].reshape(-1, self.tiled_offsets.size)
         rest = values[whole:]
-        with np.errstate(over="ignore", invalid="ignore"):  # garbage calibration gives inf/nan, as stored
-            if self.subtract:
-                tiled -= self.tiled_offsets
-                rest -= self.offsets
-            if self.multiply:
-                tiled *= self.tiled_factors
-                rest *= self.factors
+        if self.subtract:
+            tiled -= self.tiled_offsets
+            rest -= self.offsets
+        if self.multiply:
+            tiled *= self.tiled_factors
+            rest *= self.factors
 
 
 ROW_VALUES = 1024  # values per row of a per-channel operation

@@ -10,7 +10,15 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from c3dfix.codecs import NotRepresentable, Processor, codec, float_to_vax, vax_to_float32, vax_to_float64
+from c3dfix.codecs import (
+    NotRepresentable,
+    Processor,
+    _vax_fields_to_float64,
+    codec,
+    float_to_vax,
+    vax_to_float32,
+    vax_to_float64,
+)
 
 SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -323,6 +331,33 @@ def test_strided_equals_naive_row_decode(case):
     assert fast.shape == (rows, columns)
     assert fast.dtype == slow.dtype and fast.dtype.isnative
     np.testing.assert_array_equal(fast, slow)  # NaN (VAX reserved operand) equals NaN
+
+
+@SETTINGS
+@given(strided_case(), st.sampled_from([None, np.float32, np.float64]))
+def test_strided_into_out_equals_the_returned_array(case, dtype):
+    """``out=`` receives the values :meth:`Codec.strided` returns, cast exactly (a float32
+    block of DEC reals is converted in place)."""
+    processor, kind, rows, columns, stride, offset, data = case
+    c = codec(processor)
+    expected = c.strided(data, offset, rows, stride, columns, kind)
+    out = np.full((rows, columns), 7, dtype=dtype or expected.dtype)
+    with np.errstate(invalid="ignore"):  # signalling NaNs widened
+        got = c.strided(data, offset, rows, stride, columns, kind, out=out)
+        widened = expected.astype(out.dtype)
+    assert got is out
+    assert out.tobytes() == widened.tobytes()
+
+
+def test_vax_float32_equals_the_field_definition_for_every_sign_and_exponent():
+    """The shortcuts (exponent 0 by masked fills, 3 and up by one subtraction) against the
+    field-by-field definition narrowed to float32, for every first word."""
+    rng = np.random.default_rng(3)
+    first = np.arange(1 << 16, dtype=np.uint32)
+    words = np.stack([first, rng.integers(0, 1 << 16, first.size).astype(np.uint32)], axis=-1)
+    raw = words.astype("<u2").tobytes()
+    expected = _vax_fields_to_float64(words).astype(np.float32)
+    assert vax_to_float32(raw).tobytes() == expected.tobytes()
 
 
 @pytest.mark.parametrize("processor", list(Processor))
