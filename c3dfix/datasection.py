@@ -373,23 +373,25 @@ def _integer_points(
 def _residuals_and_masks(out: PointData, valid: np.ndarray, scale: float, scratch: _Scratch) -> None:
     """Residual (low byte of word 4 times ``|scale|``, -1.0 when invalid) into
     ``out.points[..., 3]`` and the camera bits (high byte without its sign bit, 0 when
-    invalid) into ``out.camera_masks``."""
+    invalid) into ``out.camera_masks``; a block of valid points only skips the masking."""
     shape = out.word4.shape
     byte = scratch.get("byte", shape, np.int16)
     residual = scratch.get("reals", shape, np.float32)
-    invalid = scratch.get("test", shape, np.bool_)
     np.bitwise_and(out.word4, 0xFF, out=byte)
     np.copyto(residual, byte)
     with np.errstate(over="ignore"):
         residual *= np.float32(abs(scale))
-    np.logical_not(valid, out=invalid)
-    np.copyto(residual, np.float32(-1.0), where=invalid)
+    np.bitwise_and(out.word4.view(np.uint8)[..., _HIGH_BYTE::2], 0x7F, out=out.camera_masks)
+    if not valid.all():
+        invalid = scratch.get("test", shape, np.bool_)
+        np.logical_not(valid, out=invalid)
+        np.copyto(residual, np.float32(-1.0), where=invalid)
+        keep = np.negative(valid.view(np.uint8), out=invalid.view(np.uint8))  # 0xFF where valid, else 0
+        np.bitwise_and(out.camera_masks, keep, out=out.camera_masks)
     out.points[..., 3] = residual
-    np.right_shift(out.word4, 8, out=byte)
-    byte &= 0x7F
-    np.copyto(out.camera_masks, byte, casting="unsafe")
-    keep = np.negative(valid.view(np.uint8), out=invalid.view(np.uint8))  # 0xFF where valid, else 0
-    np.bitwise_and(out.camera_masks, keep, out=out.camera_masks)
+
+
+_HIGH_BYTE = 1 if np.little_endian else 0  # where a native int16's high byte is
 
 
 @dataclass(frozen=True)
