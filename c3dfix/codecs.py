@@ -115,8 +115,9 @@ def _vax_longs_to_float32(longs: np.ndarray, out: np.ndarray | None = None) -> n
     the rest (zero, reserved operands, subnormal range) :func:`_vax_small_exponents`.
 
     ``out`` (C-contiguous float32, ``longs``' shape) holds the bits while they are
-    rotated, so a block takes two temporaries, not four: a fresh temporary of a big block
-    costs page faults (the allocator hands freed memory back to the system)."""
+    rotated, and the small exponents reuse the temporaries, so a block takes three
+    temporaries, not nine: a fresh temporary of a big block costs page faults (the allocator
+    hands freed memory back to the system)."""
     bits = np.left_shift(longs, 16, out=None if out is None else out.view(np.uint32))
     low = longs >> 16
     bits |= low
@@ -125,25 +126,32 @@ def _vax_longs_to_float32(longs: np.ndarray, out: np.ndarray | None = None) -> n
     bits -= _VAX_EXPONENT_SHIFT  # wraps where not normal: those are replaced below
     result = bits.view(np.float32)
     if not normal.all():
-        _vax_small_exponents(result, longs, magnitude < np.uint32(1 << 23), ~normal)
+        _vax_small_exponents(result, longs, magnitude, normal)
     return result
 
 
 _FLOAT32_NAN = np.float64(np.nan).astype(np.float32)  # the reserved operand, as the field definition narrows it
 
 
-def _vax_small_exponents(out: np.ndarray, longs: np.ndarray, exponent0: np.ndarray, small: np.ndarray) -> None:
-    """Exponents 0 to 2 into ``out``.  Exponent 0 is every zero of a file (a dirty zero
-    too) and, with the sign set, a reserved operand: common enough in point data to take two
-    masked fills instead of the field-by-field definition, which is left to exponents 1 and
-    2 (IEEE's subnormal range, never seen in real files)."""
-    np.copyto(out, np.float32(0.0), where=exponent0)
-    np.copyto(out, _FLOAT32_NAN, where=exponent0 & (longs & 0x8000 != 0))  # the sign bit of the first word
-    subnormal = small & ~exponent0
-    if subnormal.any():
+def _vax_small_exponents(out: np.ndarray, longs: np.ndarray, magnitude: np.ndarray, normal: np.ndarray) -> None:
+    """Exponents 0 to 2 into ``out``; ``magnitude`` and ``normal`` are scratch afterwards.
+
+    Exponent 0 is every zero of a file (a dirty zero too) and, with the sign set, a reserved
+    operand: common enough in point data to take two masked fills instead of the
+    field-by-field definition, which is left to exponents 1 and 2 (IEEE's subnormal range,
+    never seen in real files)."""
+    exponent0 = magnitude < np.uint32(1 << 23)
+    handled = np.logical_or(normal, exponent0, out=normal)
+    if not handled.all():
+        subnormal = ~handled
         special = longs[subnormal]
         words = np.stack([special & 0xFFFF, special >> 16], axis=-1)
         out[subnormal] = _vax_fields_to_float64(words).astype(np.float32)
+    np.copyto(out, np.float32(0.0), where=exponent0)
+    sign = np.bitwise_and(longs, 0x8000, out=magnitude)  # the sign bit of the first word
+    reserved = np.not_equal(sign, 0, out=handled)
+    reserved &= exponent0
+    np.copyto(out, _FLOAT32_NAN, where=reserved)
 
 
 def float_to_vax(values: np.ndarray | float) -> bytes:
