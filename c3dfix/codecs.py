@@ -116,7 +116,7 @@ def _vax_longs_to_float32(longs: np.ndarray, out: np.ndarray | None = None) -> n
 
     ``out`` (C-contiguous float32, ``longs``' shape) holds the bits while they are
     rotated, and the small exponents reuse the temporaries, so a block takes three
-    temporaries, not nine: a fresh temporary of a big block costs page faults (the allocator
+    temporaries instead of about nine: a fresh temporary of a big block costs page faults (the allocator
     hands freed memory back to the system)."""
     bits = np.left_shift(longs, 16, out=None if out is None else out.view(np.uint32))
     low = longs >> 16

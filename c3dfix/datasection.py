@@ -2,10 +2,10 @@
 
 Frames are ``P`` point records of four words followed by ``S`` analog samples of ``A``
 channels each, all in one word size (int16 when the scale is positive, real32 when it is
-negative).  Decoding builds one strided view over the whole section for the points and one
-for the analog block and converts each in a single numpy operation (spec §5.1); nothing is
-decoded until a caller asks for it, and nothing is allocated for frames the file does not
-hold (a hostile frame count costs nothing).
+negative).  Decoding builds one strided view over the section for the points and one for
+the analog block and converts them a cache-sized block of frames at a time, straight into
+the result arrays (spec §5.1); nothing is decoded until a caller asks for it, and nothing
+is allocated for frames the file does not hold (a hostile frame count costs nothing).
 """
 
 from __future__ import annotations
@@ -487,15 +487,15 @@ class _Scaling:
             tile,
             np.tile(offsets, tile),
             np.tile(factors, tile),
-            subtract=bool(offsets.view(np.uint64).any()),  # the bits: -0.0 must be subtracted
+            subtract=bool(offsets.any() or np.signbit(offsets).any()),  # x - (-0.0) turns -0.0 into +0.0
             multiply=not (factors == 1.0).all(),
         )
 
     def apply(self, values: np.ndarray) -> None:
-        """Scale float64 ``values`` (contiguous, a row per sample) in place (the caller
-        silences overflow and invalid).  Subtracting +0.0 and multiplying by 1.0 change no bit of any
-        float64 (-0.0 and NaN included), so a calibration of all zero offsets or all unit
-        factors skips that pass."""
+        """Scale float64 ``values`` (contiguous, a row per sample) in place; the caller
+        silences overflow and invalid.  Subtracting +0.0 and multiplying by 1.0 change no
+        bit of any float64 (-0.0 and NaN included), so a calibration of all zero offsets or
+        all unit factors skips that pass."""
         whole = len(values) - len(values) % self.tile
         tiled = values[:whole].reshape(-1, self.tiled_offsets.size)
         rest = values[whole:]
