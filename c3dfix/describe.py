@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .datasection import DataGeometry, decode_analog_raw, decode_points, scale_analog
+from .datasection import DataGeometry, decode_analog, decode_points
 from .frameblocks import walk
 from .header import FIELDS
 from .layout import GapReason, SpanKind
@@ -272,9 +272,7 @@ class _TraceSamples:
                 valid += (points[..., 3] >= 0).sum(axis=0)
                 point_rows.append(points[_within(frames, block.first, block.geometry.frames)])
             if has_analog:
-                analog = scale_analog(
-                    decode_analog_raw(c3d.buffer, block.geometry, c3d.codec, c3d.calibration.unsigned), c3d.calibration
-                )
+                analog = decode_analog(c3d.buffer, block.geometry, c3d.codec, c3d.calibration)
                 low, high = np.fmin(low, np.fmin.reduce(analog, axis=0)), np.fmax(high, np.fmax.reduce(analog, axis=0))
                 first_sample = block.first * samples_per_frame
                 analog_rows.append(analog[_within(samples, first_sample, analog.shape[0])])

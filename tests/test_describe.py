@@ -65,6 +65,10 @@ def test_all_points_invalid_gives_an_empty_marker_trace_and_padding_is_a_region(
 
 def test_a_flat_channel_is_a_flat_trace(monkeypatch):
     c3d = c3dfix.read(CORPUS / "clean_intel_float.c3d")
-    monkeypatch.setattr("c3dfix.describe.scale_analog", lambda raw, calibration: np.full(raw.shape, 2.5))
+
+    def flat(buffer, geometry, codec, calibration):
+        return np.full((geometry.frames * geometry.samples_per_frame, geometry.analog_channels), 2.5)
+
+    monkeypatch.setattr("c3dfix.describe.decode_analog", flat)
     trace = overview(c3d)["analog"]["values"]
     assert trace["low"] == trace["high"] == 2.5 and set(trace["steps"]) == {0}
