@@ -26,6 +26,7 @@ from c3dfix.datasection import DataGeometry
 from c3dfix.describe import overview
 from c3dfix.diff import LOST
 from c3dfix.repair import repair
+from c3dfix.rules import data as data_rules
 
 SYNTHETIC = sorted((REPO / "corpus").glob("*.c3d"))
 # real files of every processor and storage, small enough to be walked many times
@@ -199,3 +200,36 @@ def test_diff_of_a_changed_third_block_does_not_depend_on_the_block_size(monkeyp
     (equal, different), blocked = both(monkeypatch, data, run)
     assert blocked == (equal, different)
     assert not different["equivalent"] and any(r["klass"] == LOST for r in different["ranges"])
+
+
+def integer_file(scale: float, word4: int, stored_scale: float | None = None) -> bytes:
+    """Two points, four integer frames, every word 4 ``word4``; ``stored_scale`` replaces the
+    scale's bytes afterwards (a NaN cannot be composed: the builder divides by the scale)."""
+    groups = standard_groups(2, 0, 4, float_storage=False, scale=scale)
+    data = bytes(
+        compose(
+            groups,
+            float_storage=False,
+            scale=scale,
+            coordinates=np.zeros((4, 2, 3)),
+            word4=np.full((4, 2), word4, np.int64),
+        )
+    )
+    if stored_scale is None:
+        return data
+    return data.replace(np.float32(scale).tobytes(), np.float32(stored_scale).tobytes())
+
+
+INTEGER_FILES = [
+    pytest.param(integer_file(0.5, word4, stored), id=f"scale {stored or 0.5}, word4 {word4}")
+    for stored in (None, float("nan"), float("inf"), 1e38)
+    for word4 in (0, -1)
+]
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the decode of a non-finite scale
+@pytest.mark.parametrize("path", [*FILES, *INTEGER_FILES])
+def test_the_integer_frame_check_finds_what_the_point_decode_finds(monkeypatch, path):
+    fast = findings(path)
+    monkeypatch.setattr(data_rules, "_plain_integer", lambda geometry: False)
+    assert findings(path) == fast

@@ -16,6 +16,8 @@ from ..frameblocks import walk
 from .base import ReadContext, Rule
 from .chain import SPARE_BLOCKS
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
 if TYPE_CHECKING:
     from ..model import C3DFile
 
@@ -145,6 +147,8 @@ def check_frames(c3d: C3DFile) -> list[Finding]:
     geometry = c3d.geometry
     if geometry is None or not geometry.frames or not geometry.point_count:
         return []
+    if _plain_integer(geometry):
+        return [] if not _all_word4_negative(c3d, geometry) else [_all_invalid(geometry)]
     counts = [0] * len(FRAME_RULES)
     first: list[int | None] = [None] * len(FRAME_RULES)
     all_invalid = True
@@ -166,8 +170,31 @@ def check_frames(c3d: C3DFile) -> list[Finding]:
         if offset is not None
     ]
     if all_invalid:
-        findings.append(ALL_POINTS_INVALID.finding(geometry.start, f"all {total} points are invalid"))
+        findings.append(_all_invalid(geometry))
     return findings
+
+
+def _all_invalid(geometry: DataGeometry) -> Finding:
+    total = geometry.frames * geometry.point_count
+    return ALL_POINTS_INVALID.finding(geometry.start, f"all {total} points are invalid")
+
+
+def _plain_integer(geometry: DataGeometry) -> bool:
+    """Integer storage with a scale that is finite as float32: an int16 times it is never NaN
+    and word 4 is always a plain word, so no per-point rule can fire and only word 4's sign
+    matters (a tiny file paid more for a full point decode than for anything it reads)."""
+    return not geometry.float_storage and abs(geometry.scale) <= FLOAT32_MAX
+
+
+def _all_word4_negative(c3d: C3DFile, geometry: DataGeometry) -> bool:
+    """Every point's word 4 is negative: every point invalid, as the point decode marks them."""
+    negative = True
+    for block in walk(c3d.buffer, geometry):
+        g = block.geometry
+        if negative:  # the walk goes on to the end: it releases each block's pages
+            words = c3d.codec.strided(c3d.buffer, g.start, g.frames, g.frame_size, g.point_words, "int16")
+            negative = bool((words[:, 3::4] < 0).all())
+    return negative
 
 
 def _quirk_masks(data: PointData) -> tuple[np.ndarray, ...]:
