@@ -1725,3 +1725,40 @@ def test_section_compiles_again_a_record_changed_after_sizing():
         changed, _ = section_with(rate, count, sized=True)
         fresh, _ = section_with(rate, count, sized=False)
         assert changed.compile(changed.ids) == fresh.compile(fresh.ids)
+
+
+def _reused_records_compile_to_their_bytes(f: c3dfix.C3DFile) -> int:
+    """Every record whose source bytes the section reuses (OutRecord.reuse) is exactly what
+    compiling it gives for the group ID and place it was remembered for; returns how many."""
+    section = ParameterSection.from_source(f, codec(f.processor), [])
+    reused = 0
+    for group in section.groups:
+        for record in (group.head, *group.params):
+            if record.memo is None:
+                continue
+            *_, group_id, processor, last = record.memo[0]
+            compiled = record.as_record(group_id).compile(codec(processor), next_offset=0 if last else None)
+            assert record.memo[1] == compiled, (group.name, record.name)
+            reused += 1
+    return reused
+
+
+@pytest.mark.parametrize(
+    "path", [pytest.param(p, id=p.name) for p in SYNTHETIC] + [pytest.param(p, id=corpus_id(p)) for p in corpus_files()]
+)
+def test_reused_source_records_are_their_compiled_bytes(path):
+    _reused_records_compile_to_their_bytes(c3dfix.read(path))
+
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(raw=files())
+def test_reused_records_of_random_files_are_their_compiled_bytes(raw):
+    _reused_records_compile_to_their_bytes(c3dfix.read(raw))
+
+
+def test_a_canonical_file_reuses_every_record():
+    """Compiled records chain contiguously and the last one's next-offset is 0: a canonical
+    file's section is compiled from its own bytes, record by record."""
+    f = c3dfix.read(canonical(c3dfix.read(_minimal(builder.standard_groups(2, 0, 3)))).data)
+    records = sum(1 + len(group.params) for group in f.groups)
+    assert _reused_records_compile_to_their_bytes(f) == records

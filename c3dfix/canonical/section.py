@@ -111,12 +111,30 @@ class OutRecord:
         """The record's bytes, ``last`` with next-offset 0.  Remembered with every input they
         come from, and rebuilt when one changed: the writer sizes the section twice and
         compiles it once, and its rules change a few records in between."""
-        fields = (self.name, self.name_length, self.type_code, self.dimensions, self.data, self.description)
-        state = (*fields, group_id, target.processor, last)
+        state = self._state(group_id, target.processor, last)
         if self.memo is None or self.memo[0] != state:
             compiled = self.as_record(group_id).compile(target, next_offset=0 if last else None)
             self.memo = (state, compiled)
         return self.memo[1]
+
+    def reuse(self, record: GroupRecord | ParameterRecord, source: Processor, target: Codec) -> None:
+        """Remember ``record``'s own bytes as what :meth:`compiled` gives for its group ID and
+        place, when they are exactly that: the same processor (values and next-offset encoded
+        alike), a description length byte (P-09 records lack it), and a next-offset that is 0
+        or the record's length after its name, as compiled records chain.  Most records of a
+        file are copied unchanged, and compiling them was a fifth of a small file's canonical
+        write; a record a rule changes no longer matches and is compiled anew."""
+        if source is not target.processor or record.description_length is None:
+            return
+        after_name = len(record.raw) - 2 - len(record.name)
+        if record.next_offset not in (0, after_name):
+            return
+        self.memo = (self._state(abs(record.group_id), source, record.next_offset == 0), bytes(record.raw))
+
+    def _state(self, group_id: int, processor: Processor, last: bool) -> tuple:
+        """Every input of the compiled bytes (what :attr:`memo` remembers them with)."""
+        fields = (self.name, self.name_length, self.type_code, self.dimensions, self.data, self.description)
+        return (*fields, group_id, processor, last)
 
     def as_record(self, group_id: int) -> GroupRecord | ParameterRecord:
         """The record :mod:`c3dfix.records` compiles (one home for the byte layout).  Built
@@ -187,7 +205,7 @@ class ParameterSection:
         with its parameters in source order; orphans get a group record of their own."""
         section = cls(target)
         for group in groups_in_canonical_order(c3d):
-            section.groups.append(_out_group(group, target, notes))
+            section.groups.append(_out_group(group, c3d.processor, target, notes))
         return section
 
     def has(self, name: str) -> bool:
@@ -252,7 +270,8 @@ def _blocks_for(body: int) -> int:
     return blocks
 
 
-def _out_group(group: Group, target: Codec, notes: list[Finding]) -> OutGroup:
+def _out_group(group: Group, source: Processor, target: Codec, notes: list[Finding]) -> OutGroup:
+    """``source``: the processor the record chain was read with."""
     if group.record is None:
         name = orphans_group_name(group.id)
         head = OutRecord.added(name, None, description=orphans_group_description(group.id))
@@ -266,17 +285,19 @@ def _out_group(group: Group, target: Codec, notes: list[Finding]) -> OutGroup:
     else:
         name = group.name
         head = OutRecord(group.record.name, group.record.name_length, None, (), b"", group.record.description)
-    return OutGroup(name, head, [_out_parameter(p, target) for p in group.params], group.id)
+        head.reuse(group.record, source, target)
+    return OutGroup(name, head, [_out_parameter(p, source, target) for p in group.params], group.id)
 
 
-def _out_parameter(parameter: Parameter, target: Codec) -> OutRecord:
+def _out_parameter(parameter: Parameter, source: Processor, target: Codec) -> OutRecord:
+    """``source``: as for :func:`_out_group`; the values are in the parameter's own format."""
     record = parameter.record
     try:
         data = convert_values(record.data, record.type_code, parameter.codec, target)
     except CanonicalError as error:
         group = parameter.group.name if parameter.group is not None else "?"
         raise CanonicalError(f"{error} (parameter {group}:{parameter.name}); {way_out(target)}") from error
-    return OutRecord(
+    out = OutRecord(
         record.name,
         record.name_length,
         record.type_code,
@@ -285,6 +306,9 @@ def _out_parameter(parameter: Parameter, target: Codec) -> OutRecord:
         record.description,
         record.data_offset,
     )
+    if parameter.codec.processor is source:  # the values in the chain's format
+        out.reuse(record, source, target)
+    return out
 
 
 def way_out(target: Codec) -> str:
