@@ -198,13 +198,14 @@ def _all_word4_negative(c3d: C3DFile, geometry: DataGeometry) -> bool:
 
 
 def _quirk_masks(data: PointData) -> tuple[np.ndarray, ...]:
-    """Per point of one block: halves, not a word, unsigned marker, NaN with a valid word;
-    none for a block without NaN coordinates and with every word 4 plain, as most are (two
-    tests instead of eight masks and counts)."""
-    kind = data.word4_kind
-    nan = np.isnan(data.points[..., :3]).any(axis=-1)
-    if not (nan.any() or kind.any()):
+    """Per point of one block (of at least one frame): halves, not a word, unsigned marker,
+    NaN with a valid word; none for a block without NaN and with every word 4 plain, as most
+    are (two whole-array tests instead of eight masks and counts: the minimum of the points
+    is NaN when any value is, residuals included, which only costs the full test)."""
+    kind, points = data.word4_kind, data.points
+    if not kind.any() and not np.isnan(points.min()):
         return ()
+    nan = np.isnan(points[..., 0]) | np.isnan(points[..., 1]) | np.isnan(points[..., 2])  # no short-axis reduce
     return (
         kind == Word4Kind.HALVES,
         kind == Word4Kind.NOT_A_WORD,
