@@ -17,6 +17,9 @@ import pytest
 from conftest import SKIP_NO_CORPUS, corpus_files
 
 import c3dfix
+from c3dfix import canonical
+from c3dfix.repair import repair
+from c3dfix.staged import StagedFile
 from c3dfix.status import Status
 
 REPO = Path(__file__).resolve().parents[1]
@@ -132,3 +135,24 @@ def test_a_default_never_stands_in_for_a_value_the_file_holds():
     assert outcome.report is not None
     assert [d.what for d in outcome.report.differences] == ["added with a default"]
     assert c3dfix.repair(c3dfix.read(original)).status == Status.CLEAN
+
+
+def _repaired_into(path: Path, directory: Path) -> tuple:
+    """Repair ``path`` into a staged file: what the diff reports, and what the file holds."""
+    with StagedFile(directory) as staged:
+        outcome = repair(c3dfix.read(path), sink=staged.file)
+        assert outcome.output == staged.path  # the file sink's path, whichever way the diff read it
+        assert outcome.report is not None
+        return outcome.report.to_dict(), Path(staged.path).read_bytes()
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).resolve().parents[1] / "corpus").glob("*.c3d"))[:12])
+def test_a_small_sink_read_back_whole_is_verified_as_a_mapped_one(monkeypatch, tmp_path, path):
+    """A file sink of at most one block of frames is read back whole for the diff, a bigger one
+    is memory-mapped: both verify the same bytes the same way, as a repair in memory does."""
+    whole = _repaired_into(path, tmp_path)
+    monkeypatch.setattr(canonical, "BLOCK_BYTES", 0)  # every sink is "big": memory-mapped
+    assert _repaired_into(path, tmp_path) == whole
+    in_memory = repair(c3dfix.read(path))
+    assert in_memory.report is not None
+    assert (in_memory.report.to_dict(), in_memory.output) == whole

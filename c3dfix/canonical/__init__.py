@@ -47,6 +47,7 @@ from ..derivations import (
 )
 from ..errors import CanonicalError
 from ..findings import Finding
+from ..frameblocks import BLOCK_BYTES
 from ..header import FIELD_OFFSETS, HEADER_SIZE
 from ..model import C3DFile
 from ..storage import ConvertedFrames, StorageError, convert_frames
@@ -87,6 +88,16 @@ class CanonicalResult:
             return self.sink.getvalue()
         self.sink.flush()
         return str(self.sink.name)
+
+    @property
+    def written(self) -> bytes | str:
+        """What the diff reads to verify the result: :attr:`output`, except that a file sink of
+        at most one block of frames (the memory a block may take anyway) is read back whole
+        from the file: for a small file, opening, mapping and faulting in its pages cost more
+        than the read.  A bigger one is memory-mapped."""
+        if isinstance(self.sink, io.BytesIO) or self.size > BLOCK_BYTES:
+            return self.output
+        return self.data
 
 
 def canonical(
