@@ -1258,3 +1258,35 @@ def test_diff_speed_against_canonical_copy(bench_files):
     bench, path, copy = bench_files
     seconds, decode = _speed(bench, path, copy)
     assert seconds <= SPEED_LIMIT * decode, f"diff {seconds:.3f} s = {seconds / decode:.2f} x decode {decode:.3f} s"
+
+
+def _canonical_bytes(path: Path) -> bytes:
+    return canonical(c3dfix.read(path)).data
+
+
+@pytest.mark.parametrize("path", SYNTHETIC[:16], ids=lambda path: path.name)
+def test_b_with_exactly_a_s_bytes_is_a_s_parse(tmp_path, path):
+    """A canonical file repaired again: B's bytes are A's, and the report from A's parse is the
+    report from B's own (B given as bytes or as a path; as a model it is always its own)."""
+    data = _canonical_bytes(path)
+    (tmp_path / "b.c3d").write_bytes(data)
+    a = c3dfix.read(data)
+    own = diff(a, c3dfix.read(data)).to_dict()
+    assert diff(a, data).to_dict() == own
+    assert diff(a, str(tmp_path / "b.c3d")).to_dict() == own
+
+
+@pytest.mark.parametrize("at", ["header", "parameters", "frames", "last byte"])
+def test_b_differing_from_a_anywhere_is_read_itself(tmp_path, at):
+    """One byte changed anywhere (or one byte more) and B is B's own parse."""
+    data = _canonical_bytes(SYNTHETIC_CLEAN[0])
+    a = c3dfix.read(data)
+    assert a.geometry is not None
+    where = {"header": 300, "parameters": 520, "frames": a.geometry.start + 1, "last byte": len(data) - 1}[at]
+    changed = bytearray(data)
+    changed[where] ^= 0x01
+    for b in (bytes(changed), data + b"\0"):
+        (tmp_path / "b.c3d").write_bytes(b)
+        own = diff(a, c3dfix.read(b)).to_dict()
+        assert diff(a, b).to_dict() == own
+        assert diff(a, str(tmp_path / "b.c3d")).to_dict() == own

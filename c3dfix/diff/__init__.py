@@ -18,10 +18,14 @@ writer's model of what it wrote.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
+from ..frameblocks import same_bytes
 from ..model import C3DFile
 from ..reader import Source, read
+from ..staged import holds
 from .accounting import ByteAccounting
 from .report import CLASSES, DISCARDED, KEPT, LOST, REENCODED, REWRITTEN, ByteClass, ByteRange, Difference, DiffReport
 from .semantic import SemanticComparison
@@ -43,6 +47,32 @@ __all__ = [
 
 def _load(source: Source | C3DFile) -> C3DFile:
     return source if isinstance(source, C3DFile) else read(source)
+
+
+def _load_b(a: C3DFile, b: Source | C3DFile) -> C3DFile:
+    """B's model, from B's own bytes; when they are exactly A's (a canonical file repaired
+    again), A's parse is B's: the reader is a function of the bytes alone."""
+    return a if not isinstance(b, C3DFile) and _holds_a(a, b) else _load(b)
+
+
+def _holds_a(a: C3DFile, b: Source) -> bool:
+    """B's bytes are exactly A's: the header and parameter section first (a rewrite changes
+    something there, if anywhere, so a differing B costs a few kilobytes), then the rest a
+    chunk at a time.  A file object is not compared (it would have to be read twice)."""
+    head = min(a.geometry.start if a.geometry is not None else a.size, a.size)
+    if isinstance(b, (bytes, bytearray, memoryview)):
+        view = memoryview(b).cast("B")
+        return (
+            len(view) == a.size
+            and same_bytes(a.buffer, 0, view, 0, head)
+            and same_bytes(a.buffer, head, view, head, a.size - head)
+        )
+    if not isinstance(b, (str, os.PathLike)) or os.path.getsize(b) != a.size:
+        return False
+    with open(b, "rb") as handle:
+        if handle.read(head) != bytes(a.buffer[:head]):  # (bytes compare at memcmp speed, views do not)
+            return False
+    return holds(b, a.buffer)
 
 
 FLOAT32_ROUNDING = 2.0**-23  # one rounding of each of the two decoded float32 values, relative
@@ -67,7 +97,8 @@ def diff(a: Source | C3DFile, b: Source | C3DFile, tolerance: float | None = Non
     (the default) is bit-exact, except across a storage change, where the bound B's integer
     storage implies (half a scale step, coordinates and analog each their own) is applied and
     stated in the report."""
-    file_a, file_b = _load(a), _load(b)
+    file_a = _load(a)
+    file_b = _load_b(file_a, b)
     bound = storage_bound(file_a, file_b) if tolerance is None else None
     tolerances = bound or (tolerance or 0.0, tolerance or 0.0)
     # coordinates decode to float32 on both sides: allow their rounding on top of the half step
