@@ -129,6 +129,13 @@ def same_bytes(a: Bytes, a_start: int, b: Bytes, b_start: int, length: int) -> b
     return True
 
 
+def same_view(a: Bytes, b: Bytes) -> bool:
+    """Two short byte ranges (a record, its value bytes) equal, compared as bytes: == of two
+    memoryviews goes element by element, several times slower for a record's bytes than the
+    two copies."""
+    return len(a) == len(b) and bytes(a) == bytes(b)
+
+
 def _equal(a: Bytes, b: Bytes) -> bool:
     """Two byte ranges equal, at memcmp speed (== of two memoryviews goes element by element)."""
     return len(a) == len(b) and bool(np.array_equal(np.frombuffer(a, np.uint8), np.frombuffer(b, np.uint8)))

@@ -29,6 +29,7 @@ from ..derivations import (
     same_word,
 )
 from ..findings import Rule
+from ..frameblocks import same_bytes, same_view
 from ..header import FIELDS
 from ..layout import GapReason, SpanKind, SpanLike
 from ..parameters import Group, Parameter
@@ -86,7 +87,9 @@ class ByteAccounting:
                 )
             elif isinstance(span, (GroupRecord, ParameterRecord)):
                 self.record(span, counterpart.get(id(span)))
-            elif span.kind == SpanKind.GAP and span.raw == self.b.buffer[span.offset : span.end]:
+            elif span.kind == SpanKind.GAP and same_bytes(
+                self.a.buffer, span.offset, self.b.buffer, span.offset, span.length
+            ):
                 self.account(span.offset, span.length, KEPT, span)  # the same bytes at the same place
             elif span.kind == SpanKind.GAP and span.reason == GapReason.UNPARSED:
                 self.account(span.offset, span.length, KEPT if span.to_bytes() in salvaged else LOST, span)
@@ -152,7 +155,7 @@ class ByteAccounting:
         rb = counterpart.record
         if rb is None:  # an orphan group got a record in B: nothing of A to account here
             return
-        if record.raw == rb.raw and id(record) not in self.semantic.different:
+        if same_view(record.raw, rb.raw) and id(record) not in self.semantic.different:
             # every field kept: the one range the field-by-field accounting below would merge into
             self.account(record.offset, record.length, KEPT, record)
             return
@@ -179,7 +182,7 @@ class ByteAccounting:
             head, data = LOST, LOST
         else:
             head = KEPT if (record.type_code, record.dimensions) == (rb.type_code, rb.dimensions) else REWRITTEN
-            data = KEPT if record.data == rb.data else (REWRITTEN if rule else REENCODED)
+            data = KEPT if same_view(record.data, rb.data) else (REWRITTEN if rule else REENCODED)
         self.account(body, record.data_offset - body, head, record, rule if head == REWRITTEN else "")
         self.account(record.data_offset, len(record.data), data, record, rule if data == REWRITTEN else "")
         return record.data_offset + len(record.data)

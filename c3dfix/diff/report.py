@@ -102,7 +102,10 @@ class DiffReport:
 
     @property
     def equivalent(self) -> bool:
-        return not self.differences and self.counts[LOST] == 0 and self.accounted == self.a_size
+        """No difference, no lost byte, every byte accounted for (asked of every repaired file:
+        the lost bytes are summed without counting every class)."""
+        lost = sum(r.length for r in self.ranges if r.klass == LOST)
+        return not self.differences and lost == 0 and self.accounted == self.a_size
 
     def to_dict(self) -> dict:
         return {

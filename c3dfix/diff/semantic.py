@@ -43,7 +43,7 @@ from ..derivations import (
     structural_values,
 )
 from ..findings import Rule
-from ..frameblocks import FrameBlock, same_frames, walk_pair
+from ..frameblocks import FrameBlock, same_frames, same_view, walk_pair
 from ..header import MAX_EVENTS, field_slice
 from ..layout import GapReason, SpanKind
 from ..model import C3DFile, first_number
@@ -222,7 +222,8 @@ class SemanticComparison:
     def compare_parameter(self, pkey: ParameterKey, pa: Parameter, pb: Parameter) -> None:
         ra, rb = pa.record, pb.record
         same_shape = ra.type_code == rb.type_code and ra.dimensions == rb.dimensions
-        if same_shape and ra.data == rb.data and pa.codec.processor is pb.codec.processor and same_prefix(ra, rb):
+        same_bits = same_shape and same_view(ra.data, rb.data) and pa.codec.processor is pb.codec.processor
+        if same_bits and same_prefix(ra, rb):
             return  # the same bits in the same format: nothing to decode, no zero changed its sign
         where = parameter_where(pkey, pa)
         self.compare_prefix(where, ra, rb)
