@@ -16,7 +16,7 @@ from ..frameblocks import walk
 from .base import ReadContext, Rule
 from .chain import SPARE_BLOCKS
 
-FLOAT32_MAX = float(np.finfo(np.float32).max)
+FLOAT32_MAX = float(np.finfo(np.float32).max)  # a larger scale is inf as the decode's float32
 
 if TYPE_CHECKING:
     from ..model import C3DFile
@@ -175,13 +175,14 @@ def check_frames(c3d: C3DFile) -> list[Finding]:
 
 
 def _all_invalid(geometry: DataGeometry) -> Finding:
+    """ALL_POINTS_INVALID, worded alike by the integer check and the point decode."""
     total = geometry.frames * geometry.point_count
     return ALL_POINTS_INVALID.finding(geometry.start, f"all {total} points are invalid")
 
 
 def _plain_integer(geometry: DataGeometry) -> bool:
-    """Integer storage with a scale that is finite as float32: an int16 times it is never NaN
-    and word 4 is always a plain word, so no per-point rule can fire and only word 4's sign
+    """Integer storage with a scale that is finite as float32: an int16 times it is finite or
+    inf, never NaN, and word 4 is always a plain word, so no per-point rule can fire and only word 4's sign
     matters (a tiny file paid more for a full point decode than for anything it reads)."""
     return not geometry.float_storage and abs(geometry.scale) <= FLOAT32_MAX
 
