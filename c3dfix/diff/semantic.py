@@ -17,7 +17,7 @@ from functools import cached_property
 import numpy as np
 
 from ..codecs import NotRepresentable, Processor, transcode_reals
-from ..datasection import DataGeometry, block_offset, decode_analog_raw, decode_points, scale_analog
+from ..datasection import DataGeometry, block_offset, decode_analog, decode_analog_raw, decode_points, scale_analog
 from ..derivations import (
     ADDED_DESCRIPTION,
     ARRAY_FILLS,
@@ -512,7 +512,7 @@ class SemanticComparison:
                     ),
                 )
         samples = max(g.samples_per_frame, 1)
-        analog_a = scale_analog(decode_analog_raw(a.buffer, g, a.codec, a.calibration.unsigned), a.calibration)
+        analog_a = decode_analog(a.buffer, g, a.codec, a.calibration)
         raw_b = decode_analog_raw(b.buffer, block_b.geometry, b.codec, b.calibration.unsigned)
         bad = self.compare_values(
             analog_a, scale_analog(raw_b, b.calibration), analog, block_a.first * samples, self.analog_tolerance
