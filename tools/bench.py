@@ -71,7 +71,8 @@ where the decode stands against the floor, and say so when the decode target lie
 it.  Two more rows:
 
 * tiny: CPU time (``time.process_time``) per file of read + repair (whose diff verifies
-  the output) of a file with one point and five frames, made with the builder: <= 1 ms
+  the output) of a file with one point and five frames, made with the builder, in a fresh
+  interpreter: <= 1 ms
 * memory: peak resident memory of a full decode of the largest file (of the corpus, or
   the big file), measured in a fresh process: below the file size + the decoded arrays
   + 16 MB (the growth of the peak RSS over the RSS before the read; the file's pages
@@ -787,6 +788,15 @@ def tiny_cpu(runs: int) -> dict:
     }
 
 
+def fresh_tiny_cpu(runs: int) -> dict:
+    """:func:`tiny_cpu` in a fresh interpreter.  In this process the peers have been imported
+    (to probe them), and their modules' objects make every garbage collection of the tiny
+    loop's garbage slower: measured here, a tiny file cost 4.6 ms where a fresh process
+    takes 2.9 ms."""
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        return pool.apply(tiny_cpu, (runs,))
+
+
 def run_corpus(directory: Path, repeat: int, peer_limit: float, peers: bool, clock: str = "cpu") -> dict:
     """Every corpus row, ratio, the tiny-file row and the memory row (see the module docstring)."""
     paths = []
@@ -824,7 +834,7 @@ def run_corpus(directory: Path, repeat: int, peer_limit: float, peers: bool, clo
         "clock": clock,
         "seconds": seconds,
         "peers": peer_times(paths, decode_times, repeat, peer_limit, clock) if peers else {},
-        "tiny": tiny_cpu(TINY_RUNS),
+        "tiny": fresh_tiny_cpu(TINY_RUNS),
         "memory": peak_memory(largest),
         "targets": judge(seconds, CORPUS_TARGETS),
         "floor": judge_floor(seconds, "decode", CORPUS_TARGETS[0]),
