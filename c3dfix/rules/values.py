@@ -92,11 +92,10 @@ def check_values(ctx: ReadContext, groups: GroupTable, analog_channels: int) -> 
         flagged = [
             p
             for p in group.params
-            if (p.record.dimensions and max(p.record.dimensions) > 127)  # _unsigned_dimension, inlined
-            or (expectations and p.key in expectations and p.type_name not in expectations[p.key])
+            if _unsigned_dimension(p.record.dimensions) or _unexpected_type(p, expectations.get(p.key, ()))
         ]
         for parameter in flagged:
-            _check_type_and_dimensions(ctx, group, parameter, expectations.get(parameter.key))
+            _check_type_and_dimensions(ctx, group, parameter, expectations.get(parameter.key, ()))
         _check_descriptions(ctx, group)
     for group_name, names in REQUIRED.items():
         required = groups.get(group_name)
@@ -116,6 +115,11 @@ def _unsigned_dimension(dimensions: tuple[int, ...]) -> bool:
     return bool(dimensions) and max(dimensions) > 127
 
 
+def _unexpected_type(parameter: Parameter, expected: tuple[str, ...]) -> bool:
+    """``expected``: the types the parameter may have, empty when any will do."""
+    return bool(expected) and parameter.type_name not in expected
+
+
 def _check_descriptions(ctx: ReadContext, group: Group) -> None:
     """One finding per group naming its records without a description (up to five)."""
     head = group.record is not None and not group.record.description
@@ -131,11 +135,9 @@ def _check_descriptions(ctx: ReadContext, group: Group) -> None:
     )
 
 
-def _check_type_and_dimensions(
-    ctx: ReadContext, group: Group, parameter: Parameter, expected: tuple[str, ...] | None
-) -> None:
+def _check_type_and_dimensions(ctx: ReadContext, group: Group, parameter: Parameter, expected: tuple[str, ...]) -> None:
     record = parameter.record
-    if expected and parameter.type_name not in expected:
+    if _unexpected_type(parameter, expected):
         ctx.report(
             PARAMETER_TYPE_UNEXPECTED,
             record.offset,
