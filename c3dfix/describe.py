@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from .columns import reduce_columns
 from .datasection import DataGeometry
 from .force_platforms import plates_overview
 from .forces import NotComputed, compute, prepare
@@ -287,8 +288,8 @@ class _Traces:
             self.point_rows.append(points[_within(self.frames, block.first, block.geometry.frames)])
         if self.has_analog:
             analog = decoded.analog
-            self.low = np.fmin(self.low, np.fmin.reduce(analog, axis=0))
-            self.high = np.fmax(self.high, np.fmax.reduce(analog, axis=0))
+            self.low = np.fmin(self.low, reduce_columns(np.fmin, analog))
+            self.high = np.fmax(self.high, reduce_columns(np.fmax, analog))
             first_sample = block.first * self.geometry.samples_per_frame
             self.analog_rows.append(analog[_within(self.samples, first_sample, analog.shape[0])])
 

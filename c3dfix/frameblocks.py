@@ -168,12 +168,13 @@ def same_frames(a: Bytes, geometry_a: DataGeometry, b: Bytes, geometry_b: DataGe
 
 # --- one walk for every consumer of the frames ----------------------------------------------------
 
-POINTS, WORD4, ANALOG_RAW, ANALOG = "points", "word4", "analog_raw", "analog"  # what a consumer decodes
+# what a consumer decodes
+POINTS, POINT_REALS, WORD4, ANALOG_RAW, ANALOG = "points", "point_reals", "word4", "analog_raw", "analog"
 
 
 class Decoded:
     """One block's frames, decoded on first request and kept for the other consumers: the
-    points (:class:`~c3dfix.datasection.PointData`), the stored analog samples and the
+    points (:class:`~c3dfix.datasection.PointData`) or their stored reals, the stored analog samples and the
     scaled ones (from the stored ones, as :func:`~c3dfix.datasection.scale_analog` scales)."""
 
     def __init__(self, buffer: Buffer, block: FrameBlock, codec: Codec, calibration: AnalogCalibration):
@@ -182,6 +183,14 @@ class Decoded:
     @cached_property
     def points(self) -> PointData:
         return decode_points(self.buffer, self.block.geometry, self.codec)
+
+    @cached_property
+    def point_reals(self) -> np.ndarray:
+        """(frames, points, 4) float32: the points' words of real storage as stored, before word
+        4 is taken apart: what a check that most blocks pass looks at first."""
+        g = self.block.geometry
+        reals = self.codec.strided(self.buffer, g.start, g.frames, g.frame_size, g.point_words, "float32")
+        return reals.reshape(g.frames, g.point_count, 4)
 
     @cached_property
     def word4_negative(self) -> np.ndarray:

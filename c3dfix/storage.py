@@ -16,6 +16,7 @@ import numpy as np
 
 from .calibration import analog_format
 from .codecs import Codec
+from .columns import reduce_columns
 from .datasection import DataGeometry, decode_analog_raw, decode_points, scale_analog
 from .frameblocks import walk
 from .model import C3DFile
@@ -129,8 +130,12 @@ class FrameStatistics:
 
     def _add_analog(self, stored: np.ndarray, physical: np.ndarray, low: int) -> None:
         raw = stored.astype(np.float64)
-        whole = np.all(raw == np.rint(raw), axis=0) & (raw.min(axis=0) >= low) & (raw.max(axis=0) <= low + 65535)
-        peak = np.abs(physical).max(axis=0)
+        whole = (
+            reduce_columns(np.logical_and, raw == np.rint(raw))
+            & (reduce_columns(np.minimum, raw) >= low)
+            & (reduce_columns(np.maximum, raw) <= low + 65535)
+        )
+        peak = reduce_columns(np.maximum, np.abs(physical))
         self.whole = whole if self.whole is None else self.whole & whole
         self.analog_peak = peak if self.analog_peak is None else np.maximum(self.analog_peak, peak)
 

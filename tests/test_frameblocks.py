@@ -237,6 +237,54 @@ def test_the_integer_frame_check_finds_what_the_point_decode_finds(monkeypatch, 
     assert findings(path) == fast
 
 
+def real_file(word4: float, nan: bool = False) -> bytes:
+    """Two points, four real frames, the second point's word 4 in frame 3 ``word4`` (the others
+    0); ``nan``: that point's x is NaN."""
+    groups = standard_groups(2, 0, 4, float_storage=True, scale=-0.5)
+    coordinates = np.ones((4, 2, 3))
+    if nan:
+        coordinates[2, 1, 0] = np.nan
+    words = np.zeros((4, 2))
+    words[2, 1] = word4
+    return bytes(compose(groups, float_storage=True, scale=-0.5, coordinates=coordinates, word4=words))
+
+
+# a word 4 of every kind the point decode tells apart (plain, invalid, the unsigned marker, no
+# word, the int16 bounds and just past them) and NaN coordinates
+REAL_FILES = [
+    pytest.param(real_file(word4, nan), id=f"word4 {word4}{', NaN x' if nan else ''}")
+    for word4 in (0.0, 3.0, -1.0, -0.0, 65535.0, 0.5, 32767.0, 32768.0, -32768.0, -32769.0, 1e9)
+    for nan in (False, True)
+]
+
+
+@pytest.mark.parametrize("path", [*FILES, *REAL_FILES])
+def test_the_real_frame_check_finds_what_the_point_decode_finds(monkeypatch, path):
+    """Real storage decodes the points only in a block whose stored reals could show a quirk:
+    the findings are those of a decode of every block."""
+    fast = findings(path)
+    monkeypatch.setattr(data_rules, "_plain_reals", lambda reals: False)
+    assert findings(path) == fast
+
+
+def stored_reals(data: bytes) -> np.ndarray:
+    c3d = c3dfix.read(data)
+    g = c3d.geometry
+    assert g is not None
+    reals = c3d.codec.strided(data, g.start, g.frames, g.frame_size, g.point_words, "float32")
+    return reals.reshape(g.frames, g.point_count, 4)
+
+
+@pytest.mark.parametrize(
+    "word4, plain",
+    [(0.0, True), (3.0, True), (-1.0, True), (-0.0, True), (32767.0, True), (-32768.0, True)]
+    + [(65535.0, False), (0.5, False), (32768.0, False), (-32769.0, False), (1e9, False)],
+)
+def test_only_a_block_of_plain_words_without_nan_takes_the_shortcut(word4, plain):
+    assert data_rules._plain_reals(stored_reals(real_file(word4))) is plain
+    assert data_rules._plain_reals(stored_reals(real_file(word4, nan=True))) is False
+
+
 @pytest.mark.parametrize("path", FILES)
 def test_the_data_digest_does_not_depend_on_the_block_size(monkeypatch, path):
     """A big file's digest is taken a block at a time, once per array: the same digest."""

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..calibration import overflow_family
+from ..columns import reduce_columns
 from ..findings import Finding, Rule, Severity, listing, plural
 from ..force_platforms import ForcePlatforms
 from ..frameblocks import ANALOG_RAW, Decoded, scan
@@ -240,25 +241,28 @@ class SampleScan:
         raw, block = decoded.analog_raw, decoded.block
         if not raw.size:
             return
-        block_low = np.fmin.reduce(raw, axis=0)  # NaN ignored unless the whole column is NaN
-        block_high = np.fmax.reduce(raw, axis=0)
+        block_low = reduce_columns(np.fmin, raw)  # NaN ignored unless the whole column is NaN
+        block_high = reduce_columns(np.fmax, raw)
         self.nonzero |= (block_low != 0) | (block_high != 0)
         self.low, self.high = np.fmin(self.low, block_low), np.fmax(self.high, block_high)
-        channels = g.analog_channels
-        for channel in np.flatnonzero((block_low <= self.bottom) | (block_high >= self.top)).tolist():
-            column = raw[:, channel]
-            for index, limit in enumerate(self.limits):
-                mask = limit.hit(column)
-                found = int(np.count_nonzero(mask))
-                if found and self.first[index, channel] < 0:
-                    frame, sub = divmod(int(np.argmax(mask)), g.samples_per_frame)
-                    self.first[index, channel] = (
-                        block.start
-                        + frame * g.frame_size
-                        + self.analog_start
-                        + (sub * channels + channel) * g.word_size
-                    )
-                self.hits[index, channel] += found
+        reaching = np.flatnonzero((block_low <= self.bottom) | (block_high >= self.top))
+        if not reaching.size:
+            return
+        # the channels that reach a limit, a row each (a column of a tall array is strided)
+        columns = np.ascontiguousarray(raw[:, reaching].T)
+        for index, limit in enumerate(self.limits):
+            mask = limit.hit(columns)
+            found = np.count_nonzero(mask, axis=1)
+            self.hits[index, reaching] += found
+            new = reaching[(found > 0) & (self.first[index, reaching] < 0)]
+            if new.size:
+                frame, sub = np.divmod(np.argmax(mask[np.searchsorted(reaching, new)], axis=1), g.samples_per_frame)
+                self.first[index, new] = (
+                    block.start
+                    + frame * g.frame_size
+                    + self.analog_start
+                    + (sub * g.analog_channels + new) * g.word_size
+                )
 
     def result(self) -> SampleStatistics | None:
         """The statistics, None without analog samples."""

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..datasection import BLOCK, DataGeometry, PointData, Word4Kind, round_up_to_block
 from ..findings import Finding, Rule, Severity
-from ..frameblocks import POINTS, WORD4, Decoded, scan
+from ..frameblocks import POINT_REALS, POINTS, WORD4, Decoded, scan
 from .chain_recovery import SPARE_BLOCKS
 from .context import ReadContext
 
@@ -144,13 +144,17 @@ class PointChecks:
     showing the quirk: counts add up over the blocks, the first offset is the first block's
     that shows the quirk.  The tallies are lists in the order of :data:`FRAME_RULES` (a rule is
     a frozen dataclass: hashing it hashes its five strings, and a small file paid more for that
-    than for its frames).  Integer storage with a finite scale reads only word 4's sign."""
+    than for its frames).  Integer storage with a finite scale reads only word 4's sign; real
+    storage decodes the points only in a block whose stored reals could show a quirk."""
 
     def __init__(self, c3d: C3DFile):
         geometry = self.geometry = c3d.geometry
         active = geometry is not None and geometry.frames > 0 and geometry.point_count > 0
         self.plain = geometry is not None and _plain_integer(geometry)
-        self.needs = frozenset() if not active else frozenset({WORD4} if self.plain else {POINTS})
+        self.reals = geometry is not None and geometry.float_storage
+        self.needs = (
+            frozenset() if not active else frozenset({WORD4 if self.plain else POINT_REALS if self.reals else POINTS})
+        )
         self.counts = [0] * len(FRAME_RULES)
         self.first: list[int | None] = [None] * len(FRAME_RULES)
         self.all_invalid = True
@@ -161,6 +165,10 @@ class PointChecks:
                 self.all_invalid = bool(decoded.word4_negative.all())
             return
         assert self.geometry is not None
+        if self.reals and "points" not in decoded.__dict__ and _plain_reals(decoded.point_reals):
+            if self.all_invalid:
+                self.all_invalid = bool((decoded.point_reals[..., 3] < 0).all())
+            return
         block, data = decoded.block, decoded.points
         for index, mask in enumerate(_quirk_masks(data)):
             found = int(np.count_nonzero(mask))
@@ -208,6 +216,16 @@ def _plain_integer(geometry: DataGeometry) -> bool:
     inf, never NaN, and word 4 is always a plain word, so no per-point rule can fire and only word 4's sign
     matters (a tiny file paid more for a full point decode than for anything it reads)."""
     return not geometry.float_storage and abs(geometry.scale) <= FLOAT32_MAX
+
+
+def _plain_reals(reals: np.ndarray) -> bool:
+    """A block of real points none of whose quirks can fire (most blocks): no NaN, and every
+    word 4 a whole number in -32768..32767, so it is a plain word and a point is valid
+    exactly where it is not negative.  Four passes instead of a full decode's dozen."""
+    if np.isnan(reals.max()):  # the maximum is NaN when any value is
+        return False
+    word4 = reals[..., 3]
+    return bool(word4.min() >= -32768 and word4.max() <= 32767 and np.array_equal(word4, np.trunc(word4)))
 
 
 def _quirk_masks(data: PointData) -> tuple[np.ndarray, ...]:
