@@ -334,13 +334,53 @@ def transcode_reals(raw: Buffer, source: Codec, target: Codec) -> bytes:
     """Reals from one processor's format to another's, exactly.
 
     IEEE to IEEE only reorders bytes, so NaN payloads (signalling ones included) survive.  To
-    or from DEC the values go through float64 and must come back unchanged (DEC has no -0.0,
-    so a zero's sign is the one thing allowed to go); anything else — a subnormal, a value
-    below 2**-128, Inf, NaN — raises :class:`NotRepresentable` instead of being changed."""
+    or from DEC the values must come back unchanged (DEC has no -0.0, so a zero's sign is the
+    one thing allowed to go): in the range both formats share, the bits move their exponent
+    (:func:`_moved_exponents`); otherwise they go through float64 and back, and anything
+    that does not survive — a subnormal, a value below 2**-128, Inf, NaN — raises
+    :class:`NotRepresentable` instead of being changed."""
     if source.processor is target.processor:
         return bytes(raw)
     if source._f32 is not None and target._f32 is not None:
         return _as_u8(raw).view(source._u32).astype(target._u32).tobytes()
+    moved = _moved_exponents(_as_u8(raw).view(source._u32), source._f32 is None)
+    if moved is not None:
+        return moved.astype(target._u32).tobytes()
+    return _through_values(raw, source, target)
+
+
+_IEEE_NAN_BITS = np.uint32(0x7FC0_0000)  # the NaN a reserved operand becomes (the float64 NaN narrowed)
+
+
+def _moved_exponents(stored: np.ndarray, from_dec: bool) -> np.ndarray | None:
+    """The other format's bits of ``stored`` (the reals as 32-bit integers in their own byte
+    order), where every value takes the shortcut, else None: with its 16-bit words in IEEE
+    order, a VAX real reads as an IEEE real four times its value (format §2.1), so the bits
+    differ by 2 in the exponent field for every VAX exponent from 3 and IEEE exponent up to 253
+    (the range both formats hold as normal numbers), and a zero is 0 in both.  A DEC reserved operand (exponent 0, sign
+    set) is the NaN the exact route makes of it.  Anything else (the subnormal ranges, Inf, NaN,
+    IEEE exponents 254 and 255) goes :func:`_through_values`, which decides exactly."""
+    bits: np.ndarray = stored.astype(np.uint32)
+    if from_dec:
+        bits = (bits << 16) | (bits >> 16)  # the VAX words in IEEE order
+    exponent = (bits >> 23) & 0xFF
+    zero = exponent == 0
+    if from_dec:
+        if not ((exponent >= 3) | zero).all():
+            return None
+        out = bits - _VAX_EXPONENT_SHIFT
+        out[zero] = np.where(bits[zero] >> 31, _IEEE_NAN_BITS, 0)
+        return out
+    if not (((exponent != 0) & (exponent <= 253)) | ((bits & 0x7FFF_FFFF) == 0)).all():
+        return None
+    out = bits + _VAX_EXPONENT_SHIFT
+    out[zero] = 0  # DEC has no -0.0
+    return (out << 16) | (out >> 16)
+
+
+def _through_values(raw: Buffer, source: Codec, target: Codec) -> bytes:
+    """:func:`transcode_reals` by the values: decoded exactly, encoded, and decoded again to
+    prove nothing changed."""
     values = source.float64(raw)
     out = target.encode_float32(values)
     back = target.float64(out)

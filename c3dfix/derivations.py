@@ -25,7 +25,6 @@ from .records import TYPE_FLOAT, TYPE_INT16
 
 if TYPE_CHECKING:
     from .model import C3DFile
-    from .parameters import Group
 
 # --- what c3dfix adds, and how it names it -------------------------------------------------------
 
@@ -62,19 +61,6 @@ def salvage_description(length: int, offset: int) -> bytes:
 
 def partial_frame_description(length: int, offset: int) -> bytes:
     return f"{length} bytes of a frame cut at the end of the source, from offset {offset}".encode()
-
-
-def groups_in_canonical_order(c3d: C3DFile) -> list[Group]:
-    """Groups in order of first appearance of their group record or of their first parameter
-    (guide rule 7: parameters may come first).  Two groups of one name (Vicon's two PROCESSING
-    groups) stay two groups: a record belongs to the group record whose ID it carries."""
-    owner: dict[int, Group] = {}
-    for group in c3d.groups:  # the reader puts every parameter in exactly one group's table
-        if group.record is not None:
-            owner[id(group.record)] = group
-        for parameter in group.params:
-            owner[id(parameter.record)] = group
-    return list(dict.fromkeys(owner[id(record)] for record in c3d.chain.records))
 
 
 # --- limits and fixed IDs of the canonical form ----------------------------------------------------

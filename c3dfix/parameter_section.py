@@ -23,7 +23,6 @@ from .derivations import (
     MAX_GROUPS,
     MAX_PARAMETER_BLOCKS,
     STANDARD_IDS,
-    groups_in_canonical_order,
     orphans_group_description,
     orphans_group_name,
 )
@@ -80,7 +79,7 @@ class ParameterSection:
         with its parameters in source order, values in ``target``'s format; orphans get a group
         record of their own (named by :func:`~c3dfix.derivations.orphans_group_name`)."""
         section = cls(target)
-        for group in groups_in_canonical_order(c3d):
+        for group in c3d.groups_in_order:
             section.groups.append(_out_group(group, c3d.processor, target))
         return section
 

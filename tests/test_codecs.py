@@ -7,15 +7,17 @@ import struct
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
+from c3dfix import codecs as codecs_module
 from c3dfix.codecs import (
     NotRepresentable,
     Processor,
     _vax_fields_to_float64,
     codec,
     float_to_vax,
+    transcode_reals,
     vax_to_float32,
     vax_to_float64,
 )
@@ -385,3 +387,51 @@ def test_dec_float_at_is_the_array_decode(raw):
     assert (math.isnan(one) and math.isnan(exact)) or (
         one == exact and math.copysign(1, one) == math.copysign(1, exact)
     )
+
+
+def _converted(raw: bytes, source: Processor, target: Processor, convert) -> bytes | str:
+    try:
+        return convert(raw, codec(source), codec(target))
+    except NotRepresentable:
+        return "not representable"
+
+
+# the edges of the shortcut: both formats' exponent limits, zeros of either sign, DEC's dirty zero
+# and reserved operand, IEEE's subnormals, Inf and NaN, each in either format's byte order
+EDGE_WORDS = [0, 1, 0x8000_0000, 0x0080_0000, 0x0100_0000, 0x0180_0000, 0x7E80_0000, 0x7EFF_FFFF]
+EDGE_WORDS += [0x7F00_0000, 0x7F7F_FFFF, 0x7F80_0000, 0x7FC0_0000, 0xFF80_0001, 0x0000_0080, 0x0000_8000]
+EDGE_WORDS += [0x0000_0100, 0x0000_0180, 0x0000_0200, 0x0000_8080, 0xFFFF_7FFF, 0x3F80_0000, 0xC2C8_0000]
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the exact route casts a signalling NaN
+@settings(max_examples=400, deadline=None)
+@given(
+    words=st.lists(st.one_of(st.integers(0, 2**32 - 1), st.sampled_from(EDGE_WORDS)), min_size=1, max_size=40),
+    source=st.sampled_from(list(Processor)),
+    target=st.sampled_from(list(Processor)),
+)
+@example(words=EDGE_WORDS, source=Processor.DEC, target=Processor.INTEL)
+@example(words=EDGE_WORDS, source=Processor.INTEL, target=Processor.DEC)
+@example(words=EDGE_WORDS, source=Processor.MIPS, target=Processor.DEC)
+@example(words=EDGE_WORDS, source=Processor.DEC, target=Processor.MIPS)
+def test_transcoding_by_the_exponent_is_transcoding_by_the_values(words, source, target):
+    """The shortcut of reals to and from DEC (the exponent moved in the bits) gives exactly the
+    bytes, or the refusal, of the route through float64 and back, for any bits."""
+    assume(source is not target and Processor.DEC in (source, target))
+    raw = np.array(words, dtype="<u4").tobytes()
+    assert _converted(raw, source, target, transcode_reals) == _converted(
+        raw, source, target, codecs_module._through_values
+    )
+
+
+def test_the_shortcut_takes_the_shared_range_only():
+    """Zeros and exponents 3..255 of DEC (1..253 of IEEE) move their exponent; any other value
+    sends the whole array the exact way."""
+    dec, intel = codec(Processor.DEC), codec(Processor.INTEL)
+    normal = np.array([0x0000_4080, 0, 0x0000_8000, 0x0000_0180], "<u4")  # 1.0, 0, reserved, exponent 3
+    assert codecs_module._moved_exponents(normal, from_dec=True) is not None
+    assert codecs_module._moved_exponents(np.array([0x0000_0100], "<u4"), from_dec=True) is None  # exponent 2
+    assert codecs_module._moved_exponents(np.array([0x7F7F_FFFF], "<u4"), from_dec=False) is None  # IEEE max
+    assert codecs_module._moved_exponents(np.array([0x0000_0001], "<u4"), from_dec=False) is None  # subnormal
+    assert np.frombuffer(transcode_reals(normal.tobytes(), dec, intel), "<f4")[[0, 1]].tolist() == [1.0, 0.0]
+    assert math.isnan(np.frombuffer(transcode_reals(normal.tobytes(), dec, intel), "<f4")[2])

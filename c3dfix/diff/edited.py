@@ -25,7 +25,6 @@ from ..datasection import DataGeometry, block_offset, round_up_to_block
 from ..derivations import (
     CANONICAL_PARAMETER_BLOCK,
     blocks_moved,
-    groups_in_canonical_order,
     kept_tail,
     reconciled_scale,
 )
@@ -130,7 +129,7 @@ def replay(a: C3DFile, b: C3DFile, recipe: Recipe, layout: Layout) -> Expected:
 
 def _ids_as_b(section, b: C3DFile) -> list[int]:
     """The group IDs of the canonical assignment B shows (sequential unless B is standard)."""
-    shown = [group.id for group in groups_in_canonical_order(b) if group.record is not None]
+    shown = [group.id for group in b.groups_in_order if group.record is not None]
     for mode in (IdMode.SEQUENTIAL, IdMode.STANDARD):
         ids = section.assign_ids(mode)
         if ids == shown:

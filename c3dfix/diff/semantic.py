@@ -19,7 +19,7 @@ import numpy as np
 
 from ..codecs import NotRepresentable, Processor
 from ..datasection import DataGeometry, decode_analog, decode_analog_raw, decode_points, scale_analog
-from ..derivations import declared_counts, groups_in_canonical_order, orphans_group_name
+from ..derivations import declared_counts, orphans_group_name
 from ..editable import EditableGroup, EditableRecord
 from ..errors import CanonicalError
 from ..findings import Rule
@@ -51,7 +51,7 @@ def index(c3d: C3DFile) -> tuple[dict[GroupKey, Group], dict[ParameterKey, Param
     groups: dict[GroupKey, Group] = {}
     params: dict[ParameterKey, Parameter] = {}
     seen: dict[str, int] = {}
-    for group in groups_in_canonical_order(c3d):  # the order the writer keeps: occurrences match
+    for group in c3d.groups_in_order:  # the order the writer keeps: occurrences match
         key = group_key(group)
         occurrence = seen[key] = seen.get(key, -1) + 1
         groups[(key, occurrence)] = group

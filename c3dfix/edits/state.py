@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..datasection import DataGeometry
-from ..derivations import PROVENANCE_GROUP, SALVAGE_GROUP, groups_in_canonical_order
+from ..derivations import PROVENANCE_GROUP, SALVAGE_GROUP
 from ..editable import EditableGroup, EditableRecord
 from ..findings import Rule
 from ..parameters import name_key
@@ -205,7 +205,7 @@ class EditPlan:
 
     def __post_init__(self) -> None:
         self.selection = Selection.of(self.source)
-        for group, out in zip(groups_in_canonical_order(self.source), self.plan.section.groups):
+        for group, out in zip(self.source.groups_in_order, self.plan.section.groups):
             if group.record is not None:
                 self.origin[id(out.head)] = group.record
             for parameter, record in zip(group.params, out.params):

@@ -27,7 +27,6 @@ from ..derivations import (
     SALVAGE_PREFIX,
     StructuralValue,
     declared_counts,
-    groups_in_canonical_order,
     long_count_encodings,
     orphans_group_name,
     partial_frame_description,
@@ -101,7 +100,7 @@ class OrphanGroupRecords(SectionRewrite):
     every parameter (the section of the source already names it: ``orphans_group_name``)."""
 
     def apply(self, plan: SectionPlan) -> None:
-        for group, out in zip(groups_in_canonical_order(plan.source), plan.section.groups):
+        for group, out in zip(plan.source.groups_in_order, plan.section.groups):
             if group.record is None:
                 plan.mark(out.head, self)
                 plan.note(
