@@ -29,8 +29,6 @@ from .records import (
     _AFTER_NAME,
     _DIMENSIONS,
     MAX_DIMENSIONS,
-    ROW_DATA,
-    ROW_DATA_END,
     VALID_TYPES,
     GroupRecord,
     ParameterRecord,
@@ -38,6 +36,7 @@ from .records import (
     Row,
     record_of,
     row_of,
+    row_value,
 )
 
 AnyRecord = GroupRecord | ParameterRecord
@@ -84,8 +83,7 @@ class RecordTable:
         if made is not None:
             assert isinstance(made, ParameterRecord)
             return made.data
-        row = self.rows[index]
-        return self.buffer[row[ROW_DATA] : row[ROW_DATA_END]]
+        return row_value(self.buffer, self.rows[index])
 
     def records(self) -> list[AnyRecord]:
         if len(self._made) == len(self.rows):

@@ -284,6 +284,16 @@ ROW_DESCRIPTION_LENGTH: Final = 11
 ROW_DESCRIPTION_SIZE: Final = 12
 
 
+def row_value(buf: memoryview, row: Row) -> memoryview:
+    """The value bytes of a row of ``buf`` (empty for a group record)."""
+    return buf[row[ROW_DATA] : row[ROW_DATA_END]]
+
+
+def row_description(buf: memoryview, row: Row) -> memoryview:
+    """The description bytes of a row of ``buf`` (without their length byte)."""
+    return buf[row[ROW_END] - row[ROW_DESCRIPTION_SIZE] : row[ROW_END]]
+
+
 def row_of(record: GroupRecord | ParameterRecord) -> Row:
     """The row of a record object (the inverse of :func:`record_of`)."""
     if isinstance(record, ParameterRecord):
@@ -313,8 +323,8 @@ def record_of(buf: memoryview, row: Row) -> GroupRecord | ParameterRecord:
     """The record object of a row of ``buf``: the fields :meth:`GroupRecord.decompile` or
     :meth:`ParameterRecord.decompile` read there (views of ``buf`` for the raw and value
     bytes, a copy of the description)."""
-    offset, end, name_length, group_id, name, field, next_offset, type_code, dims, data, data_end, length, size = row
-    description = buf[end - size : end].tobytes()
+    offset, end, name_length, group_id, name, field, next_offset, type_code, dims, data, data_end, length, _ = row
+    description = row_description(buf, row).tobytes()
     if group_id < 0:
         return GroupRecord(
             offset, buf[offset:end], name_length, group_id, name, field, next_offset, length, description

@@ -19,13 +19,28 @@ from ..derivations import SALVAGE_GROUP, salvaged_tail
 from ..frameblocks import same_bytes, same_view
 from ..header import FIELDS
 from ..layout import SpanKind, SpanLike
-from ..parameters import Group, Parameter
-from ..records import PARAMETER_HEADER_SIZE, GroupRecord, ParameterRecord
+from ..records import (
+    PARAMETER_HEADER_SIZE,
+    ROW_DIMENSIONS,
+    ROW_END,
+    ROW_FIELD,
+    ROW_GROUP_ID,
+    ROW_NAME,
+    ROW_NAME_LENGTH,
+    ROW_OFFSET,
+    ROW_TYPE,
+    GroupRecord,
+    ParameterRecord,
+    Row,
+    row_description,
+    row_value,
+)
 from ..rewrites import GAPS, HEADER, IDS, LABEL_RANGE, LAYOUT, Rewrite
 from .diff_report import DISCARDED, KEPT, LOST, REENCODED, REWRITTEN, ByteClass, ByteRange
 from .semantic import SemanticComparison
 from .value_comparison import same_header_value
 
+NO_RECORD = -1  # the counterpart of an orphan group of A: B's group of that name has no record either
 EVENT_AREA = {"event_label_key", "event_count", "event_times", "event_status", "event_labels"}
 # each field with its bytes and its label, built once, not once per file
 HEADER_FIELDS = tuple((spec, slice(spec.offset, spec.offset + spec.size), f"header {spec.name}") for spec in FIELDS)
@@ -54,23 +69,36 @@ class ByteAccounting:
             self.last_key = key
 
     def run(self) -> list[ByteRange]:
-        semantic = self.semantic
-        counterpart: dict[int, Parameter | Group | None] = {
-            id(pa.record): semantic.b_params.get(pkey) for pkey, pa in semantic.a_params.items()
+        semantic, a, b = self.semantic, self.a, self.b
+        # A's record rows and the rows of their counterparts in B (None: B has none)
+        counterpart: dict[int, int | None] = {
+            row: entry[0] if entry is not None else None
+            for pkey, (row, _) in semantic.a_params.items()
+            for entry in (semantic.b_params.get(pkey),)
         }
         for gkey, group_a in semantic.a_groups.items():
-            if group_a.record is not None:
-                counterpart[id(group_a.record)] = semantic.b_groups.get(gkey)
-        salvaged = b"".join(bytes(p.record.data) for key, p in semantic.b_params.items() if key[0] == SALVAGE_GROUP)
-        for span in self.a.spans:
+            if group_a.row is not None:
+                group_b = semantic.b_groups.get(gkey)
+                counterpart[group_a.row] = (
+                    None if group_b is None else NO_RECORD if group_b.row is None else group_b.row
+                )
+        b_rows = b.chain.rows
+        salvaged = b"".join(
+            bytes(row_value(b.buffer, b_rows[row]))
+            for key, (row, _) in semantic.b_params.items()
+            if key[0] == SALVAGE_GROUP
+        )
+        for piece in a.pieces:
+            if isinstance(piece, int):
+                self.record(a.chain.record(piece), counterpart.get(piece))
+                continue
+            span = piece
             if span.kind == SpanKind.HEADER:
                 self.header()
             elif span.kind == SpanKind.PARAMETER_HEADER:
                 start = self.b.parameter_offset
                 same = span.raw == self.b.buffer[start : start + PARAMETER_HEADER_SIZE]
                 self.account(span.offset, span.length, KEPT if same else REWRITTEN, span, _code(same, LAYOUT))
-            elif isinstance(span, (GroupRecord, ParameterRecord)):
-                self.record(span, counterpart.get(id(span)))
             elif span.kind == SpanKind.GAP and same_bytes(
                 self.a.buffer, span.offset, self.b.buffer, span.offset, span.length
             ):
@@ -116,41 +144,62 @@ class ByteAccounting:
         return HEADER.code if HEADER.accepts(self.a, self.semantic.target, name, stored) else None
 
     # records -----------------------------------------------------------------------------------------
-    def record(self, record: GroupRecord | ParameterRecord, counterpart: Parameter | Group | None) -> None:
-        if counterpart is None:
+    def record(self, record: GroupRecord | ParameterRecord, row_b: int | None) -> None:
+        """One record of A, field by field, against its counterpart's row in B (``row_b``)."""
+        if row_b is None:
             self.account(record.offset, record.length, LOST, record)
             return
-        rb = counterpart.record
-        if rb is None:  # an orphan group got a record in B: nothing of A to account here
+        if row_b == NO_RECORD:  # an orphan group got a record in B: nothing of A to account here
             return
-        if same_view(record.raw, rb.raw) and id(record) not in self.semantic.different:
-            # every field kept: the one range the field-by-field accounting below would merge into
-            self.account(record.offset, record.length, KEPT, record)
-            return
+        b = self.b.buffer
+        rb = self.b.chain.rows[row_b]
+        raw_a, raw_b = record.raw.tobytes(), b[rb[ROW_OFFSET] : rb[ROW_END]].tobytes()
+        if id(record) not in self.semantic.different and len(raw_a) == len(raw_b):
+            if raw_a == raw_b:
+                # every field kept: the one range the field-by-field accounting below would merge into
+                self.account(record.offset, record.length, KEPT, record)
+                return
+            field = record.next_field_offset - record.offset
+            if raw_a[0] == raw_b[0] and raw_a[2:field] == raw_b[2:field] and raw_a[field + 2 :] == raw_b[field + 2 :]:
+                self.renumbered(
+                    record, field, raw_a[1] == raw_b[1], raw_a[field : field + 2] == raw_b[field : field + 2]
+                )
+                return
         name_end = record.next_field_offset
-        same_prefix = record.name_length == rb.name_length and record.name == rb.name
+        same_prefix = record.name_length == rb[ROW_NAME_LENGTH] and record.name == rb[ROW_NAME]
         self.account(record.offset, 1, KEPT if same_prefix else LOST, record)
-        same_id = record.group_id == rb.group_id  # the record's group was matched by name: any ID will do
+        same_id = record.group_id == rb[ROW_GROUP_ID]  # the record's group was matched by name: any ID will do
         self.account(record.offset + 1, 1, KEPT if same_id else REWRITTEN, record, _code(same_id, IDS))
-        self.account(record.offset + 2, name_end - record.offset - 2, KEPT if record.name == rb.name else LOST, record)
-        at_a, at_b = name_end - record.offset, rb.next_field_offset - rb.offset
-        same_next = record.raw[at_a : at_a + 2] == rb.raw[at_b : at_b + 2]
+        self.account(
+            record.offset + 2, name_end - record.offset - 2, KEPT if record.name == rb[ROW_NAME] else LOST, record
+        )
+        at_a, at_b = name_end - record.offset, rb[ROW_FIELD]
+        same_next = record.raw[at_a : at_a + 2] == b[at_b : at_b + 2]
         self.account(name_end, 2, KEPT if same_next else REWRITTEN, record, _code(same_next, LAYOUT))
         body = name_end + 2
         if isinstance(record, ParameterRecord):
-            assert isinstance(rb, ParameterRecord)
             body = self.parameter_body(record, rb, body)
-        same_description = record.description == rb.description
+        same_description = same_view(record.description, row_description(b, rb))
         self.account(body, record.end - body, KEPT if same_description else LOST, record)
 
-    def parameter_body(self, record: ParameterRecord, rb: ParameterRecord, body: int) -> int:
-        """Type, dimensions and value bytes; returns where the description starts."""
+    def renumbered(self, record: GroupRecord | ParameterRecord, field: int, same_id: bool, same_next: bool) -> None:
+        """A record whose bytes are all kept but its ID and next-offset (at ``field`` in it): the
+        ranges the field-by-field accounting makes of it (the usual record of a canonical write)."""
+        offset = record.offset
+        self.account(offset, 1, KEPT, record)
+        self.account(offset + 1, 1, KEPT if same_id else REWRITTEN, record, _code(same_id, IDS))
+        self.account(offset + 2, field - 2, KEPT, record)
+        self.account(offset + field, 2, KEPT if same_next else REWRITTEN, record, _code(same_next, LAYOUT))
+        self.account(offset + field + 2, record.length - field - 2, KEPT, record)
+
+    def parameter_body(self, record: ParameterRecord, rb: Row, body: int) -> int:
+        """Type, dimensions and value bytes against B's row ``rb``; returns where the description starts."""
         rule = self.semantic.rewritten.get(id(record), "")
         if id(record) in self.semantic.different:
             head, data = LOST, LOST
         else:
-            head = KEPT if (record.type_code, record.dimensions) == (rb.type_code, rb.dimensions) else REWRITTEN
-            data = KEPT if same_view(record.data, rb.data) else (REWRITTEN if rule else REENCODED)
+            head = KEPT if (record.type_code, record.dimensions) == (rb[ROW_TYPE], rb[ROW_DIMENSIONS]) else REWRITTEN
+            data = KEPT if same_view(record.data, row_value(self.b.buffer, rb)) else (REWRITTEN if rule else REENCODED)
         self.account(body, record.data_offset - body, head, record, rule if head == REWRITTEN else "")
         self.account(record.data_offset, len(record.data), data, record, rule if data == REWRITTEN else "")
         return record.data_offset + len(record.data)

@@ -27,8 +27,18 @@ from ..frameblocks import FrameBlock, same_frames, same_view, walk_pair
 from ..header import MAX_EVENTS, field_slice
 from ..layout import GapReason, SpanKind
 from ..model import C3DFile
-from ..parameters import Group, Parameter
-from ..records import GroupRecord, ParameterRecord
+from ..parameters import Group, Parameter, name_and_key
+from ..records import (
+    ROW_DATA,
+    ROW_DIMENSIONS,
+    ROW_END,
+    ROW_NAME,
+    ROW_NAME_LENGTH,
+    ROW_TYPE,
+    GroupRecord,
+    ParameterRecord,
+    Row,
+)
 from ..rewrites import NEGATIVE_ZEROS, Plan, Target
 from .diff_report import MAX_LISTED, Difference
 from .value_comparison import frame_words, parameter_values, same_numbers, same_values, show
@@ -45,22 +55,49 @@ def group_name(parameter: Parameter) -> str:
     return parameter.group.name if parameter.group is not None else "?"
 
 
-def index(c3d: C3DFile) -> tuple[dict[GroupKey, Group], dict[ParameterKey, Parameter]]:
+ParameterEntry = tuple[int, Group]  # a parameter's row in its file's columns, and its group
+
+
+def index(c3d: C3DFile) -> tuple[dict[GroupKey, Group], dict[ParameterKey, ParameterEntry]]:
     """Groups keyed (name key, occurrence) and parameters keyed (group key, occurrence, name key,
-    occurrence): a lookup that survives renumbered IDs and repeated names."""
+    occurrence): a lookup that survives renumbered IDs and repeated names.  A parameter is its
+    row (:func:`parameter_of` makes its object): nearly every one is compared on its row alone."""
     groups: dict[GroupKey, Group] = {}
-    params: dict[ParameterKey, Parameter] = {}
+    params: dict[ParameterKey, ParameterEntry] = {}
     seen: dict[str, int] = {}
+    rows = c3d.chain.rows
     for group in c3d.groups_in_order:  # the order the writer keeps: occurrences match
         key = group_key(group)
         occurrence = seen[key] = seen.get(key, -1) + 1
         groups[(key, occurrence)] = group
         names: dict[str, int] = {}
-        for parameter in group.params:
-            pkey = parameter.key
+        for row in group.params.rows:
+            pkey = name_and_key(rows[row][ROW_NAME])[1]
             names[pkey] = names.get(pkey, -1) + 1
-            params[(key, occurrence, pkey, names[pkey])] = parameter
+            params[(key, occurrence, pkey, names[pkey])] = (row, group)
     return groups, params
+
+
+def parameter_of(c3d: C3DFile, entry: ParameterEntry) -> Parameter:
+    """The parameter object of an :func:`index` entry (made once: the file's columns keep it)."""
+    columns = c3d.groups.columns
+    assert columns is not None  # a file read from bytes: its groups are built from its rows
+    return columns.parameters((entry[0],), entry[1].ref)[0]
+
+
+def same_rows(ra: Row, buffer_a: memoryview, rb: Row, buffer_b: memoryview) -> bool:
+    """Two parameter rows hold the same name bytes, lock flag, type, dimensions, value bits
+    and description (what :meth:`SemanticComparison.compare_parameter` finds equal without
+    decoding anything), read from the rows: no object is made for the parameters that match.
+    With the same type and dimensions the values are as long, so one comparison from the value
+    to the record's end covers the value, the description and its length byte."""
+    return (
+        ra[ROW_NAME] == rb[ROW_NAME]
+        and (ra[ROW_NAME_LENGTH] < 0) == (rb[ROW_NAME_LENGTH] < 0)
+        and ra[ROW_TYPE] == rb[ROW_TYPE]
+        and ra[ROW_DIMENSIONS] == rb[ROW_DIMENSIONS]
+        and buffer_a[ra[ROW_DATA] : ra[ROW_END]].tobytes() == buffer_b[rb[ROW_DATA] : rb[ROW_END]].tobytes()
+    )
 
 
 def planned_index(plan: Plan) -> tuple[dict[GroupKey, EditableGroup], dict[ParameterKey, EditableRecord]]:
@@ -241,18 +278,22 @@ class SemanticComparison:
                 self.compare_group(gkey, group_a.record, group_b.record)
             elif group_b.record is not None:  # A's parameters had no group record: B's is the one added
                 self.compare_addition_of_group(gkey, group_b)
-        for pkey, pa in self.a_params.items():
-            pb = self.b_params.get(pkey)
-            if pb is None:
+        a, b = self.a, self.b
+        same_format = a.processor is b.processor
+        rows_a, rows_b, buffer_a, buffer_b, found = a.chain.rows, b.chain.rows, a.buffer, b.buffer, self.b_params.get
+        for pkey, entry_a in self.a_params.items():
+            entry_b = found(pkey)
+            if entry_b is None:
+                pa = parameter_of(a, entry_a)
                 self.differ(parameter_where(pkey, pa), "missing in B", parameter_values(pa), "absent")
-            else:
-                self.compare_parameter(pkey, pa, pb)
+            elif not (same_format and same_rows(rows_a[entry_a[0]], buffer_a, rows_b[entry_b[0]], buffer_b)):
+                self.compare_parameter(pkey, parameter_of(a, entry_a), parameter_of(b, entry_b))
         for gkey, group_b in self.b_groups.items():
             if gkey not in self.a_groups and group_b.record is not None:
                 self.compare_addition_of_group(gkey, group_b)
-        for pkey, pb in self.b_params.items():
+        for pkey, entry_b in self.b_params.items():
             if pkey not in self.a_params:
-                self.compare_addition(pkey, pb)
+                self.compare_addition(pkey, parameter_of(b, entry_b))
 
     def compare_addition_of_group(self, gkey: GroupKey, group_b: Group) -> None:
         """A group record A does not have is accepted when it is exactly one a rewrite adds."""
