@@ -29,14 +29,25 @@ from .codecs import Codec, Processor, codec
 from .derivations import ADDED_DESCRIPTION
 from .parameters import name_key
 from .records import (
+    ROW_DATA,
+    ROW_DESCRIPTION_LENGTH,
+    ROW_DIMENSIONS,
+    ROW_GROUP_ID,
+    ROW_NAME,
+    ROW_NAME_LENGTH,
+    ROW_NEXT,
+    ROW_TYPE,
     TYPE_BYTE,
     TYPE_CHAR,
     TYPE_FLOAT,
     TYPE_INT16,
     GroupRecord,
     ParameterRecord,
+    Row,
     compile_group,
     compile_parameter,
+    row_description,
+    row_value,
 )
 
 Value = np.ndarray | Sequence[str] | str | float | int | Sequence[float]  # what a parameter is made from
@@ -113,6 +124,17 @@ class EditableRecord:
         offset = record.data_offset if source_offset is None else source_offset
         return cls(
             record.name, record.name_length, record.type_code, record.dimensions, value, record.description, offset
+        )
+
+    @classmethod
+    def from_row(cls, row: Row, buffer: memoryview, data: bytes | None = None) -> EditableRecord:
+        """:meth:`from_record` of the record a row of ``buffer`` describes, without making it."""
+        description = row_description(buffer, row).tobytes()
+        if row[ROW_GROUP_ID] < 0:
+            return cls(row[ROW_NAME], row[ROW_NAME_LENGTH], None, (), b"", description)
+        value = row_value(buffer, row).tobytes() if data is None else data
+        return cls(
+            row[ROW_NAME], row[ROW_NAME_LENGTH], row[ROW_TYPE], row[ROW_DIMENSIONS], value, description, row[ROW_DATA]
         )
 
     @classmethod
@@ -238,19 +260,19 @@ class EditableRecord:
             self.memo = (state, compiled)
         return self.memo[1]
 
-    def reuse(self, record: GroupRecord | ParameterRecord, source: Processor, target: Codec) -> None:
-        """Remember ``record``'s own bytes as what :meth:`compiled` gives for its group ID and
-        place, when they are exactly that: the same processor (values and next-offset encoded
-        alike), a description length byte (P-09 records lack it), and a next-offset that is 0
-        or the record's length after its name, as compiled records chain.  Most records of a
-        file are copied unchanged, and compiling them was a fifth of a small file's canonical
-        write; a record a rule changes no longer matches and is compiled anew."""
-        if source is not target.processor or record.description_length is None:
+    def reuse(self, row: Row, raw: bytes, source: Processor, target: Codec) -> None:
+        """Remember the bytes ``raw`` of the record ``row`` describes as what :meth:`compiled`
+        gives for its group ID and place, when they are exactly that: the same processor (values
+        and next-offset encoded alike), a description length byte (P-09 records lack it), and a
+        next-offset that is 0 or the record's length after its name, as compiled records chain.
+        Most records of a file are copied unchanged, and compiling them was a fifth of a small
+        file's canonical write; a record a rule changes no longer matches and is compiled anew."""
+        if source is not target.processor or row[ROW_DESCRIPTION_LENGTH] is None:
             return
-        after_name = len(record.raw) - 2 - len(record.name)
-        if record.next_offset not in (0, after_name):
+        next_offset = row[ROW_NEXT]
+        if next_offset not in (0, len(raw) - 2 - len(row[ROW_NAME])):
             return
-        self.memo = (self._state(abs(record.group_id), source, record.next_offset == 0), bytes(record.raw))
+        self.memo = (self._state(abs(row[ROW_GROUP_ID]), source, next_offset == 0), raw)
 
     def _state(self, group_id: int, processor: Processor, last: bool) -> tuple:
         """Every input of the compiled bytes (what :attr:`memo` remembers them with)."""

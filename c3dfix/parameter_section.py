@@ -30,9 +30,20 @@ from .editable import EditableGroup, EditableRecord
 from .errors import CanonicalError
 from .model import C3DFile
 from .options import IdMode
-from .parameters import Group, Parameter, name_key
+from .parameters import Group, name_key
 from .record_chain import ChainEnd
-from .records import PARAMETER_HEADER_SIZE, PARAMETER_SECTION_KEY, TYPE_BYTE, TYPE_CHAR, TYPE_INT16
+from .records import (
+    PARAMETER_HEADER_SIZE,
+    PARAMETER_SECTION_KEY,
+    ROW_END,
+    ROW_NAME,
+    ROW_OFFSET,
+    ROW_TYPE,
+    TYPE_BYTE,
+    TYPE_CHAR,
+    TYPE_INT16,
+    row_of,
+)
 
 RecordOrder = Sequence[tuple[int, int | None]]  # (group index, parameter index or None for the group record)
 CHAIN_ENDS = (ChainEnd.NEXT_ZERO, ChainEnd.TERMINATOR)  # how a compiled chain may end
@@ -80,7 +91,7 @@ class ParameterSection:
         record of their own (named by :func:`~c3dfix.derivations.orphans_group_name`)."""
         section = cls(target)
         for group in c3d.groups_in_order:
-            section.groups.append(_out_group(group, c3d.processor, target))
+            section.groups.append(_out_group(c3d, group, target))
         return section
 
     def has(self, name: str) -> bool:
@@ -161,30 +172,45 @@ def _blocks_for(body: int) -> int:
     return blocks
 
 
-def _out_group(group: Group, source: Processor, target: Codec) -> EditableGroup:
-    """``source``: the processor the record chain was read with."""
+def _out_group(c3d: C3DFile, group: Group, target: Codec) -> EditableGroup:
+    """A group of ``c3d`` with its parameters, read from their rows (no parameter object is made)."""
     if group.record is None:
         name = orphans_group_name(group.id)
         head = EditableRecord.added(name, None, description=orphans_group_description(group.id))
     else:
+        assert group.row is not None  # a group read from the file's rows
         name = group.name
-        head = EditableRecord.from_record(group.record)
-        head.reuse(group.record, source, target)
-    params = [_out_parameter(p, source, target) for p in group.params]
+        head = _out_record(c3d, group.row, target)
+    params = [_out_parameter(c3d, group, index, target) for index in group.params.rows]
     return EditableGroup(name, head, params, group.id, processor=target.processor)
 
 
-def _out_parameter(parameter: Parameter, source: Processor, target: Codec) -> EditableRecord:
-    """``source``: as for :func:`_out_group`; the values are in the parameter's own format."""
-    record = parameter.record
+def _out_parameter(c3d: C3DFile, group: Group, index: int, target: Codec) -> EditableRecord:
+    """Row ``index`` of ``c3d``'s records, its values converted to ``target``'s format."""
+    row = c3d.chain.rows[index]
     try:
-        data = convert_values(record.data, record.type_code, parameter.codec, target)
+        data = convert_values(c3d.chain.table.value_bytes(index), row[ROW_TYPE], c3d.codec, target)
     except CanonicalError as error:
-        group = parameter.group.name if parameter.group is not None else "?"
-        raise CanonicalError(f"{error} (parameter {group}:{parameter.name}); {way_out(target)}") from error
-    out = EditableRecord.from_record(record, data)
-    if parameter.codec.processor is source:  # the values in the chain's format
-        out.reuse(record, source, target)
+        where = f"{group.name}:{row[ROW_NAME].decode('latin-1')}"
+        raise CanonicalError(f"{error} (parameter {where}); {way_out(target)}") from error
+    return _out_record(c3d, index, target, data)
+
+
+def _out_record(c3d: C3DFile, index: int, target: Codec, data: bytes | None = None) -> EditableRecord:
+    """Row ``index`` of ``c3d``'s records made editable (``data``: its converted values), its own
+    bytes remembered as its compiled form where they are that (:meth:`EditableRecord.reuse`).
+    A record whose object the reader made already (one it recovered) is read from the object."""
+    table = c3d.chain.table
+    made = table.made(index)
+    if made is None:
+        row = table.rows[index]
+        out = EditableRecord.from_row(row, c3d.buffer, data)
+        raw = c3d.buffer[row[ROW_OFFSET] : row[ROW_END]].tobytes()
+    else:
+        row = row_of(made)
+        out = EditableRecord.from_record(made, data)
+        raw = bytes(made.raw)
+    out.reuse(row, raw, c3d.processor, target)
     return out
 
 

@@ -77,6 +77,11 @@ class RecordTable:
             made = self._made[index] = record_of(self.buffer, self.rows[index])
         return made
 
+    def made(self, index: int) -> AnyRecord | None:
+        """The record object of row ``index`` when one was made already (else None: a caller that
+        reads the row makes none)."""
+        return self._made.get(index)
+
     def value_bytes(self, index: int) -> memoryview:
         """The value bytes of the parameter of row ``index`` (its record's, when one is made)."""
         made = self._made.get(index)

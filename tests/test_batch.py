@@ -576,6 +576,7 @@ def test_sources_are_opened_read_only(tmp_path, capsys, small_src, monkeypatch):
     monkeypatch.setattr(builtins, "open", spy_open)
     monkeypatch.setattr(os, "open", spy_os_open)
     monkeypatch.setattr(reader_module.mmap, "mmap", spy_mmap)
+    monkeypatch.setattr(reader_module, "WHOLE_READ_BYTES", 0)  # every file mapped, as a big one is
     code, _, _ = cli(capsys, "batch", small_src, tmp_path / "out", "-j", "1")
     monkeypatch.undo()
     assert code == 0

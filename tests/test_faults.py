@@ -60,6 +60,7 @@ from test_batch import (
     wait_for_lines,
 )
 
+import c3dfix.reading as reader_module
 from c3dfix import batch as batch_module
 from c3dfix.cli import main
 from c3dfix.report_line import ReportLine
@@ -666,6 +667,9 @@ def test_a_worker_killed_mid_run_costs_nothing(tmp_path, archive):
 
 
 def test_a_source_changed_while_it_is_read_is_read_again(tmp_path, capsys, monkeypatch):
+    """Memory-mapped (as a file over WHOLE_READ_BYTES is), the reading sees a change made while
+    it runs: the hashes before and after differ, and the file is read again."""
+    monkeypatch.setattr(reader_module, "WHOLE_READ_BYTES", 0)
     src = make_tree(tmp_path / "src", {"a.c3d": "clean_intel_int.c3d", "b.c3d": "clean_intel_float.c3d"}, extra=False)
     new = (SYNTHETIC / "header_first_frame_zero.c3d").read_bytes()
     real_repair = batch_module.repair
@@ -694,6 +698,7 @@ def test_a_source_changed_while_it_is_read_is_read_again(tmp_path, capsys, monke
 
 
 def test_a_source_that_keeps_changing_is_never_done(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(reader_module, "WHOLE_READ_BYTES", 0)  # mapped: the reading sees every change
     src = make_tree(tmp_path / "src", {"a.c3d": "clean_intel_int.c3d", "b.c3d": "clean_intel_float.c3d"}, extra=False)
     real_repair = batch_module.repair
 
@@ -722,8 +727,38 @@ def test_a_source_that_keeps_changing_is_never_done(tmp_path, capsys, monkeypatc
     assert comparable(report_lines(destination / REPORT))["a.c3d"]["sha256"] == sha256((src / "a.c3d").read_bytes())
 
 
+def test_a_source_read_in_one_call_and_changed_afterwards_records_the_bytes_repaired(tmp_path, capsys, monkeypatch):
+    """Read in one call (a file up to WHOLE_READ_BYTES), the repair works on the bytes read: a
+    change made while it runs does not reach it, and the line records those bytes, so that a
+    resume sees the file changed and does it again."""
+    src = make_tree(tmp_path / "src", {"a.c3d": "clean_intel_int.c3d"}, extra=False)
+    old = (src / "a.c3d").read_bytes()
+    new = (SYNTHETIC / "header_first_frame_zero.c3d").read_bytes()
+    real_repair = batch_module.repair
+
+    def rewritten_meanwhile(source, *args, **kwargs):
+        with open(src / "a.c3d", "r+b") as handle:
+            handle.write(new[:512])
+        return real_repair(source, *args, **kwargs)
+
+    monkeypatch.setattr(batch_module, "repair", rewritten_meanwhile)
+    destination = tmp_path / "dst"
+    assert main(["batch", str(src), str(destination), "-j", "1"]) in (0, 1)
+    monkeypatch.undo()
+    line = comparable(report_lines(destination / REPORT))["a.c3d"]
+    assert line["sha256"] == sha256(old) != sha256((src / "a.c3d").read_bytes())
+    reference = tmp_path / "ref"
+    (tmp_path / "ref-src").mkdir()
+    (tmp_path / "ref-src" / "a.c3d").write_bytes(old)
+    main(["batch", str(tmp_path / "ref-src"), str(reference), "-j", "1"])
+    assert (destination / "a.c3d").read_bytes() == (reference / "a.c3d").read_bytes()
+    capsys.readouterr()
+    assert main(["batch", str(src), str(destination), "-j", "1", "--resume"]) in (0, 1)
+    assert "1 file processed, 0 skipped" in capsys.readouterr().out
+
+
 def test_a_source_that_grows_while_it_is_read_records_the_bytes_repaired(tmp_path, capsys, monkeypatch):
-    """Appended to (a capture still recording): the reading holds the bytes mapped when it began,
+    """Appended to (a capture still recording): the reading holds the bytes it began with (read or mapped),
     and its line their sha256 and size; a resume sees the longer file and does it again."""
     src = make_tree(tmp_path / "src", {"a.c3d": "clean_intel_int.c3d"}, extra=False)
     old = (src / "a.c3d").read_bytes()
@@ -804,6 +839,8 @@ TRUNCATE = r"""
 import os, sys
 MAIN = os.getpid()
 import c3dfix.batch
+import c3dfix.reading
+c3dfix.reading.WHOLE_READ_BYTES = 0  # every file memory-mapped, as a big one is
 real_repair = c3dfix.batch.repair
 def repair(source, *args, **kwargs):  # another program cuts the file short while a worker reads it
     if os.getpid() != MAIN and source.source.endswith("big.c3d") and not os.path.exists(os.environ["ONCE"]):
@@ -818,7 +855,8 @@ sys.exit(main(sys.argv[1:]))
 
 def test_a_source_truncated_while_a_worker_reads_it_is_done_from_what_is_left(tmp_path, capsys):
     """The memory map of a file cut short faults (SIGBUS): the worker dies, and the file is done
-    again, in a process of its own, from the bytes it still has."""
+    again, in a process of its own, from the bytes it still has (a file read in one call, up to
+    WHOLE_READ_BYTES, has its bytes already: see the test of a source changed afterwards)."""
     src = make_tree(tmp_path / "src", {"a.c3d": "clean_intel_int.c3d", "big.c3d": "long_frames.c3d"}, extra=False)
     destination = tmp_path / "dst"
     run = subprocess.run(

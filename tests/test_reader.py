@@ -10,7 +10,7 @@ from unittest import mock
 
 import numpy as np
 import pytest
-from conftest import budget, compose_bytes, floats, group_bytes, param_bytes, section_bytes, u16
+from conftest import REPO, budget, compose_bytes, floats, group_bytes, param_bytes, section_bytes, u16
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -746,3 +746,21 @@ def test_analog_scaled_by_tiled_blocks_equals_the_formula(rows, channels, dtype,
     with mock.patch.object(datasection, "BLOCK_VALUES", int(rng.integers(1, 200))):
         got = datasection.scale_analog(raw, calibration)
     assert got.dtype == np.float64 and np.array_equal(got, expected)
+
+
+@pytest.mark.parametrize("limit, mapped", [(None, False), (0, True)])
+def test_a_path_is_read_in_one_call_up_to_the_limit_and_mapped_above(tmp_path, monkeypatch, limit, mapped):
+    """A file up to WHOLE_READ_BYTES is one read (a map's first touch of every page costs more
+    than the copy), a bigger one a read-only memory map; both read the same file."""
+    import mmap
+
+    import c3dfix.reading as reader_module
+
+    path = tmp_path / "f.c3d"
+    path.write_bytes((REPO / "corpus" / "clean_intel_float.c3d").read_bytes())
+    if limit is not None:
+        monkeypatch.setattr(reader_module, "WHOLE_READ_BYTES", limit)
+    c3d = c3dfix.read(path)
+    assert isinstance(c3d.buffer.obj, mmap.mmap) is mapped
+    assert bytes(c3d.buffer) == path.read_bytes()
+    assert c3d.findings == c3dfix.read(path.read_bytes()).findings

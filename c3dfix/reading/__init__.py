@@ -26,15 +26,22 @@ from .stages import FRAME_CHECK, STAGES
 Source = str | os.PathLike | bytes | bytearray | memoryview | BinaryIO
 
 
+# a file up to this size is read in one call, a bigger one memory-mapped: the first touch of a
+# mapped page costs more than copying it (over the 155 real files, 121 MB, a repair took 0.1 s
+# longer mapped than read), and the walks over a big file's frames give its pages back
+WHOLE_READ_BYTES = 64 * 2**20
+
+
 def _load(source: Source) -> tuple[memoryview, str | None]:
-    """A zero-copy view of the input: a read-only memory map of a path (pages are read only
-    when decoding touches them), the caller's bytes, or one read of a file object."""
+    """A view of the input: one read of a path up to :data:`WHOLE_READ_BYTES`, a read-only
+    memory map of a bigger one (pages are read only when decoding touches them), the caller's
+    bytes, or one read of a file object."""
     if isinstance(source, (bytes, bytearray, memoryview)):
         return memoryview(source).cast("B") if isinstance(source, memoryview) else memoryview(source), None
     if isinstance(source, (str, os.PathLike)):
         with open(source, "rb") as handle:
             size = os.fstat(handle.fileno()).st_size
-            if size < HEADER_SIZE:
+            if size < HEADER_SIZE or size <= WHOLE_READ_BYTES:
                 return memoryview(handle.read()), os.fspath(source)
             return memoryview(mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ)), os.fspath(source)
     if isinstance(source, io.IOBase) or hasattr(source, "read"):
