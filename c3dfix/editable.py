@@ -95,7 +95,7 @@ def _name_length(name: bytes, locked: bool) -> int:
     return -len(name) if locked else len(name)
 
 
-@dataclass
+@dataclass(slots=True)
 class EditableRecord:
     """One group or parameter record to be written; ``type_code`` None for a group record.
     Value bytes are in the format of the processor written (the group's)."""
