@@ -14,6 +14,7 @@ cited in docs/format.md §6.5.  Other numbers are kept as stored and named unkno
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -169,9 +170,20 @@ def plates_used(groups: GroupTable) -> int:
     return int(first)
 
 
+# the plates of each file's groups, read once: the content checks, the forces and the report
+# all ask (the groups of a read file do not change)
+_READ: weakref.WeakKeyDictionary[GroupTable, ForcePlatforms | None] = weakref.WeakKeyDictionary()
+
+
 def force_platforms(groups: GroupTable) -> ForcePlatforms | None:
     """The plates of a file, None when it has no FORCE_PLATFORM group or USED is missing, text,
     or not a positive whole number."""
+    if groups not in _READ:
+        _READ[groups] = _read_plates(groups)
+    return _READ[groups]
+
+
+def _read_plates(groups: GroupTable) -> ForcePlatforms | None:
     used = plates_used(groups)
     group = groups.get("FORCE_PLATFORM")
     if not used or group is None:

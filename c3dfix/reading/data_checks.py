@@ -224,7 +224,7 @@ def _plain_reals(reals: np.ndarray) -> bool:
     exactly where it is not negative.  Four passes instead of a full decode's dozen."""
     if np.isnan(reals.max()):  # the maximum is NaN when any value is
         return False
-    word4 = reals[..., 3]
+    word4 = np.ascontiguousarray(reals[..., 3])  # (three passes over a copy beat three strided ones)
     return bool(word4.min() >= -32768 and word4.max() <= 32767 and np.array_equal(word4, np.trunc(word4)))
 
 
