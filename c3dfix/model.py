@@ -130,24 +130,10 @@ class C3DFile:
         the group record whose ID it carries.  Read from the rows the groups were built from
         (which group owns each row), so no parameter object is made for it."""
         groups, columns = list(self.groups), self.groups.columns
-        owner: dict[int, int] = {}
-        if (
-            columns is not None
-            and columns.table is self.chain.table
-            and all(g.params.columns is columns for g in groups)
-        ):
-            for index, group in enumerate(groups):
-                if group.row is not None:
-                    owner[group.row] = index
-            owner.update(zip(columns.parameter_rows, columns.owners))
-            return tuple(groups[index] for index in dict.fromkeys(owner[row] for row in range(len(columns.rows))))
-        by_record: dict[int, Group] = {}  # groups not built from this file's rows: their objects
-        for group in groups:
-            if group.record is not None:
-                by_record[id(group.record)] = group
-            for parameter in group.params:
-                by_record[id(parameter.record)] = group
-        return tuple(dict.fromkeys(by_record[id(record)] for record in self.chain.records))
+        assert columns is not None and columns.table is self.chain.table  # a read file's groups: its rows'
+        owner = {group.row: index for index, group in enumerate(groups) if group.row is not None}
+        owner.update(zip(columns.parameter_rows, columns.owners))
+        return tuple(groups[index] for index in dict.fromkeys(owner[row] for row in range(len(columns.rows))))
 
     @property
     def parameters(self) -> list[Parameter]:

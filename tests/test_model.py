@@ -6,6 +6,7 @@ import dataclasses
 from pathlib import Path
 
 import pytest
+from conftest import corpus_files
 
 import c3dfix
 from c3dfix.model import first_number
@@ -50,3 +51,24 @@ def test_the_model_runs_no_frame_check_unless_the_reader_gives_one():
     bare = dataclasses.replace(read, frame_check=None)
     assert "ALL_POINTS_INVALID" in {f.code for f in read.findings}
     assert "ALL_POINTS_INVALID" not in {f.code for f in bare.findings}
+
+
+def _order_by_objects(c3d: c3dfix.C3DFile) -> list:
+    """The groups in order of first appearance, found from the record objects (the definition)."""
+    owner = {}
+    for group in c3d.groups:
+        if group.record is not None:
+            owner[id(group.record)] = group
+        for parameter in group.params:
+            owner[id(parameter.record)] = group
+    return list(dict.fromkeys(owner[id(record)] for record in c3d.chain.records))
+
+
+@pytest.mark.parametrize("path", [*sorted(CORPUS.glob("*.c3d")), *corpus_files()[:40]], ids=lambda p: p.name)
+def test_groups_in_order_read_from_the_rows_are_those_of_the_records(path):
+    """Parameters before their group, groups out of order, a shared ID, orphans (their own
+    group after the real ones), two groups of one name: the rows give the order the records do."""
+    c3d = c3dfix.read(path)
+    in_order = c3d.groups_in_order  # from the rows, before any parameter object is made
+    assert list(in_order) == _order_by_objects(c3d)
+    assert len({id(group) for group in in_order}) == len(list(c3d.groups))
