@@ -175,6 +175,20 @@ class EditableRecord:
         raw = name.encode("latin-1")
         return cls(raw, _name_length(raw, locked), None, (), b"", description.encode("latin-1"))
 
+    def copy(self) -> EditableRecord:
+        """A shallow copy, its memo of compiled bytes with it (the memo is keyed on every field)."""
+        twin = EditableRecord(
+            self.name,
+            self.name_length,
+            self.type_code,
+            self.dimensions,
+            self.data,
+            self.description,
+            self.source_offset,
+        )
+        twin.memo = self.memo
+        return twin
+
     # what the record says ------------------------------------------------------------------------------
     @property
     def key(self) -> str:

@@ -12,7 +12,6 @@ its declared rewrites make of its original is a difference, never a declared con
 
 from __future__ import annotations
 
-import copy
 from collections import Counter, defaultdict
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
@@ -93,7 +92,8 @@ class Rewriter:
         self.originals: dict[int, Original] = {}  # id(record) -> its original
         self.notes: list[tuple[int, Finding]] = []  # (id of the record, the finding of its rewrite)
         self.where: dict[int, str] = {}  # id of a changed record -> GROUP:NAME
-        self.not_made: list[NotMade] = []
+        # the rewrites not made: the records each concerns, by (rule, reason), in the order first refused
+        self._refused: dict[tuple[str, str], tuple[Rule, list[str]]] = {}
 
     def records(self) -> Iterator[tuple[EditableGroup, int, EditableRecord]]:
         """(group, position, record) of every record not moved out, group records included."""
@@ -136,7 +136,7 @@ class Rewriter:
         if original is None:
             index = next(i for i, candidate in enumerate(self.section.groups, 1) if candidate is group)  # (not ==)
             # a shallow copy (its memo of compiled bytes holds: it is keyed on every field)
-            original = self.originals[id(record)] = Original(index, position, copy.copy(record), [])
+            original = self.originals[id(record)] = Original(index, position, record.copy(), [])
             self.where[id(record)] = group.key if position == 0 else record_key(group, record)
         original.codes.append(rewrite.code)
         original.moved = original.moved or rewrite.moves
@@ -151,11 +151,15 @@ class Rewriter:
     def refuse(self, rewrite: CompatRewrite | Rule, where: str, reason: str) -> None:
         """List a rewrite not made (one entry per rule and reason, naming every record)."""
         rule = rewrite.rule if isinstance(rewrite, CompatRewrite) else rewrite
-        for index, item in enumerate(self.not_made):
-            if (item.code, item.reason) == (rule.code, reason):
-                self.not_made[index] = replace(item, where=(*item.where, where))
-                return
-        self.not_made.append(NotMade(rule.code, (where,), tuple(readers_needing(rule, self.profiles)), reason))
+        self._refused.setdefault((rule.code, reason), (rule, []))[1].append(where)
+
+    @property
+    def not_made(self) -> list[NotMade]:
+        """The rewrites refused, one entry per rule and reason, naming every record."""
+        return [
+            NotMade(code, tuple(where), tuple(readers_needing(rule, self.profiles)), reason)
+            for (code, reason), (rule, where) in self._refused.items()
+        ]
 
     def single_real(self, key: str) -> tuple[EditableGroup, int, EditableRecord] | None:
         """The record ``key`` resolves to (the last), when it holds exactly one real."""
