@@ -357,9 +357,10 @@ def _moved_exponents(stored: np.ndarray, from_dec: bool) -> np.ndarray | None:
     order), where every value takes the shortcut, else None: with its 16-bit words in IEEE
     order, a VAX real reads as an IEEE real four times its value (format §2.1), so the bits
     differ by 2 in the exponent field for every VAX exponent from 3 and IEEE exponent up to 253
-    (the range both formats hold as normal numbers), and a zero is 0 in both.  A DEC reserved operand (exponent 0, sign
-    set) is the NaN the exact route makes of it.  Anything else (the subnormal ranges, Inf, NaN,
-    IEEE exponents 254 and 255) goes :func:`_through_values`, which decides exactly."""
+    (the range both formats hold as normal numbers), and a zero is 0 in both.  A DEC reserved
+    operand (exponent 0, sign set) is the NaN the exact route makes of it.  Anything else (the
+    subnormal ranges, Inf, NaN, IEEE exponents 254 and 255) goes :func:`_through_values`,
+    which decides exactly."""
     bits: np.ndarray = stored.astype(np.uint32)
     if from_dec:
         bits = (bits << 16) | (bits >> 16)  # the VAX words in IEEE order

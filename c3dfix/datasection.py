@@ -17,7 +17,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .codecs import Buffer, Codec
+from .codecs import INT16_MIN, UINT16_MAX, Buffer, Codec
 from .enums import Word
 
 BLOCK = 512
@@ -243,6 +243,13 @@ class _Scratch:
         return array[:size].reshape(shape)
 
 
+def all_words(word4: np.ndarray, highest: int = UINT16_MAX) -> bool:
+    """Every real word 4 of a block is a word, as :func:`_word4_from_float` tells one: a whole
+    number in -32768..``highest`` (NaN and infinities are not).  ``highest`` 32767 leaves out
+    the unsigned reading of a negative word: then every word 4 is a plain one."""
+    return bool(np.array_equal(word4, np.clip(np.trunc(word4), INT16_MIN, highest)))
+
+
 def _word4_from_float(values: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.ndarray]:
     """Float word 4 -> (int32 value, is-a-word mask), both scratch arrays: round toward zero
     and keep only values that are integers in -32768..65535 (32768..65535 being the unsigned
@@ -255,7 +262,7 @@ def _word4_from_float(values: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray
     whole = scratch.get("whole", values.shape, np.int32)
     back = scratch.get("back", values.shape, np.float32)
     is_word = scratch.get("is_word", values.shape, np.bool_)
-    np.clip(values, -32768, 65535, out=back)
+    np.clip(values, INT16_MIN, UINT16_MAX, out=back)
     with np.errstate(invalid="ignore"):
         np.copyto(whole, back, casting="unsafe")  # rounds toward zero; NaN becomes INT_MIN
     np.copyto(back, whole, casting="unsafe")

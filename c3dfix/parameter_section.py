@@ -42,7 +42,6 @@ from .records import (
     TYPE_BYTE,
     TYPE_CHAR,
     TYPE_INT16,
-    row_of,
 )
 
 RecordOrder = Sequence[tuple[int, int | None]]  # (group index, parameter index or None for the group record)
@@ -201,13 +200,11 @@ def _out_record(c3d: C3DFile, index: int, target: Codec, data: bytes | None = No
     bytes remembered as its compiled form where they are that (:meth:`EditableRecord.reuse`).
     A record whose object the reader made already (one it recovered) is read from the object."""
     table = c3d.chain.table
-    made = table.made(index)
+    row, made = table.rows[index], table.made(index)  # (a made record's row is its row_of)
     if made is None:
-        row = table.rows[index]
         out = EditableRecord.from_row(row, c3d.buffer, data)
         raw = c3d.buffer[row[ROW_OFFSET] : row[ROW_END]].tobytes()
     else:
-        row = row_of(made)
         out = EditableRecord.from_record(made, data)
         raw = bytes(made.raw)
     out.reuse(row, raw, c3d.processor, target)

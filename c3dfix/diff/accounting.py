@@ -153,18 +153,10 @@ class ByteAccounting:
             return
         b = self.b.buffer
         rb = self.b.chain.rows[row_b]
-        raw_a, raw_b = record.raw.tobytes(), b[rb[ROW_OFFSET] : rb[ROW_END]].tobytes()
-        if id(record) not in self.semantic.different and len(raw_a) == len(raw_b):
-            if raw_a == raw_b:
-                # every field kept: the one range the field-by-field accounting below would merge into
-                self.account(record.offset, record.length, KEPT, record)
-                return
-            field = record.next_field_offset - record.offset
-            if raw_a[0] == raw_b[0] and raw_a[2:field] == raw_b[2:field] and raw_a[field + 2 :] == raw_b[field + 2 :]:
-                self.renumbered(
-                    record, field, raw_a[1] == raw_b[1], raw_a[field : field + 2] == raw_b[field : field + 2]
-                )
-                return
+        if same_view(record.raw, b[rb[ROW_OFFSET] : rb[ROW_END]]) and id(record) not in self.semantic.different:
+            # every field kept: the one range the field-by-field accounting below would merge into
+            self.account(record.offset, record.length, KEPT, record)
+            return
         name_end = record.next_field_offset
         same_prefix = record.name_length == rb[ROW_NAME_LENGTH] and record.name == rb[ROW_NAME]
         self.account(record.offset, 1, KEPT if same_prefix else LOST, record)
@@ -181,16 +173,6 @@ class ByteAccounting:
             body = self.parameter_body(record, rb, body)
         same_description = same_view(record.description, row_description(b, rb))
         self.account(body, record.end - body, KEPT if same_description else LOST, record)
-
-    def renumbered(self, record: GroupRecord | ParameterRecord, field: int, same_id: bool, same_next: bool) -> None:
-        """A record whose bytes are all kept but its ID and next-offset (at ``field`` in it): the
-        ranges the field-by-field accounting makes of it (the usual record of a canonical write)."""
-        offset = record.offset
-        self.account(offset, 1, KEPT, record)
-        self.account(offset + 1, 1, KEPT if same_id else REWRITTEN, record, _code(same_id, IDS))
-        self.account(offset + 2, field - 2, KEPT, record)
-        self.account(offset + field, 2, KEPT if same_next else REWRITTEN, record, _code(same_next, LAYOUT))
-        self.account(offset + field + 2, record.length - field - 2, KEPT, record)
 
     def parameter_body(self, record: ParameterRecord, rb: Row, body: int) -> int:
         """Type, dimensions and value bytes against B's row ``rb``; returns where the description starts."""

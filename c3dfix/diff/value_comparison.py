@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..datasection import DataGeometry, decode_points
+from ..datasection import DataGeometry, all_words, decode_points
 from ..model import C3DFile, word4_halves
 from ..parameters import Parameter
 from ..records import TYPE_FLOAT, TYPE_INT16
@@ -77,9 +77,8 @@ def frame_words(c3d: C3DFile, g: DataGeometry) -> np.ndarray:
     if not g.float_storage:
         return c3d.codec.strided(c3d.buffer, g.start, g.frames, g.frame_size, words, "uint16").astype(np.int64)
     values = c3d.codec.float64(c3d.buffer[g.start : g.end]).reshape(g.frames, words)
-    word4 = values[:, 3 : g.point_words : 4]
-    if np.array_equal(word4, np.clip(np.trunc(word4), -32768, 65535)):
-        return values  # every word 4 is a word (NaN is not): none is two halves
+    if all_words(values[:, 3 : g.point_words : 4]):
+        return values  # none is two halves
     points = decode_points(c3d.buffer, g, c3d.codec)
     cells = word4_halves(points)
     if len(cells):

@@ -41,7 +41,7 @@ def _load(source: Source) -> tuple[memoryview, str | None]:
     if isinstance(source, (str, os.PathLike)):
         with open(source, "rb") as handle:
             size = os.fstat(handle.fileno()).st_size
-            if size < HEADER_SIZE or size <= WHOLE_READ_BYTES:
+            if size <= WHOLE_READ_BYTES:  # (a file shorter than the header too: refused below)
                 return memoryview(handle.read()), os.fspath(source)
             return memoryview(mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ)), os.fspath(source)
     if isinstance(source, io.IOBase) or hasattr(source, "read"):

@@ -10,7 +10,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..datasection import BLOCK, DataGeometry, PointData, Word4Kind, round_up_to_block
+from ..codecs import INT16_MAX
+from ..datasection import BLOCK, DataGeometry, PointData, Word4Kind, all_words, round_up_to_block
 from ..findings import Finding, Rule, Severity
 from ..frameblocks import POINT_REALS, POINTS, WORD4, Decoded, scan
 from .chain_recovery import SPARE_BLOCKS
@@ -224,8 +225,7 @@ def _plain_reals(reals: np.ndarray) -> bool:
     exactly where it is not negative.  Four passes instead of a full decode's dozen."""
     if np.isnan(reals.max()):  # the maximum is NaN when any value is
         return False
-    word4 = np.ascontiguousarray(reals[..., 3])  # (three passes over a copy beat three strided ones)
-    return bool(word4.min() >= -32768 and word4.max() <= 32767 and np.array_equal(word4, np.trunc(word4)))
+    return all_words(np.ascontiguousarray(reals[..., 3]), INT16_MAX)  # (passes over a copy beat strided ones)
 
 
 def _quirk_masks(data: PointData) -> tuple[np.ndarray, ...]:
